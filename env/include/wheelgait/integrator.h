@@ -1,0 +1,195 @@
+// Dormand-Prince 5(4) with its continuous extension (Hairer, Nørsett & Wanner, DOPRI5), on a
+// fixed-size state, for the hybrid stance integration. Header only: the right-hand side inlines.
+#pragma once
+
+#include <Eigen/Core>
+#include <algorithm>
+#include <array>
+#include <cmath>
+
+namespace wheelgait {
+
+/// Dense output of one accepted step on [t0, t0 + h]: y(t0 + s h), s in [0, 1].
+template <int N>
+struct DenseSegment {
+  using Vector = Eigen::Matrix<double, N, 1>;
+  double t0 = 0, h = 0;
+  std::array<Vector, 5> rcont{Vector::Zero(), Vector::Zero(), Vector::Zero(), Vector::Zero(),
+                              Vector::Zero()};
+
+  double t1() const { return t0 + h; }
+  Vector operator()(double t) const {
+    const double s = (t - t0) / h, s1 = 1 - s;
+    return rcont[0] + s * (rcont[1] + s1 * (rcont[2] + s * (rcont[3] + s1 * rcont[4])));
+  }
+};
+
+/// Adaptive DOPRI5 stepper with first-same-as-last reuse and PI step-size control.
+/// Plain data (trivially copyable, so a snapshot restores it bit for bit); every call that
+/// evaluates takes the right-hand side `rhs`, callable as `Vector rhs(double t, const Vector& y)`.
+template <int N>
+class DormandPrince5 {
+ public:
+  using Vector = Eigen::Matrix<double, N, 1>;
+
+  DormandPrince5() = default;
+  DormandPrince5(double rtol, double atol, double h_max)
+      : rtol_(rtol), atol_(atol), h_max_(h_max) {}
+
+  /// Starts (or restarts) at (t, y): evaluates f there and, if `h_guess` ≤ 0, picks the first
+  /// step with Hairer's initial-step heuristic.
+  template <class Rhs>
+  void reset(Rhs& rhs, double t, const Vector& y, double h_guess = 0) {
+    t_ = t;
+    y_ = y;
+    k1_ = eval(rhs, t, y);
+    h_ = h_guess > 0 ? std::min(h_guess, h_max_) : initial_step(rhs);
+    facold_ = 1e-4;
+  }
+
+  /// Takes one accepted step that does not pass `t_end`. Returns false if the step size
+  /// underflows or the state turns non-finite (the stepper is then left at its last good point).
+  template <class Rhs>
+  bool step(Rhs& rhs, double t_end) {
+    for (;;) {
+      double h = std::min(h_, h_max_);
+      bool last = false;
+      if (t_ + h >= t_end - 1e-14 * std::max(1.0, std::abs(t_end))) {
+        h = t_end - t_;
+        last = true;
+      }
+      if (!(h > 1e-14 * std::max(1.0, std::abs(t_)))) return false;
+      Vector y_new, err;
+      std::array<Vector, 7> k;
+      attempt(rhs, h, &y_new, &k, &err);
+      double e = 0;
+      for (int i = 0; i < N; ++i) {
+        const double sk = atol_ + rtol_ * std::max(std::abs(y_[i]), std::abs(y_new[i]));
+        e += (err[i] / sk) * (err[i] / sk);
+      }
+      e = std::sqrt(e / N);
+      if (!std::isfinite(e)) {
+        h_ = 0.1 * h;  // a bad trial step: try smaller
+        continue;
+      }
+      // PI control (beta = 0.04) as in DOPRI5.
+      const double fac11 = std::pow(e, 0.17);
+      double fac = fac11 / std::pow(facold_, 0.04);
+      fac = std::clamp(fac / 0.9, 0.1, 5.0);
+      if (e <= 1.0) {
+        facold_ = std::max(e, 1e-4);
+        segment_.t0 = t_;
+        segment_.h = h;
+        dense(h, y_new, k);
+        t_ = last ? t_end : t_ + h;
+        y_ = y_new;
+        k1_ = k[6];
+        const double h_new = h / fac;
+        if (!last || h_new < h_) h_ = h_new;  // a clamped last step keeps the proposal
+        return y_.allFinite();
+      }
+      h_ = h / std::min(fac11 / 0.9, 5.0);
+    }
+  }
+
+  /// One step of exactly size h from (t0, y0) with f0 = f(t0, y0), no error control: the
+  /// 5th-order solution at t0 + h, more accurate than the dense output at a located event.
+  template <class Rhs>
+  Vector step_from(Rhs& rhs, const Vector& y0, const Vector& f0, double t0, double h) {
+    Vector y_new, err;
+    std::array<Vector, 7> k;
+    const double t_save = t_;
+    const Vector y_save = y_, k1_save = k1_;
+    t_ = t0;
+    y_ = y0;
+    k1_ = f0;
+    attempt(rhs, h, &y_new, &k, &err);
+    t_ = t_save;
+    y_ = y_save;
+    k1_ = k1_save;
+    return y_new;
+  }
+
+  double t() const { return t_; }
+  const Vector& y() const { return y_; }
+  const Vector& f() const { return k1_; }  ///< f(t, y) at the current point
+  double h_next() const { return h_; }
+  const DenseSegment<N>& segment() const { return segment_; }
+  long evaluations() const { return evaluations_; }
+
+ private:
+  template <class Rhs>
+  Vector eval(Rhs& rhs, double t, const Vector& y) {
+    ++evaluations_;
+    return rhs(t, y);
+  }
+
+  template <class Rhs>
+  void attempt(Rhs& rhs, double h, Vector* y_new, std::array<Vector, 7>* k_out, Vector* err) {
+    constexpr double c2 = 1.0 / 5, c3 = 3.0 / 10, c4 = 4.0 / 5, c5 = 8.0 / 9;
+    constexpr double a21 = 1.0 / 5;
+    constexpr double a31 = 3.0 / 40, a32 = 9.0 / 40;
+    constexpr double a41 = 44.0 / 45, a42 = -56.0 / 15, a43 = 32.0 / 9;
+    constexpr double a51 = 19372.0 / 6561, a52 = -25360.0 / 2187, a53 = 64448.0 / 6561,
+                     a54 = -212.0 / 729;
+    constexpr double a61 = 9017.0 / 3168, a62 = -355.0 / 33, a63 = 46732.0 / 5247,
+                     a64 = 49.0 / 176, a65 = -5103.0 / 18656;
+    constexpr double a71 = 35.0 / 384, a73 = 500.0 / 1113, a74 = 125.0 / 192,
+                     a75 = -2187.0 / 6784, a76 = 11.0 / 84;
+    constexpr double e1 = 71.0 / 57600, e3 = -71.0 / 16695, e4 = 71.0 / 1920,
+                     e5 = -17253.0 / 339200, e6 = 22.0 / 525, e7 = -1.0 / 40;
+    auto& k = *k_out;
+    k[0] = k1_;
+    k[1] = eval(rhs, t_ + c2 * h, y_ + h * a21 * k[0]);
+    k[2] = eval(rhs, t_ + c3 * h, y_ + h * (a31 * k[0] + a32 * k[1]));
+    k[3] = eval(rhs, t_ + c4 * h, y_ + h * (a41 * k[0] + a42 * k[1] + a43 * k[2]));
+    k[4] = eval(rhs, t_ + c5 * h, y_ + h * (a51 * k[0] + a52 * k[1] + a53 * k[2] + a54 * k[3]));
+    k[5] = eval(rhs, t_ + h,
+                y_ + h * (a61 * k[0] + a62 * k[1] + a63 * k[2] + a64 * k[3] + a65 * k[4]));
+    *y_new = y_ + h * (a71 * k[0] + a73 * k[2] + a74 * k[3] + a75 * k[4] + a76 * k[5]);
+    k[6] = eval(rhs, t_ + h, *y_new);
+    *err = h * (e1 * k[0] + e3 * k[2] + e4 * k[3] + e5 * k[4] + e6 * k[5] + e7 * k[6]);
+  }
+
+  void dense(double h, const Vector& y_new, const std::array<Vector, 7>& k) {
+    constexpr double d1 = -12715105075.0 / 11282082432, d3 = 87487479700.0 / 32700410799,
+                     d4 = -10690763975.0 / 1880347072, d5 = 701980252875.0 / 199316789632,
+                     d6 = -1453857185.0 / 822651844, d7 = 69997945.0 / 29380423;
+    auto& rc = segment_.rcont;
+    const Vector ydiff = y_new - y_;
+    const Vector bspl = h * k[0] - ydiff;
+    rc[0] = y_;
+    rc[1] = ydiff;
+    rc[2] = bspl;
+    rc[3] = ydiff - h * k[6] - bspl;
+    rc[4] = h * (d1 * k[0] + d3 * k[2] + d4 * k[3] + d5 * k[4] + d6 * k[5] + d7 * k[6]);
+  }
+
+  template <class Rhs>
+  double initial_step(Rhs& rhs) {
+    auto norm = [this](const Vector& v) {
+      double s = 0;
+      for (int i = 0; i < N; ++i) {
+        const double sk = atol_ + rtol_ * std::abs(y_[i]);
+        s += (v[i] / sk) * (v[i] / sk);
+      }
+      return std::sqrt(s / N);
+    };
+    const double d0 = norm(y_), d1 = norm(k1_);
+    double h0 = (d0 < 1e-10 || d1 < 1e-10) ? 1e-6 : 0.01 * d0 / d1;
+    h0 = std::min(h0, h_max_);
+    const Vector f1 = eval(rhs, t_ + h0, y_ + h0 * k1_);
+    const double d2 = norm(f1 - k1_) / h0;
+    const double dm = std::max(d1, d2);
+    const double h1 = dm <= 1e-15 ? std::max(1e-6, h0 * 1e-3) : std::pow(0.01 / dm, 0.2);
+    return std::min({100 * h0, h1, h_max_});
+  }
+
+  double rtol_ = 1e-10, atol_ = 1e-10, h_max_ = 0.1;
+  double t_ = 0, h_ = 0, facold_ = 1e-4;
+  Vector y_ = Vector::Zero(), k1_ = Vector::Zero();
+  DenseSegment<N> segment_;
+  long evaluations_ = 0;
+};
+
+}  // namespace wheelgait

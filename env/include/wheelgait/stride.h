@@ -1,0 +1,161 @@
+// One stride of the hybrid system: stance integration under the controller, event location for
+// every outcome of SPEC.md, the impact, and diagnostics.
+#pragma once
+
+#include <limits>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "wheelgait/controller.h"
+#include "wheelgait/impact.h"
+#include "wheelgait/integrator.h"
+
+namespace wheelgait {
+
+/// How a stride ended (SPEC.md, "Outcomes of a stride").
+enum class Outcome {
+  kImpact,        ///< the swing tip landed ahead; the next stride can start
+  kEarlyContact,  ///< landed before T_set under EarlyContactPolicy::kFail (a failure)
+  kLiftOff,       ///< Fz ≤ 0: the stance tip would leave the ground (condition i)
+  kFall,          ///< the hip reached the ground, r cos θ1 ≤ 0
+  kScuff,         ///< the rear leg cannot take off, or the swing tip hit the ground behind
+  kTimeout,       ///< no impact within SimulationOptions::t_max
+  kSlip,          ///< |Fx| > μ Fz with μ configured
+  kNumericalError ///< non-finite state or step-size underflow (reported, never propagated)
+};
+std::string_view to_string(Outcome outcome);
+
+/// SPEC.md: an early contact is an impact (flagged) by default, or a failure.
+enum class EarlyContactPolicy { kImpact, kFail };
+/// SPEC.md: lift-off ends the stride by default; `kIgnore` holds the tip as a pin.
+enum class LiftOffPolicy { kFail, kIgnore };
+EarlyContactPolicy parse_early_contact_policy(std::string_view name);  ///< "impact" | "fail"
+LiftOffPolicy parse_lift_off_policy(std::string_view name);            ///< "fail" | "ignore"
+
+/// Integration and event options.
+struct SimulationOptions {
+  double rtol = 1e-10;   ///< relative tolerance of DOPRI5
+  double atol = 1e-10;   ///< absolute tolerance of DOPRI5
+  double h_max = 0.05;   ///< largest step [s]
+  double t_max = 10.0;   ///< stride time after which the stride times out [s]
+  EarlyContactPolicy early_contact = EarlyContactPolicy::kImpact;
+  LiftOffPolicy lift_off = LiftOffPolicy::kFail;
+  double mu = 0;               ///< friction coefficient for the slip check; 0 disables it
+  double record_interval = 0;  ///< trace sampling interval [s]; 0 records nothing
+  /// Throws std::invalid_argument naming the offending value.
+  void validate() const;
+};
+
+/// What happened over one stride. Extremes are located on the dense output, not just sampled.
+struct StrideDiagnostics {
+  double period = 0;  ///< stride time T [s]
+  double fz_min = std::numeric_limits<double>::infinity();   ///< [N]
+  double fz_max = -std::numeric_limits<double>::infinity();  ///< [N]
+  double t_fz_min = 0;    ///< phase time of fz_min [s]
+  double u_max = 0;       ///< max |u| [N·m]
+  double fx_fz_max = 0;   ///< max |Fx / Fz|
+  double hip_work = 0;    ///< ∫ u ẏ dt [J]
+  double step_length = 0; ///< stance tip advance at the impact [m]
+  bool early_contact = false;  ///< the swing tip landed before T_set
+  long rhs_evaluations = 0;
+  int steps = 0;  ///< accepted integration steps
+};
+
+/// One recorded instant: phase time, q = [x, z, θ1, θ2] with the stance tip at (x, 0), q̇, u, λ.
+struct TraceSample {
+  double t;
+  Vec4 q, dq;
+  double u, Fx, Fz;
+};
+
+/// The end of a stride.
+struct StrideResult {
+  Outcome outcome = Outcome::kTimeout;
+  State end = State::Zero();   ///< state at the event: pre-impact, or where it failed
+  State post = State::Zero();  ///< post-impact state (valid when outcome == kImpact or kEarlyContact)
+  ImpactResult impact{};       ///< valid when outcome is kImpact, kEarlyContact or a failed take-off
+  StrideDiagnostics diagnostics;
+  /// True when the walker goes on: a valid impact.
+  bool walking() const { return outcome == Outcome::kImpact; }
+};
+
+/// The hybrid simulator of one stance phase at a time: begin a stride at a post-impact state,
+/// advance it (in one go, or a control tick at a time with a residual torque held), read the
+/// result when it ends. Holds its model by value; all mutable state is in `Walker::Data`.
+class Walker {
+ public:
+  using Vec5 = Eigen::Matrix<double, 5, 1>;  ///< [θ1, θ2, θ̇1, θ̇2, hip work]
+
+  Walker(const Model& model, const SimulationOptions& options);
+
+  /// Starts a stride at the post-impact state `post` with the stance tip at `stance_x`: t = 0,
+  /// y_d planned from the actual y⁺, ẏ⁺ (Eq. 17) to y_set(α) in T_set. Throws
+  /// std::invalid_argument on a non-finite state, T_set ≤ 0 or α outside (0, π).
+  void begin_stride(const State& post, double T_set, double alpha, double stance_x = 0);
+  /// As above with the model's T_set and α.
+  void begin_stride(const State& post, double stance_x = 0);
+
+  /// Integrates for at most `duration` seconds of phase time with u_residual added to the
+  /// controller's torque (held constant). Returns true when the stride has ended.
+  bool advance(double duration, double u_residual = 0);
+
+  bool finished() const { return d_.finished; }
+  const StrideResult& result() const { return d_.result; }  ///< valid once finished()
+  double phase_time() const { return d_.stepper.t(); }
+  State state() const { return d_.stepper.y().head<4>(); }
+  double hip_work() const { return d_.stepper.y()[4]; }
+  double stance_x() const { return d_.stance_x; }
+  const DesiredTrajectory& trajectory() const { return d_.trajectory; }
+  const Model& model() const { return model_; }
+  const SimulationOptions& options() const { return options_; }
+  /// Closed-loop evaluation (u, λ) at the current point with the given residual.
+  ClosedLoopEval evaluate(double u_residual = 0) const;
+
+  /// Recorded samples since begin_stride (record_interval > 0).
+  const std::vector<TraceSample>& trace() const { return trace_; }
+
+  /// The mutable state, a snapshot of which restores the continuation bit for bit.
+  struct Extremum {
+    double t[2] = {0, 0}, f[2] = {0, 0};  ///< the last two samples
+    int n = 0;                            ///< samples seen (capped at 2)
+  };
+  struct Data {
+    DormandPrince5<5> stepper;
+    DesiredTrajectory trajectory;
+    double stance_x = 0;
+    double residual = 0;       ///< residual torque of the current segment
+    double prev_residual = 0;  ///< residual torque of `prev_segment`
+    DenseSegment<5> prev_segment{};
+    bool have_prev = false;
+    bool armed = false;  ///< the impact guard is armed (the swing tip has left the ground)
+    bool finished = true;
+    bool sampled_start = false;  ///< the t = 0 diagnostics sample was taken
+    double next_record = 0;
+    Extremum fz, u, ratio;
+    StrideResult result;
+  };
+  const Data& data() const { return d_; }
+  void set_data(const Data& d) { d_ = d; }
+
+ private:
+  struct Event;
+  struct Refined;
+  Vec5 state_at(double t) const;
+  ClosedLoopEval evaluate_at(double t, const State& s) const;
+  Refined feed(Extremum* x, double t, double f, int which);
+  bool sample(double t, const ClosedLoopEval& e, Event* lift_off);
+  void record_until(double t_end);
+  void finish(const Event& event);
+
+  Model model_;
+  SimulationOptions options_;
+  Data d_;
+  std::vector<TraceSample> trace_;
+};
+
+/// Runs one whole stride from the post-impact state `post` (model's T_set and α).
+StrideResult simulate_stride(const Model& model, const SimulationOptions& options,
+                             const State& post);
+
+}  // namespace wheelgait

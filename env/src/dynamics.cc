@@ -1,0 +1,55 @@
+#include "wheelgait/dynamics.h"
+
+#include <Eigen/LU>
+#include <cmath>
+
+namespace wheelgait {
+
+StanceTerms stance_terms(const Model& model, const State& s) {
+  const Parameters& p = model.parameters();
+  const double theta1 = s[0], theta2 = s[1], dtheta1 = s[2], dtheta2 = s[3];
+  const double m_L = p.m_L, a = p.a, b = p.b, g = p.g, r = model.r();
+  const double m = model.m(), m1 = model.m1(), m2 = model.m2();
+  const double s1 = std::sin(theta1), c1 = std::cos(theta1);
+  const double s2 = std::sin(theta2), c2 = std::cos(theta2);
+  const double sp = std::sin(p.phi), cp = std::cos(p.phi);
+  const double c12 = c1 * c2 + s1 * s2;  // cos(θ1 - θ2)
+  const double s12 = s1 * c2 - c1 * s2;  // sin(θ1 - θ2)
+  const double w1 = dtheta1 * dtheta1, w2 = dtheta2 * dtheta2;
+  StanceTerms t;
+  // Appendix A, the blocks of M and h.
+  // clang-format off
+  t.M_tt << m1 * r * r + m_L * a * a, -m_L * r * b * c12,
+            -m_L * r * b * c12,        m_L * b * b;
+  t.M_xt << m2 * c1,  -m_L * b * c2,
+            -m2 * s1,  m_L * b * s2;
+  // clang-format on
+  t.h_x << -m * g * sp - m2 * w1 * s1 + m_L * b * w2 * s2,  //
+      m * g * cp - m2 * w1 * c1 + m_L * b * w2 * c2;
+  t.h_t << -m2 * g * (s1 * cp + c1 * sp) - m_L * r * b * w2 * s12,  // sin(θ1 + φ)
+      m_L * b * g * (s2 * cp + c2 * sp) + m_L * r * b * w1 * s12;   // sin(θ2 + φ)
+  return t;
+}
+
+StanceAcceleration constrained_acceleration(const StanceTerms& t, double u) {
+  StanceAcceleration out;
+  const Vec2 rhs(u - t.h_t[0], -u - t.h_t[1]);  // S_θ u - h_θ
+  out.ddtheta = t.M_tt.inverse() * rhs;         // closed-form 2x2 inverse
+  out.lambda = t.M_xt * out.ddtheta + t.h_x;
+  return out;
+}
+
+void constrained_acceleration_full(const Model& model, const Vec4& q, const Vec4& dq, double u,
+                                   Vec4* ddq, Vec2* lambda) {
+  const Mat4 M = model.M(q);
+  const Mat4 M_inv = M.inverse();
+  const Vec4 h = model.h(q, dq);
+  const Mat24 J_c = Model::J_c();
+  const Vec4 Su_minus_h = Model::S() * u - h;
+  const Mat2 X_c = J_c * M_inv * J_c.transpose();                                 // Eq. (4)
+  *lambda = -X_c.inverse() * J_c * M_inv * Su_minus_h;                            // Eq. (4)
+  const Mat4 Y_c = Mat4::Identity() - J_c.transpose() * X_c.inverse() * J_c * M_inv;  // Eq. (5)
+  *ddq = M_inv * Y_c * Su_minus_h;                                                // Eq. (5)
+}
+
+}  // namespace wheelgait
