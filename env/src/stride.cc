@@ -40,7 +40,7 @@ double swing_height_rate(double r, const State& s, const Vec4& ds) {
 template <class F>
 double locate(F&& f, double a, double b, double fa, double fb) {
   if (fb == 0) return b;
-  if (fa == 0) return a;
+  if (fa == 0 || (fa > 0) == (fb > 0)) return a;  // the condition held from the start
   std::uintmax_t iterations = 100;
   auto tol = [](double lo, double hi) { return std::abs(hi - lo) <= 1e-15 * (1 + std::abs(lo)); };
   const auto r = boost::math::tools::toms748_solve(f, a, b, fa, fb, tol, iterations);
@@ -230,7 +230,7 @@ void Walker::record_until(double t_end) {
   if (options_.record_interval <= 0) return;
   while (d_.next_record <= t_end) {
     const double t = d_.next_record;
-    const State s = state_at(t).head<4>();
+    const State s = t == phase_time() ? state() : State(state_at(t).head<4>());
     const ClosedLoopEval e = evaluate_at(t, s);
     trace_.push_back({t, coordinates(s, d_.stance_x), velocities(s), e.u, e.lambda[0],
                       e.lambda[1]});
@@ -301,10 +301,12 @@ bool Walker::advance(double duration, double u_residual) {
     } else {
       // Normal gait: contacts while the swing leg is behind are ignored (foot scuffing at mid
       // stance, the classic compass-gait assumption); armed once the legs have passed.
-      if (d_.armed && (z0 > 0) != (z1 > 0)) {
+      const bool apart = output(s1) > 0;  // y = θ1 - θ2 > 0: the swing leg is in front
+      if (d_.armed && apart && (z0 > 0) != (z1 > 0)) {
         event.offer(Event::kContact, locate(guard_at(z_s), t0, t1, z0, z1), true);
       }
-      arm_now = output(s1) > 0 && swing_ahead(r, s1) > 0;
+      if (!apart) d_.armed = false;
+      arm_now = apart && swing_ahead(r, s1) > 0;
     }
     // Fall: the hip reaches the ground.
     const auto hip_z = [](const State& s) { return std::cos(s[0]); };
@@ -403,11 +405,12 @@ void Walker::finish(const Event& event) {
   }
   switch (event.kind) {
     case Event::kContact: {
-      g.early_contact = t < d_.trajectory.T_set();
       if (model_.parameters().gait == Gait::kWheel && swing_ahead(r, s) <= 0) {
         d_.result.outcome = Outcome::kScuff;  // the swing tip met the ground behind
         return;
       }
+      g.early_contact = model_.parameters().controller == ControllerKind::kBaseline &&
+                        t < d_.trajectory.T_set();
       d_.result.impact = apply_impact(model_, s);
       g.step_length = d_.result.impact.step_length;
       d_.result.post = d_.result.impact.post;

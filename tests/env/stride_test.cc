@@ -1,0 +1,352 @@
+// Tests of one stride (stride.cc): SPEC.md test vectors 2, 3, 5 and 6, every outcome, and the
+// located impact time against an independent integration.
+#include "wheelgait/stride.h"
+
+#include <gtest/gtest.h>
+
+#include <boost/numeric/odeint.hpp>
+#include <cmath>
+#include <functional>
+
+namespace wheelgait {
+namespace {
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+Parameters table_ii(double T_set = 1.12842) {
+  Parameters p;  // Table I with Table II's φ = 0.05, α = 0.5
+  p.T_set = T_set;
+  return p;
+}
+
+// Post-impact state of the paper's Eq. (20) start.
+State eq20_post(const Parameters& p, double dtheta_minus) {
+  return apply_impact(Model(p), paper_initial_state(p, dtheta_minus)).post;
+}
+
+StrideResult first_stride(const Parameters& p, const SimulationOptions& o = {}) {
+  return simulate_stride(Model(p), o, eq20_post(p, 1.5));
+}
+
+// Bisection on a predicate that is false below and true above the threshold.
+double threshold(double lo, double hi, double tol, const std::function<bool(double)>& above) {
+  EXPECT_FALSE(above(lo));
+  EXPECT_TRUE(above(hi));
+  while (hi - lo > tol) {
+    const double mid = 0.5 * (lo + hi);
+    (above(mid) ? hi : lo) = mid;
+  }
+  return 0.5 * (lo + hi);
+}
+
+TEST(Stride, Vector2FixedPointOfTableII) {
+  // The T_set that returns θ̇⁻ = 1.5 to itself, by the secant method on the pre-impact rate.
+  auto residual = [](double T_set) { return first_stride(table_ii(T_set)).end[2] - 1.5; };
+  double T0 = 1.128, T1 = 1.1285, f0 = residual(T0), f1 = residual(T1);
+  for (int i = 0; i < 20 && std::abs(T1 - T0) > 1e-13; ++i) {
+    const double T2 = T1 - f1 * (T1 - T0) / (f1 - f0);
+    T0 = T1;
+    f0 = f1;
+    T1 = T2;
+    f1 = residual(T1);
+  }
+  EXPECT_NEAR(T1, 1.1284205476, 1e-8);
+  const StrideResult r = first_stride(table_ii(T1));
+  ASSERT_EQ(r.outcome, Outcome::kImpact);
+  EXPECT_FALSE(r.diagnostics.early_contact);
+  EXPECT_NEAR(r.post[2], 1.175851750, 1e-8);  // the post-impact state returns to itself
+  EXPECT_NEAR(r.post[3], 0.563813983, 1e-8);
+  EXPECT_NEAR(r.end[2], r.end[3], 1e-9);  // hip locked at impact: θ̇1⁻ = θ̇2⁻
+  const StrideDiagnostics& g = r.diagnostics;
+  EXPECT_NEAR(g.period, 1.228447, 1e-6);
+  EXPECT_NEAR(g.fz_min, 1.7061, 1e-4);
+  EXPECT_NEAR(g.fz_max, 27.719, 1e-3);
+  EXPECT_NEAR(g.u_max, 5.2454, 1e-4);
+  EXPECT_NEAR(g.fx_fz_max, 0.31105, 1e-5);
+  EXPECT_NEAR(g.step_length, 2 * std::sin(0.25), 1e-12);
+}
+
+TEST(Stride, Vector3RolloutFailsInStride10) {
+  for (LiftOffPolicy policy : {LiftOffPolicy::kFail, LiftOffPolicy::kIgnore}) {
+    SimulationOptions o;
+    o.lift_off = policy;
+    const Model model(table_ii());
+    Walker walker(model, o);
+    State post = eq20_post(model.parameters(), 1.5);
+    double previous_deviation = 0;
+    int stride = 1;
+    for (;; ++stride) {
+      walker.begin_stride(post);
+      walker.advance(kInf);
+      if (!walker.result().walking()) break;
+      post = walker.result().post;
+      const double deviation = std::abs(post[2] - 1.175851750);
+      if (stride >= 4 && stride <= 7) {
+        EXPECT_NEAR(deviation / previous_deviation, 3.84, 0.15) << "stride " << stride;
+      }
+      previous_deviation = deviation;
+      ASSERT_LT(stride, 20);
+    }
+    EXPECT_EQ(stride, 10);
+    const StrideResult& r = walker.result();
+    if (policy == LiftOffPolicy::kFail) {
+      EXPECT_EQ(r.outcome, Outcome::kLiftOff);
+      EXPECT_NEAR(r.diagnostics.period, 2.122, 1e-3);
+      EXPECT_NEAR(r.diagnostics.fz_min, 0, 1e-6);
+    } else {
+      EXPECT_EQ(r.outcome, Outcome::kFall);  // it fell back: the hip reached the ground
+      EXPECT_NEAR(r.diagnostics.period, 2.260, 1e-3);
+      EXPECT_LT(r.end[0], 0);
+      EXPECT_NEAR(std::cos(r.end[0]), 0, 1e-9);
+      EXPECT_LT(r.diagnostics.fz_min, 0);
+    }
+  }
+}
+
+TEST(Stride, Vector5LiftOffAndEarlyContactThresholds) {
+  auto outcome = [](double T_set) { return first_stride(table_ii(T_set)); };
+  const double lift_off = threshold(1.0, 1.1, 1e-5, [&](double T) {
+    return outcome(T).outcome != Outcome::kLiftOff;
+  });
+  EXPECT_NEAR(lift_off, 1.0766, 1e-3);
+  for (double T : {1.0, 1.04, 1.07}) {
+    const StrideResult r = outcome(T);
+    ASSERT_EQ(r.outcome, Outcome::kLiftOff) << T;
+    EXPECT_GT(r.diagnostics.period, 0.39) << T;
+    EXPECT_LT(r.diagnostics.period, 0.54) << T;
+  }
+  const double early = threshold(1.1, 1.25, 1e-5, [&](double T) {
+    return outcome(T).diagnostics.early_contact;
+  });
+  EXPECT_NEAR(early, 1.17028, 1e-3);
+  EXPECT_EQ(outcome(1.15).outcome, Outcome::kImpact);
+  EXPECT_EQ(outcome(1.2).outcome, Outcome::kImpact);  // flagged early contact, still an impact
+  SimulationOptions fail_early;
+  fail_early.early_contact = EarlyContactPolicy::kFail;
+  EXPECT_EQ(first_stride(table_ii(1.2), fail_early).outcome, Outcome::kEarlyContact);
+
+  // With the lift-off check off (the tip held as a pin): fall below, complete above.
+  SimulationOptions pin;
+  pin.lift_off = LiftOffPolicy::kIgnore;
+  const double fall = threshold(0.95, 1.05, 1e-5, [&](double T) {
+    return first_stride(table_ii(T), pin).outcome != Outcome::kFall;
+  });
+  EXPECT_NEAR(fall, 0.98932, 1e-3);
+  const StrideResult pinned = first_stride(table_ii(1.03), pin);
+  EXPECT_EQ(pinned.outcome, Outcome::kImpact);
+  EXPECT_LT(pinned.diagnostics.fz_min, 0);  // reported, not failed
+}
+
+TEST(Stride, Vector6PeriodTwoGaitOfFig7) {
+  Parameters p;
+  p.alpha = 0.55;
+  p.T_set = 1.08752;
+  const Model model(p);
+  Walker walker(model, SimulationOptions{});
+  State post = eq20_post(p, 1.76674);
+  std::vector<StrideResult> strides;
+  for (int k = 0; k < 120; ++k) {
+    walker.begin_stride(post);
+    walker.advance(kInf);
+    ASSERT_TRUE(walker.result().walking()) << "stride " << k + 1;
+    EXPECT_TRUE(walker.result().diagnostics.early_contact) << "stride " << k + 1;
+    strides.push_back(walker.result());
+    post = walker.result().post;
+  }
+  const State A(-0.2936758, 0.2936758, 1.3877550, 0.2264599);
+  const State B(-0.2813238, 0.2813238, 1.3753721, 0.3850894);
+  const StrideResult& last = strides.back();
+  const StrideResult& before = strides[strides.size() - 2];
+  const bool last_is_A = (last.post - A).norm() < (last.post - B).norm();
+  const State& a = last_is_A ? last.post : before.post;
+  const State& b = last_is_A ? before.post : last.post;
+  for (int i = 0; i < 4; ++i) {
+    EXPECT_NEAR(a[i], A[i], 1e-6) << i;
+    EXPECT_NEAR(b[i], B[i], 1e-6) << i;
+  }
+  // Stride times: the stride that ends in A starts from B.
+  const double to_A = last_is_A ? last.diagnostics.period : before.diagnostics.period;
+  const double to_B = last_is_A ? before.diagnostics.period : last.diagnostics.period;
+  EXPECT_NEAR(to_A + to_B, 1.019306 + 0.987836, 2e-6);
+  EXPECT_NEAR(std::max(to_A, to_B), 1.019306, 1e-6);
+  EXPECT_NEAR(std::min(to_A, to_B), 0.987836, 1e-6);
+  // Settled: period 2, not period 1.
+  EXPECT_LT((strides[strides.size() - 3].post - last.post).norm(), 1e-8);
+  EXPECT_GT((before.post - last.post).norm(), 0.1);
+}
+
+TEST(Stride, EachOutcomeFromAConstructedCase) {
+  // impact
+  EXPECT_EQ(first_stride(table_ii()).outcome, Outcome::kImpact);
+  // early contact under the fail policy (and flagged under the default)
+  SimulationOptions o;
+  o.early_contact = EarlyContactPolicy::kFail;
+  const StrideResult early = first_stride(table_ii(1.3), o);
+  EXPECT_EQ(early.outcome, Outcome::kEarlyContact);
+  EXPECT_TRUE(early.diagnostics.early_contact);
+  EXPECT_LT(early.diagnostics.period, 1.3);
+  // lift-off: a fast hip stroke pulls the stance tip off the ground
+  const StrideResult lift = first_stride(table_ii(1.0));
+  EXPECT_EQ(lift.outcome, Outcome::kLiftOff);
+  EXPECT_NEAR(lift.diagnostics.fz_min, 0, 1e-6);
+  // fall: the same stroke with the tip pinned cannot pass the potential barrier
+  o = SimulationOptions{};
+  o.lift_off = LiftOffPolicy::kIgnore;
+  const StrideResult fall = first_stride(table_ii(0.9), o);
+  EXPECT_EQ(fall.outcome, Outcome::kFall);
+  EXPECT_NEAR(std::cos(fall.end[0]), 0, 1e-9);
+  // scuff: the rear leg is driven into the ground right after the impact
+  const Model model(table_ii());
+  const StrideResult into_ground =
+      simulate_stride(model, SimulationOptions{}, State(-0.25, 0.25, 1.0, -3.0));
+  EXPECT_EQ(into_ground.outcome, Outcome::kScuff);
+  // scuff: a passive swing leg lifts a little and falls back behind the stance tip
+  Parameters passive = table_ii();
+  passive.controller = ControllerKind::kNone;
+  const Model passive_model(passive);
+  const StrideResult behind =
+      simulate_stride(passive_model, SimulationOptions{}, State(-0.25, 0.25, 1.0, -0.5));
+  EXPECT_EQ(behind.outcome, Outcome::kScuff);
+  EXPECT_LT(std::sin(behind.end[0]) - std::sin(behind.end[1]), 0);  // the tip is behind
+  EXPECT_NEAR(std::cos(behind.end[0]) - std::cos(behind.end[1]), 0, 1e-9);
+  // timeout
+  o = SimulationOptions{};
+  o.t_max = 0.5;
+  const StrideResult timeout = first_stride(table_ii(), o);
+  EXPECT_EQ(timeout.outcome, Outcome::kTimeout);
+  EXPECT_DOUBLE_EQ(timeout.diagnostics.period, 0.5);
+  // slip: |Fx/Fz| reaches 0.311 in the Table II stride
+  o = SimulationOptions{};
+  o.mu = 0.308;
+  const StrideResult slip = first_stride(table_ii(), o);
+  EXPECT_EQ(slip.outcome, Outcome::kSlip);
+  EXPECT_NEAR(slip.diagnostics.fx_fz_max, 0.308, 1e-6);
+  EXPECT_GT(slip.diagnostics.period, 0.005);
+  EXPECT_LT(slip.diagnostics.period, 0.04);
+  o.mu = 0.32;
+  EXPECT_EQ(first_stride(table_ii(), o).outcome, Outcome::kImpact);
+}
+
+TEST(Stride, ImpactTimeAgreesWithIndependentBisection) {
+  const Parameters p = table_ii();
+  const Model model(p);
+  SimulationOptions o;
+  o.rtol = o.atol = 1e-12;
+  const State post = eq20_post(p, 1.5);
+  const StrideResult r = simulate_stride(model, o, post);
+  ASSERT_EQ(r.outcome, Outcome::kImpact);
+  // Boost.Odeint's controlled DOPRI5 to a given time (in two legs, across T_set), then the
+  // swing-tip height there; bisection on its sign.
+  const DesiredTrajectory traj =
+      DesiredTrajectory::plan(output(post), output_rate(post), p.y_set(), p.T_set);
+  const ClosedLoop loop(model, traj, 0.0);
+  using Vector = std::array<double, 4>;
+  auto rhs = [&](const Vector& x, Vector& dx, double t) {
+    const Vec4 d = loop(t, State(x[0], x[1], x[2], x[3]));
+    for (int i = 0; i < 4; ++i) dx[i] = d[i];
+  };
+  auto height_at = [&](double t) {
+    namespace ode = boost::numeric::odeint;
+    Vector x{post[0], post[1], post[2], post[3]};
+    auto stepper = ode::make_controlled(1e-13, 1e-13, ode::runge_kutta_dopri5<Vector>());
+    ode::integrate_adaptive(stepper, rhs, x, 0.0, p.T_set, 1e-4);
+    ode::integrate_adaptive(stepper, rhs, x, p.T_set, t, 1e-4);
+    return std::cos(x[0]) - std::cos(x[1]);
+  };
+  double lo = r.diagnostics.period - 1e-3, hi = r.diagnostics.period + 1e-3;
+  ASSERT_GT(height_at(lo), 0);
+  ASSERT_LT(height_at(hi), 0);
+  while (hi - lo > 1e-13) {
+    const double mid = 0.5 * (lo + hi);
+    (height_at(mid) > 0 ? lo : hi) = mid;
+  }
+  EXPECT_NEAR(r.diagnostics.period, 0.5 * (lo + hi), 1e-10);
+}
+
+TEST(Stride, TickByTickEqualsOneGo) {
+  // Advancing in control ticks gives the same stride as one call, to the tolerance.
+  const Parameters p = table_ii();
+  const Model model(p);
+  const State post = eq20_post(p, 1.5);
+  const StrideResult whole = simulate_stride(model, SimulationOptions{}, post);
+  Walker walker(model, SimulationOptions{});
+  walker.begin_stride(post);
+  int ticks = 0;
+  while (!walker.advance(0.01)) ++ticks;
+  EXPECT_EQ(ticks, static_cast<int>(whole.diagnostics.period / 0.01));
+  EXPECT_EQ(walker.result().outcome, Outcome::kImpact);
+  EXPECT_LT((walker.result().post - whole.post).norm(), 1e-8);
+  EXPECT_NEAR(walker.result().diagnostics.period, whole.diagnostics.period, 1e-9);
+}
+
+TEST(Stride, ResidualTorqueChangesTheStride) {
+  const Parameters p = table_ii();
+  const Model model(p);
+  const State post = eq20_post(p, 1.5);
+  Walker walker(model, SimulationOptions{});
+  walker.begin_stride(post);
+  walker.advance(0.1, 0.0);
+  const ClosedLoopEval base = walker.evaluate(0.0), pushed = walker.evaluate(0.5);
+  EXPECT_NEAR(pushed.u - base.u, 0.5, 1e-12);  // u = u_baseline + u_residual
+  walker.advance(kInf, 0.5);
+  ASSERT_TRUE(walker.finished());
+  const StrideResult whole = simulate_stride(model, SimulationOptions{}, post);
+  EXPECT_GT(std::abs(walker.result().end[2] - whole.end[2]), 1e-4);
+}
+
+TEST(Stride, HipWorkIsTheIntegralOfPower) {
+  // ∫ u ẏ dt against the trapezoid rule on a fine trace.
+  const Parameters p = table_ii();
+  SimulationOptions o;
+  o.record_interval = 1e-4;
+  Walker walker(Model(p), o);
+  walker.begin_stride(eq20_post(p, 1.5));
+  walker.advance(kInf);
+  const auto& trace = walker.trace();
+  ASSERT_GT(trace.size(), 10000u);
+  double work = 0;
+  for (size_t i = 1; i < trace.size(); ++i) {
+    const double P0 = trace[i - 1].u * (trace[i - 1].dq[2] - trace[i - 1].dq[3]);
+    const double P1 = trace[i].u * (trace[i].dq[2] - trace[i].dq[3]);
+    work += 0.5 * (P0 + P1) * (trace[i].t - trace[i - 1].t);
+  }
+  EXPECT_NEAR(walker.result().diagnostics.hip_work, work, 1e-5);
+  EXPECT_NEAR(trace.front().t, 0, 0);
+  EXPECT_NEAR(trace[1].t, 1e-4, 1e-15);
+}
+
+TEST(Stride, NormalGaitWalksThePassiveCompassGait) {
+  // The classic compass gait: passive, normal gait, impact when the swing tip reaches the
+  // ground ahead; the legs exchange without the 2π reset.
+  Parameters p;
+  p.gait = Gait::kNormal;
+  p.controller = ControllerKind::kNone;
+  p.phi = 0.05;
+  const Model model(p);
+  const StrideResult r = simulate_stride(model, SimulationOptions{}, State(-0.2, 0.2, 1.0, -1.0));
+  ASSERT_EQ(r.outcome, Outcome::kImpact) << to_string(r.outcome);
+  EXPECT_NEAR(r.end[0], -r.end[1], 1e-9);  // swing tip on the ground: θ2 = -θ1
+  EXPECT_GT(r.end[0], 0);                  // the stance leg leans forward at heel strike
+  EXPECT_NEAR(r.post[0], r.end[1], 0);     // no 2π reset
+  EXPECT_FALSE(r.diagnostics.early_contact);  // no T_set without the controller
+}
+
+TEST(Stride, BadInputThrows) {
+  const Model model(table_ii());
+  Walker walker(model, SimulationOptions{});
+  EXPECT_THROW(walker.begin_stride(State(NAN, 0, 0, 0)), std::invalid_argument);
+  EXPECT_THROW(walker.begin_stride(State(-0.25, 0.25, 1, 0.5), -1.0, 0.5), std::invalid_argument);
+  EXPECT_THROW(walker.begin_stride(State(-0.25, 0.25, 1, 0.5), 1.0, 4.0), std::invalid_argument);
+  EXPECT_THROW(walker.advance(0.1), std::logic_error);  // nothing begun
+  walker.begin_stride(State(-0.25, 0.25, 1.17, 0.56));
+  EXPECT_THROW(walker.advance(0.1, NAN), std::invalid_argument);
+  SimulationOptions o;
+  o.rtol = 0;
+  EXPECT_THROW(Walker(model, o), std::invalid_argument);
+  o = SimulationOptions{};
+  o.mu = -1;
+  EXPECT_THROW(Walker(model, o), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace wheelgait
