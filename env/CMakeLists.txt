@@ -1,5 +1,9 @@
 # The model and RL environment library: no I/O, no protobuf.
 file(GLOB WHEELGAIT_ENV_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cc)
+# Development aid: leave out sources matching a regex (e.g. work in progress elsewhere).
+if(WHEELGAIT_EXCLUDE_SOURCES)
+  list(FILTER WHEELGAIT_ENV_SOURCES EXCLUDE REGEX "${WHEELGAIT_EXCLUDE_SOURCES}")
+endif()
 add_library(wheelgait_env ${WHEELGAIT_ENV_SOURCES})
 add_library(wheelgait::env ALIAS wheelgait_env)
 target_include_directories(wheelgait_env PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)

@@ -3,6 +3,7 @@
 // sweeps of Figs. 3 and 4.
 #pragma once
 
+#include <Eigen/Core>
 #include <complex>
 #include <cstddef>
 #include <functional>
@@ -10,8 +11,6 @@
 #include <string>
 #include <string_view>
 #include <vector>
-
-#include <Eigen/Core>
 
 #include "wheelgait/stride.h"
 #include "wheelgait/thread_pool.h"
@@ -34,11 +33,11 @@ State paper_start_post_impact(const Model& model, double dtheta_minus);
 
 /// The result of n applications of the return map.
 struct MapResult {
-  bool ok = false;     ///< every stride ended in a valid impact (StrideResult::walking())
+  bool ok = false;        ///< every stride ended in a valid impact (StrideResult::walking())
   int failed_stride = 0;  ///< 1-based index of the stride that failed; 0 when ok
-  Outcome outcome = Outcome::kImpact;  ///< outcome of the failed stride, kImpact when ok
+  Outcome outcome = Outcome::kImpact;     ///< outcome of the failed stride, kImpact when ok
   SectionState x = SectionState::Zero();  ///< P^n(x0) when ok
-  std::vector<StrideResult> strides;       ///< every stride simulated, in order
+  std::vector<StrideResult> strides;      ///< every stride simulated, in order
 };
 
 /// The post-impact return map P (the Poincaré map f of Eq. 18 on the section after impact), for
@@ -81,6 +80,9 @@ struct NewtonOptions {
   /// For the T_set solve: the largest ∞-norm of P^n(x*) - x* on the full section for the orbit
   /// to count as periodic (it is not when a stride lands before T_set, an early contact).
   double periodic_tolerance = 1e-8;
+  /// Strides of P applied to the guess before Newton starts, to approach an attracting orbit as a
+  /// rollout does (Fig. 7 settles on its period-2 gait within about 50 strides).
+  int settle_strides = 0;
   /// Throws std::invalid_argument naming the offending value.
   void validate() const;
 };
@@ -100,8 +102,8 @@ std::string_view to_string(NewtonStatus status);
 /// What the solver did.
 struct NewtonReport {
   NewtonStatus status = NewtonStatus::kMaxIterations;
-  int iterations = 0;   ///< Newton steps taken
-  double residual = 0;  ///< ∞-norm of the final residual
+  int iterations = 0;                    ///< Newton steps taken
+  double residual = 0;                   ///< ∞-norm of the final residual
   std::vector<double> residual_history;  ///< ∞-norm of the residual at each iterate
   std::string message;  ///< a sentence on why it stopped (the failing outcome, the value)
   bool converged() const { return status == NewtonStatus::kConverged; }
@@ -110,12 +112,14 @@ struct NewtonReport {
 /// A period-n orbit of P (a fixed point for n = 1).
 struct Orbit {
   NewtonReport report;
-  int period = 1;          ///< n
-  double T_set = 0;        ///< [s]
+  int period = 1;    ///< n
+  double T_set = 0;  ///< [s]
   /// Stance-leg rate just before the n-th landing [rad/s]: θ̇⁻ of Eq. (20) in the T_set solve.
   double dtheta_minus = 0;
-  std::vector<State> states;    ///< post-impact states x*, P(x*), ..., P^(n-1)(x*)
-  std::vector<double> periods;  ///< stride times from each state [s]
+  /// Post-impact states x*, P(x*), ..., P^(n-1)(x*); when the strides from the last iterate
+  /// failed, only that iterate (and `periods`, `early_contact` are empty).
+  std::vector<State> states;
+  std::vector<double> periods;      ///< stride times from each state [s]
   std::vector<bool> early_contact;  ///< whether each stride landed before T_set
   bool converged() const { return report.converged(); }
 };
@@ -131,14 +135,14 @@ Orbit find_orbit(const ReturnMap& map, const SectionState& guess, double T_set, 
 /// itself after n strides: g(T_set) = θ̇⁻_n(T_set) - θ̇⁻ = 0 (Table II's search), by damped scalar
 /// Newton from `T_set_guess`. The orbit starts at the impact of that Eq. (20) state; convergence
 /// also requires P^n(x*) = x* on the whole section within NewtonOptions::periodic_tolerance.
-Orbit find_orbit_tset(const ReturnMap& map, double dtheta_minus, double T_set_guess,
-                      int period = 1, const NewtonOptions& options = {});
+Orbit find_orbit_tset(const ReturnMap& map, double dtheta_minus, double T_set_guess, int period = 1,
+                      const NewtonOptions& options = {});
 
 /// The multipliers of an orbit.
 struct Multipliers {
   Eigen::Matrix3d jacobian = Eigen::Matrix3d::Zero();  ///< J = DP^n at x* (Eq. 18), by central
                                                        ///< differences
-  std::vector<std::complex<double>> eigenvalues;  ///< of J, by decreasing modulus
+  std::vector<std::complex<double>> eigenvalues;       ///< of J, by decreasing modulus
   /// The paper's J_θ̇1 of Eq. (19) for the orbit: dθ̇⁻_n / dθ̇⁻ of ReturnMap::paper_map at fixed
   /// T_set, by central differences at the orbit's θ̇⁻. Defined only when every stride of the
   /// orbit completes the control (no early contact), where J has rank one and this is its only

@@ -3,6 +3,7 @@
 // a control tick at a time (the action is a residual hip torque). No I/O, no transport.
 #pragma once
 
+#include <array>
 #include <cstddef>
 #include <cstdint>
 #include <memory>
@@ -141,6 +142,10 @@ struct StepInfo {
   bool out_of_bounds = false;
   int strides = 0;              ///< completed strides (valid impacts) in the episode so far
   double stride_time = 0;       ///< period of the last stride that ended in this step [s], else 0
+  /// Post-impact state [θ1, θ2, θ̇1, θ̇2] of the last stride that ended in a valid impact in this
+  /// step (in tick mode the observation is the state at the end of the tick, later); zeros when
+  /// none did.
+  std::array<double, 4> post_impact{};
   /// Minimum Fz [N] of the stride(s) this step touched, each since its own start (the walker
   /// tracks extremes per stride): stride mode: over the stride; tick mode: the current stride's
   /// minimum so far (and of any stride that ended in the tick). +inf when nothing was sampled.

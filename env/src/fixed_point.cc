@@ -1,14 +1,13 @@
-#include "wheelgait/analysis.h"
-
+// Periodic orbits of the return map by damped Newton steps, and their multipliers (Eqs. 18-19).
 #include <Eigen/Eigenvalues>
 #include <Eigen/LU>
 #include <algorithm>
-#include <atomic>
 #include <cmath>
 #include <limits>
-#include <mutex>
 #include <sstream>
 #include <stdexcept>
+
+#include "wheelgait/analysis.h"
 
 namespace wheelgait {
 namespace {
@@ -34,101 +33,9 @@ void check_period(int n) {
 
 std::string describe_failure(const MapResult& r, const char* where) {
   std::ostringstream msg;
-  msg << "stride " << r.failed_stride << " " << where << " ended in "
-      << to_string(r.outcome);
+  msg << "stride " << r.failed_stride << " " << where << " ended in " << to_string(r.outcome);
   return msg.str();
 }
-
-}  // namespace
-
-SectionState to_section(const State& post) { return SectionState(post[0], post[2], post[3]); }
-
-State from_section(const SectionState& x) { return State(x[0], -x[0], x[1], x[2]); }
-
-State paper_start_post_impact(const Model& model, double dtheta_minus) {
-  if (!std::isfinite(dtheta_minus)) throw bad("dtheta_minus", dtheta_minus, "must be finite");
-  const ImpactResult impact =
-      apply_impact(model, paper_initial_state(model.parameters(), dtheta_minus));
-  if (!impact.rear_leg_takes_off)
-    throw bad("dtheta_minus", dtheta_minus,
-              "the Eq. (20) impact leaves the rear leg on the ground");
-  return impact.post;
-}
-
-// ---------------------------------------------------------------------------------------------
-// Return map
-
-ReturnMap::ReturnMap(const Model& model, const SimulationOptions& options)
-    : model_(model), options_(options) {
-  options_.validate();
-}
-
-StrideResult ReturnMap::stride(const State& post, double T_set) const {
-  check_T_set(T_set);
-  Walker walker(model_, options_);
-  walker.begin_stride(post, T_set, model_.parameters().alpha);
-  walker.advance(kInf);
-  return walker.result();
-}
-
-MapResult ReturnMap::apply(const SectionState& x0, double T_set, int n) const {
-  check_period(n);
-  check_T_set(T_set);
-  if (!x0.allFinite()) throw std::invalid_argument("section state must be finite");
-  MapResult r;
-  State post = from_section(x0);
-  for (int k = 1; k <= n; ++k) {
-    r.strides.push_back(stride(post, T_set));
-    const StrideResult& s = r.strides.back();
-    if (!s.walking()) {
-      r.failed_stride = k;
-      r.outcome = s.outcome;
-      return r;
-    }
-    post = s.post;
-  }
-  r.ok = true;
-  r.x = to_section(post);
-  return r;
-}
-
-std::optional<double> ReturnMap::paper_map(double dtheta_minus, double T_set, int n,
-                                           std::vector<StrideResult>* strides) const {
-  check_period(n);
-  check_T_set(T_set);
-  const MapResult r = apply(to_section(paper_start_post_impact(model_, dtheta_minus)), T_set, n);
-  if (strides) *strides = r.strides;
-  if (!r.ok) return std::nullopt;
-  return r.strides.back().end[2];  // θ̇1 just before the n-th landing
-}
-
-// ---------------------------------------------------------------------------------------------
-// Newton
-
-void NewtonOptions::validate() const {
-  if (!(tolerance > 0)) throw bad("tolerance", tolerance, "must be > 0");
-  if (!(fd_step > 0 && std::isfinite(fd_step))) throw bad("fd_step", fd_step, "must be > 0");
-  if (max_iterations < 1) throw bad("max_iterations", max_iterations, "must be >= 1");
-  if (!(max_step > 0)) throw bad("max_step", max_step, "must be > 0");
-  if (max_halvings < 0) throw bad("max_halvings", max_halvings, "must be >= 0");
-  if (!(periodic_tolerance > 0))
-    throw bad("periodic_tolerance", periodic_tolerance, "must be > 0");
-}
-
-std::string_view to_string(NewtonStatus status) {
-  switch (status) {
-    case NewtonStatus::kConverged: return "converged";
-    case NewtonStatus::kMapFailed: return "map_failed";
-    case NewtonStatus::kJacobianFailed: return "jacobian_failed";
-    case NewtonStatus::kSingularJacobian: return "singular_jacobian";
-    case NewtonStatus::kNoDecrease: return "no_decrease";
-    case NewtonStatus::kMaxIterations: return "max_iterations";
-    case NewtonStatus::kNotPeriodic: return "not_periodic";
-  }
-  return "unknown";
-}
-
-namespace {
 
 // Fills the orbit's states, stride times and early-contact flags from the strides of P^n(x*).
 void record_orbit(const SectionState& x, const MapResult& r, Orbit* orbit) {
@@ -164,6 +71,36 @@ bool map_jacobian(const ReturnMap& map, const SectionState& x, double T_set, int
 
 }  // namespace
 
+void NewtonOptions::validate() const {
+  if (!(tolerance > 0)) throw bad("tolerance", tolerance, "must be > 0");
+  if (!(fd_step > 0 && std::isfinite(fd_step))) throw bad("fd_step", fd_step, "must be > 0");
+  if (max_iterations < 1) throw bad("max_iterations", max_iterations, "must be >= 1");
+  if (!(max_step > 0)) throw bad("max_step", max_step, "must be > 0");
+  if (max_halvings < 0) throw bad("max_halvings", max_halvings, "must be >= 0");
+  if (settle_strides < 0) throw bad("settle_strides", settle_strides, "must be >= 0");
+  if (!(periodic_tolerance > 0)) throw bad("periodic_tolerance", periodic_tolerance, "must be > 0");
+}
+
+std::string_view to_string(NewtonStatus status) {
+  switch (status) {
+    case NewtonStatus::kConverged:
+      return "converged";
+    case NewtonStatus::kMapFailed:
+      return "map_failed";
+    case NewtonStatus::kJacobianFailed:
+      return "jacobian_failed";
+    case NewtonStatus::kSingularJacobian:
+      return "singular_jacobian";
+    case NewtonStatus::kNoDecrease:
+      return "no_decrease";
+    case NewtonStatus::kMaxIterations:
+      return "max_iterations";
+    case NewtonStatus::kNotPeriodic:
+      return "not_periodic";
+  }
+  return "unknown";
+}
+
 Orbit find_orbit(const ReturnMap& map, const SectionState& guess, double T_set, int period,
                  const NewtonOptions& options) {
   check_period(period);
@@ -176,6 +113,17 @@ Orbit find_orbit(const ReturnMap& map, const SectionState& guess, double T_set, 
   NewtonReport& rep = orbit.report;
 
   SectionState x = guess;
+  if (options.settle_strides > 0) {
+    const MapResult settle = map.apply(x, T_set, options.settle_strides);
+    if (!settle.ok) {
+      rep.status = NewtonStatus::kMapFailed;
+      rep.residual = kInf;
+      rep.message = describe_failure(settle, "of the settling strides");
+      orbit.states = {from_section(x)};
+      return orbit;
+    }
+    x = settle.x;
+  }
   MapResult r = map.apply(x, T_set, period);
   if (!r.ok) {
     rep.status = NewtonStatus::kMapFailed;
@@ -350,9 +298,15 @@ Orbit find_orbit_tset(const ReturnMap& map, double dtheta_minus, double T_set_gu
   return orbit;
 }
 
-// ---------------------------------------------------------------------------------------------
-// Multipliers
-
+// On the paper's J_θ̇1 = 1.43484 (Sec. V-B) for the Table II gait (SPEC.md, vector 4). We get
+// 3.8439 for J_θ̇1 of Eq. (19), dθ̇⁻'/dθ̇⁻ at T_set* = 1.1284205476, and the same number as the only
+// nonzero eigenvalue of the 3-D Jacobian J of Eq. (18): the other two are ~1e-9, because with the
+// control completed every landing is an Eq. (20) state, so P factors through the scalar θ̇⁻ and J
+// has rank one (its nonzero eigenvalue is then exactly J_θ̇1). 3.84 is what a rollout shows: from
+// Table II's T_set = 1.12842 the deviation of θ̇⁻ grows ×4.8, ×4.1, ×3.9, ×3.85 a stride until
+// the fall of stride 10 (SPEC.md, vector 3), not ×1.43. No single partial derivative at the fixed
+// point gives 1.43 either (∂θ̇1⁺'/∂θ̇1⁺ = 4.05 with θ̇2⁺ held; with only the stance rate of Eq. (20)
+// perturbed, 4.27), so the paper's number does not reproduce; both values call the gait unstable.
 Multipliers orbit_multipliers(const ReturnMap& map, const Orbit& orbit, double fd_step) {
   if (!orbit.converged() || orbit.states.empty())
     throw std::invalid_argument("orbit_multipliers: the orbit did not converge");
@@ -375,8 +329,8 @@ Multipliers orbit_multipliers(const ReturnMap& map, const Orbit& orbit, double f
 
   // Eq. (19): defined when every stride completes the control, so that each landing is an
   // Eq. (20) state and θ̇⁻ is the whole state.
-  const bool completes =
-      std::none_of(orbit.early_contact.begin(), orbit.early_contact.end(), [](bool e) { return e; });
+  const bool completes = std::none_of(orbit.early_contact.begin(), orbit.early_contact.end(),
+                                      [](bool e) { return e; });
   if (completes) {
     std::vector<StrideResult> sp, sm;
     const double v = orbit.dtheta_minus;
@@ -389,73 +343,6 @@ Multipliers orbit_multipliers(const ReturnMap& map, const Orbit& orbit, double f
     if (vp && vm && !early(sp) && !early(sm)) m.multiplier_1d = (*vp - *vm) / (2 * fd_step);
   }
   return m;
-}
-
-// ---------------------------------------------------------------------------------------------
-// Sweeps
-
-double SweepAxis::value(int i) const {
-  if (n <= 1) return min;
-  return min + (max - min) * static_cast<double>(i) / static_cast<double>(n - 1);
-}
-
-void SweepGrid::validate() const {
-  const auto check = [](const SweepAxis& a, const char* name_min, const char* name_n) {
-    if (!std::isfinite(a.min) || !std::isfinite(a.max)) throw bad(name_min, a.min, "must be finite");
-    if (a.n < 1) throw bad(name_n, a.n, "must be >= 1");
-  };
-  check(dtheta1_first, "dtheta1_first.min", "dtheta1_first.n");
-  check(T_set, "T_set.min", "T_set.n");
-  for (int j = 0; j < T_set.n; ++j)
-    if (!(T_set.value(j) > 0)) throw bad("T_set", T_set.value(j), "grid values must be > 0");
-}
-
-std::vector<SweepPoint> sweep_first_return(
-    const ReturnMap& map, const SweepGrid& grid, ThreadPool& pool,
-    const std::function<void(std::size_t, std::size_t)>& progress) {
-  grid.validate();
-  // θ̇1⁺ per unit θ̇⁻ of the Eq. (20) impact (linear in the rates at fixed angles).
-  const double gain = paper_start_post_impact(map.model(), 1.0)[2];
-  if (!(std::abs(gain) > 1e-12)) throw std::invalid_argument("the Eq. (20) impact gain is zero");
-  const std::size_t n_v = grid.dtheta1_first.n, n_t = grid.T_set.n, total = n_v * n_t;
-  std::vector<SweepPoint> points(total);
-
-  // Dynamic scheduling: each pool thread takes the next index; results go to their own slot, so
-  // the output does not depend on which thread computed what.
-  std::atomic<std::size_t> next{0};
-  std::mutex progress_mutex;
-  std::size_t done = 0;
-  const int threads = pool.threads();
-  pool.parallel_for(static_cast<std::size_t>(threads), [&](std::size_t, std::size_t) {
-    for (std::size_t k; (k = next.fetch_add(1)) < total;) {
-      SweepPoint& p = points[k];
-      p.dtheta1_first = grid.dtheta1_first.value(static_cast<int>(k / n_t));
-      p.T_set = grid.T_set.value(static_cast<int>(k % n_t));
-      p.dtheta1_second = p.difference = kNaN;
-      State post;
-      try {
-        post = paper_start_post_impact(map.model(), p.dtheta1_first / gain);
-      } catch (const std::invalid_argument&) {
-        p.outcome = Outcome::kScuff;  // the Eq. (20) impact itself cannot take off
-      }
-      if (p.outcome != Outcome::kScuff) {
-        const StrideResult s = map.stride(post, p.T_set);
-        p.outcome = s.outcome;
-        p.early_contact = s.diagnostics.early_contact;
-        p.period = s.diagnostics.period;
-        p.fz_min = s.diagnostics.fz_min;
-        if (s.walking()) {
-          p.dtheta1_second = s.post[2];
-          p.difference = s.post[2] - post[2];
-        }
-      }
-      if (progress) {
-        const std::lock_guard<std::mutex> lock(progress_mutex);
-        progress(++done, total);
-      }
-    }
-  });
-  return points;
 }
 
 }  // namespace wheelgait

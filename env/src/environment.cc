@@ -1,0 +1,465 @@
+#include "wheelgait/environment.h"
+
+#include <cmath>
+#include <limits>
+#include <sstream>
+#include <stdexcept>
+
+#include "env_internal.h"
+#include "wheelgait/impact.h"
+
+namespace wheelgait {
+namespace {
+
+using env_detail::EnvData;
+
+constexpr double kPi = 3.14159265358979323846;
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+std::invalid_argument bad(const std::string& name, double value, const char* rule) {
+  std::ostringstream msg;
+  msg.precision(17);
+  msg << "invalid " << name << " = " << value << ": " << rule;
+  return std::invalid_argument(msg.str());
+}
+
+void require(bool ok, const std::string& name, double value, const char* rule) {
+  if (!ok) throw bad(name, value, rule);
+}
+
+void require_finite(const std::string& name, double value) {
+  require(std::isfinite(value), name, value, "must be finite");
+}
+
+void require_range(const std::string& name, const Range& r) {
+  require_finite(name + ".low", r.low);
+  require_finite(name + ".high", r.high);
+  require(r.low <= r.high, name + ".low", r.low, "must be <= high");
+}
+
+Spec make_observation_spec(const EnvConfig& c) {
+  Spec s;
+  const double theta2_high = c.params.gait == Gait::kWheel ? 3 * kPi : kPi;
+  s.names = {"theta1", "theta2", "dtheta1", "dtheta2"};
+  s.low = {-kPi, -kPi, -c.max_rate, -c.max_rate};
+  s.high = {kPi, theta2_high, c.max_rate, c.max_rate};
+  if (c.mode == ActionMode::kTick) {
+    s.names.push_back("time_since_impact");
+    s.low.push_back(0);
+    s.high.push_back(c.sim.t_max);
+  }
+  return s;
+}
+
+Spec make_action_spec(const EnvConfig& c) {
+  Spec s;
+  if (c.mode == ActionMode::kTick) {
+    s.names = {"u_residual"};
+    s.low = {-c.u_max};
+    s.high = {c.u_max};
+  } else {
+    s.names = {"T_set"};
+    s.low = {c.T_set_bounds.low};
+    s.high = {c.T_set_bounds.high};
+    if (c.stride_action_alpha) {
+      s.names.push_back("alpha");
+      s.low.push_back(c.alpha_bounds.low);
+      s.high.push_back(c.alpha_bounds.high);
+    }
+  }
+  return s;
+}
+
+double hip_position(const Walker& w, double stance_x, const State& s) {
+  return stance_x + w.model().r() * std::sin(s[0]);
+}
+
+}  // namespace
+
+std::string_view to_string(ActionMode mode) {
+  return mode == ActionMode::kStride ? "stride" : "tick";
+}
+
+ActionMode parse_action_mode(std::string_view name) {
+  if (name == "stride") return ActionMode::kStride;
+  if (name == "tick") return ActionMode::kTick;
+  throw std::invalid_argument("unknown action mode '" + std::string(name) +
+                              "' (expected stride|tick)");
+}
+
+// The env's tolerance: see the report in the benchmark and the tick-vs-stride test. At 1e-10 a
+// tick of 0.01 s takes about one DOPRI5 step; the agreement of tick and stride mode over ten
+// strides of the unstable Table II gait (deviation ×3.8 a stride) needs the tight tolerance.
+SimulationOptions default_env_simulation_options() {
+  SimulationOptions o;
+  o.rtol = 1e-10;
+  o.atol = 1e-10;
+  o.record_interval = 0;
+  return o;
+}
+
+void EnvConfig::validate() const {
+  params.validate();
+  sim.validate();
+  require(sim.record_interval == 0, "sim.record_interval", sim.record_interval,
+          "must be 0 in an environment");
+  require_range("T_set_bounds", T_set_bounds);
+  require(T_set_bounds.low > 0, "T_set_bounds.low", T_set_bounds.low, "must be > 0");
+  require_range("alpha_bounds", alpha_bounds);
+  require(alpha_bounds.low > 0, "alpha_bounds.low", alpha_bounds.low, "must be > 0");
+  require(alpha_bounds.high < kPi, "alpha_bounds.high", alpha_bounds.high, "must be < pi");
+  require(std::isfinite(dt) && dt >= 1e-4 && dt <= 0.1, "dt", dt, "must be in [1e-4, 0.1]");
+  require(std::isfinite(u_max) && u_max > 0, "u_max", u_max, "must be finite and > 0");
+  require_finite("dtheta_minus", dtheta_minus);
+  require(std::isfinite(start_noise.dtheta_minus) && start_noise.dtheta_minus >= 0,
+          "start_noise.dtheta_minus", start_noise.dtheta_minus, "must be finite and >= 0");
+  require(std::isfinite(start_noise.dtheta) && start_noise.dtheta >= 0, "start_noise.dtheta",
+          start_noise.dtheta, "must be finite and >= 0");
+  require(max_strides >= 0, "max_strides", max_strides, "must be >= 0");
+  require(std::isfinite(max_seconds) && max_seconds >= 0, "max_seconds", max_seconds,
+          "must be finite and >= 0");
+  require(std::isfinite(max_rate) && max_rate > 0, "max_rate", max_rate,
+          "must be finite and > 0");
+  require_finite("reward.survival", reward.survival);
+  require_finite("reward.velocity_change", reward.velocity_change);
+  require_finite("reward.progress", reward.progress);
+  require_finite("reward.torque", reward.torque);
+  require_finite("reward.stride", reward.stride);
+  require_finite("reward.failure", reward.failure);
+  const std::pair<const char*, const std::optional<Range>*> ranges[] = {
+      {"randomization.phi", &randomization.phi}, {"randomization.m_H", &randomization.m_H},
+      {"randomization.m_L", &randomization.m_L}, {"randomization.a", &randomization.a},
+      {"randomization.b", &randomization.b}};
+  for (const auto& [name, range] : ranges) {
+    if (!range->has_value()) continue;
+    require_range(name, **range);
+  }
+  // The parameters at either end of every range must be valid.
+  for (int end = 0; end < 2; ++end) {
+    Parameters p = params;
+    auto pick = [end](const std::optional<Range>& r, double* v) {
+      if (r) *v = end == 0 ? r->low : r->high;
+    };
+    pick(randomization.phi, &p.phi);
+    pick(randomization.m_H, &p.m_H);
+    pick(randomization.m_L, &p.m_L);
+    pick(randomization.a, &p.a);
+    pick(randomization.b, &p.b);
+    try {
+      p.validate();
+    } catch (const std::invalid_argument& e) {
+      throw std::invalid_argument(std::string("randomization range ") +
+                                  (end == 0 ? "low" : "high") + " end: " + e.what());
+    }
+  }
+}
+
+bool Spec::contains(const double* x) const {
+  for (std::size_t i = 0; i < size(); ++i) {
+    if (!(x[i] >= low[i] && x[i] <= high[i])) return false;  // NaN fails too
+  }
+  return true;
+}
+
+bool operator==(const Spec& a, const Spec& b) {
+  return a.names == b.names && a.low == b.low && a.high == b.high;
+}
+
+namespace env_detail {
+
+EnvData::EnvData(const EnvConfig& c)
+    : config((c.validate(), c)),
+      observation_spec(make_observation_spec(c)),
+      action_spec(make_action_spec(c)),
+      config_hash(hash_config(c)),
+      params(c.params),
+      walker(Model(c.params), c.sim) {
+  rng.seed(0);
+}
+
+}  // namespace env_detail
+
+struct Environment::Impl : EnvData {
+  using EnvData::EnvData;
+
+  void write_observation(const State& s, double time_since_impact) {
+    for (int i = 0; i < 4; ++i) obs[i] = s[i];
+    obs[4] = time_since_impact;
+  }
+  void step_stride(const double* action, double* reward);
+  void step_tick(double u, double* reward);
+  void finish_step(double* reward);
+};
+
+// Stride mode: one whole stride under the baseline controller with T_set (and α) from the action.
+void Environment::Impl::step_stride(const double* action, double* reward) {
+  const double T_set = action[0];
+  const double alpha = config.stride_action_alpha ? action[1] : params.alpha;
+  const double dtheta1_before = post[2];
+  walker.begin_stride(post, T_set, alpha, stance_x);
+  walker.advance(kInf);
+  const StrideResult& r = walker.result();
+  const StrideDiagnostics& g = r.diagnostics;
+  info.stride_ended = true;
+  info.outcome = r.outcome;
+  info.early_contact = g.early_contact;
+  info.stride_time = g.period;
+  info.fz_min = g.fz_min;
+  info.hip_work = g.hip_work;
+  time += g.period;
+  if (r.walking()) {
+    ++info.strides;
+    post = r.post;
+    for (int i = 0; i < 4; ++i) info.post_impact[i] = post[i];
+    stance_x += g.step_length;
+    write_observation(post, 0);
+    hip_x = hip_position(walker, stance_x, post);
+    *reward = config.reward.survival -
+              config.reward.velocity_change * std::abs(post[2] - dtheta1_before);
+  } else {
+    info.terminated = true;
+    write_observation(r.end, g.period);
+    hip_x = hip_position(walker, stance_x, r.end);
+    *reward = -config.reward.failure;
+  }
+}
+
+// Tick mode: dt seconds with the residual held; an impact inside the tick starts the next stride
+// (baseline T_set and α from the config) and the rest of the tick runs in the new stance.
+void Environment::Impl::step_tick(double u, double* reward) {
+  const double x_start = hip_x;
+  double remaining = config.dt;
+  double work = -walker.hip_work();
+  double fz_min = kInf;
+  int completed = 0;
+  bool failed = false;
+  while (true) {
+    const double t0 = walker.phase_time();
+    if (!walker.advance(remaining, u)) {
+      work += walker.hip_work();
+      fz_min = std::min(fz_min, walker.result().diagnostics.fz_min);
+      write_observation(walker.state(), walker.phase_time());
+      hip_x = hip_position(walker, walker.stance_x(), walker.state());
+      break;
+    }
+    const StrideResult& r = walker.result();
+    const StrideDiagnostics& g = r.diagnostics;
+    work += g.hip_work;
+    fz_min = std::min(fz_min, g.fz_min);
+    info.stride_ended = true;
+    info.outcome = r.outcome;
+    info.early_contact = info.early_contact || g.early_contact;
+    info.stride_time = g.period;
+    remaining -= g.period - t0;
+    if (!r.walking()) {
+      failed = true;
+      write_observation(r.end, g.period);
+      hip_x = hip_position(walker, walker.stance_x(), r.end);
+      break;
+    }
+    ++completed;
+    ++info.strides;
+    const State next = r.post;
+    for (int i = 0; i < 4; ++i) info.post_impact[i] = next[i];
+    walker.begin_stride(next, params.T_set, params.alpha, walker.stance_x() + g.step_length);
+    if (!(remaining > 0)) {
+      write_observation(next, 0);
+      hip_x = hip_position(walker, walker.stance_x(), next);
+      break;
+    }
+  }
+  ++ticks;
+  time = failed ? time + (config.dt - remaining) : static_cast<double>(ticks) * config.dt;
+  info.fz_min = fz_min;
+  info.hip_work = work;
+  info.terminated = failed;
+  const RewardWeights& w = config.reward;
+  *reward = w.progress * (hip_x - x_start) - w.torque * u * u * config.dt + w.stride * completed -
+            (failed ? w.failure : 0.0);
+}
+
+void Environment::Impl::finish_step(double* reward) {
+  info.distance = hip_x - hip_x0;
+  info.time = time;
+  if (!info.terminated && !observation_spec.contains(obs.data())) {
+    info.terminated = true;
+    info.out_of_bounds = true;
+  }
+  if (info.terminated) {
+    if (info.out_of_bounds && info.outcome == Outcome::kImpact) *reward -= config.reward.failure;
+  } else {
+    const bool strides_done = config.max_strides > 0 && info.strides >= config.max_strides;
+    const bool time_done = config.max_seconds > 0 && time >= config.max_seconds * (1 - 1e-12);
+    info.truncated = strides_done || time_done;
+  }
+  running = !info.episode_over();
+}
+
+Environment::Environment(const EnvConfig& config) : impl_(std::make_unique<Impl>(config)) {}
+Environment::Environment(const Environment& o) : impl_(std::make_unique<Impl>(*o.impl_)) {}
+Environment& Environment::operator=(const Environment& o) {
+  if (this != &o) impl_ = std::make_unique<Impl>(*o.impl_);
+  return *this;
+}
+Environment::Environment(Environment&&) noexcept = default;
+Environment& Environment::operator=(Environment&&) noexcept = default;
+Environment::~Environment() = default;
+
+const EnvConfig& Environment::config() const { return impl_->config; }
+const Spec& Environment::observation_spec() const { return impl_->observation_spec; }
+const Spec& Environment::action_spec() const { return impl_->action_spec; }
+bool Environment::running() const { return impl_->running; }
+bool Environment::has_episode() const { return impl_->has_episode; }
+const StepInfo& Environment::last_info() const { return impl_->info; }
+const Parameters& Environment::episode_parameters() const { return impl_->params; }
+std::uint64_t Environment::config_hash() const { return impl_->config_hash; }
+
+void Environment::observation(double* out) const {
+  for (std::size_t i = 0; i < impl_->observation_spec.size(); ++i) out[i] = impl_->obs[i];
+}
+
+std::vector<double> Environment::observation() const {
+  std::vector<double> out(impl_->observation_spec.size());
+  observation(out.data());
+  return out;
+}
+
+void Environment::validate_reset_options(const ResetOptions& o) const {
+  if (o.dtheta_minus && o.post_impact)
+    throw std::invalid_argument("invalid reset options: set dtheta_minus or post_impact, not both");
+  if (o.dtheta_minus) require_finite("reset dtheta_minus", *o.dtheta_minus);
+  if (o.post_impact) {
+    for (int i = 0; i < 4; ++i)
+      require_finite("reset post_impact[" + std::to_string(i) + "]", (*o.post_impact)[i]);
+  }
+}
+
+std::vector<double> Environment::reset(std::optional<std::uint64_t> seed,
+                                       const ResetOptions& options) {
+  std::vector<double> out(impl_->observation_spec.size());
+  reset_into(seed, options, out.data(), nullptr);
+  return out;
+}
+
+void Environment::reset_into(std::optional<std::uint64_t> seed, const ResetOptions& options,
+                             double* observation, StepInfo* info) {
+  validate_reset_options(options);
+  Impl& d = *impl_;
+  if (seed) d.rng.seed(*seed);
+  const EnvConfig& c = d.config;
+  Parameters p = c.params;
+  auto draw = [&d](const std::optional<Range>& r, double* v) {
+    if (r) *v = d.rng.uniform(r->low, r->high);
+  };
+  draw(c.randomization.phi, &p.phi);
+  draw(c.randomization.m_H, &p.m_H);
+  draw(c.randomization.m_L, &p.m_L);
+  draw(c.randomization.a, &p.a);
+  draw(c.randomization.b, &p.b);
+  const Model model(p);  // valid: validate() checked both ends of every range
+  State post;
+  if (options.post_impact) {
+    post = *options.post_impact;
+  } else {
+    double dtheta_minus = options.dtheta_minus.value_or(c.dtheta_minus);
+    if (c.start_noise.dtheta_minus > 0)
+      dtheta_minus += d.rng.uniform(-c.start_noise.dtheta_minus, c.start_noise.dtheta_minus);
+    State pre = paper_initial_state(p, dtheta_minus);
+    if (c.start_noise.dtheta > 0) {
+      pre[2] += d.rng.uniform(-c.start_noise.dtheta, c.start_noise.dtheta);
+      pre[3] += d.rng.uniform(-c.start_noise.dtheta, c.start_noise.dtheta);
+    }
+    post = apply_impact(model, pre).post;  // Eq. (20) then Eq. (9)
+  }
+  const bool same_model = p.phi == d.params.phi && p.m_H == d.params.m_H &&
+                          p.m_L == d.params.m_L && p.a == d.params.a && p.b == d.params.b;
+  if (!same_model) d.walker = Walker(model, c.sim);
+  d.params = p;
+  d.has_episode = true;
+  d.running = true;
+  d.post = post;
+  d.stance_x = 0;
+  d.ticks = 0;
+  d.time = 0;
+  d.info = StepInfo{};
+  d.info.fz_min = kInf;
+  if (c.mode == ActionMode::kTick) d.walker.begin_stride(post, p.T_set, p.alpha, 0.0);
+  d.write_observation(post, 0);
+  d.hip_x0 = d.hip_x = hip_position(d.walker, 0.0, post);
+  if (!d.observation_spec.contains(d.obs.data())) {
+    d.info.terminated = true;  // a start outside the declared bounds
+    d.info.out_of_bounds = true;
+    d.running = false;
+  }
+  this->observation(observation);
+  if (info) *info = d.info;
+}
+
+void Environment::validate_action(const double* action, std::size_t size) const {
+  const Spec& s = impl_->action_spec;
+  if (size != s.size()) {
+    throw std::invalid_argument("invalid action size " + std::to_string(size) + ": expected " +
+                                std::to_string(s.size()));
+  }
+  for (std::size_t i = 0; i < size; ++i) {
+    if (!(action[i] >= s.low[i] && action[i] <= s.high[i])) {
+      std::ostringstream msg;
+      msg.precision(17);
+      msg << "invalid action " << s.names[i] << " = " << action[i] << ": must be finite and in ["
+          << s.low[i] << ", " << s.high[i] << "]";
+      throw std::invalid_argument(msg.str());
+    }
+  }
+}
+
+StepResult Environment::step(const std::vector<double>& action) {
+  StepResult r;
+  r.observation.resize(impl_->observation_spec.size());
+  step_into(action.data(), action.size(), r.observation.data(), &r.reward, &r.info);
+  r.terminated = r.info.terminated;
+  r.truncated = r.info.truncated;
+  return r;
+}
+
+void Environment::step_into(const double* action, std::size_t size, double* observation,
+                            double* reward, StepInfo* info) {
+  validate_action(action, size);
+  step_unchecked(action, observation, reward, info);
+}
+
+void Environment::step_unchecked(const double* action, double* observation, double* reward,
+                                 StepInfo* info) {
+  Impl& d = *impl_;
+  if (!d.running) {
+    throw std::logic_error(d.has_episode ? "Environment::step: the episode is over; reset first"
+                                         : "Environment::step: call reset() first");
+  }
+  const int strides = d.info.strides;
+  d.info = StepInfo{};
+  d.info.strides = strides;
+  double r = 0;
+  if (d.config.mode == ActionMode::kStride) {
+    d.step_stride(action, &r);
+  } else {
+    d.step_tick(action[0], &r);
+  }
+  d.finish_step(&r);
+  if (observation) this->observation(observation);
+  if (reward) *reward = r;
+  if (info) *info = d.info;
+}
+
+std::string Environment::get_state() const { return env_detail::serialize(*impl_); }
+
+void Environment::set_state(std::string_view blob) {
+  Impl restored(*impl_);
+  env_detail::deserialize(blob, &restored);
+  *impl_ = std::move(restored);
+}
+
+std::uint64_t Environment::state_checksum() const {
+  const std::string blob = get_state();
+  return env_detail::fnv1a(blob.data(), blob.size());
+}
+
+}  // namespace wheelgait

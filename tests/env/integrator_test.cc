@@ -1,0 +1,76 @@
+// Tests of the DOPRI5 stepper (integrator.h): accuracy against exact solutions, dense output,
+// stopping exactly at a given time, and failure on a non-finite right-hand side.
+#include "wheelgait/integrator.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+namespace wheelgait {
+namespace {
+
+using V2 = Eigen::Vector2d;
+
+TEST(Integrator, HarmonicOscillatorToTolerance) {
+  auto rhs = [](double, const V2& y) { return V2(y[1], -4.0 * y[0]); };  // ω = 2
+  DormandPrince5<2> stepper(1e-10, 1e-10, 1.0);
+  stepper.reset(rhs, 0.0, V2(1, 0));
+  double worst_dense = 0;
+  int steps = 0;
+  while (stepper.t() < 5.0) {
+    ASSERT_TRUE(stepper.step(rhs, 5.0));
+    ++steps;
+    const DenseSegment<2>& seg = stepper.segment();
+    for (double s : {0.25, 0.5, 0.75}) {
+      const double t = seg.t0 + s * seg.h;
+      worst_dense = std::max(worst_dense, std::abs(seg(t)[0] - std::cos(2 * t)));
+    }
+    EXPECT_NEAR(seg(seg.t1())[0], stepper.y()[0], 1e-15);  // continuous at the step end
+  }
+  EXPECT_EQ(stepper.t(), 5.0);  // lands exactly on the end
+  EXPECT_NEAR(stepper.y()[0], std::cos(10.0), 1e-8);
+  EXPECT_NEAR(stepper.y()[1], -2 * std::sin(10.0), 2e-8);
+  EXPECT_LT(worst_dense, 1e-8);
+  EXPECT_GT(steps, 20);
+  EXPECT_LT(steps, 400);
+  EXPECT_GE(stepper.evaluations(), 6 * steps);
+}
+
+TEST(Integrator, StepFromGivesTheFifthOrderSolution) {
+  auto rhs = [](double, const V2& y) { return V2(-y[0], -2 * y[1]); };
+  DormandPrince5<2> stepper(1e-12, 1e-12, 1.0);
+  const V2 y0(1, 1);
+  const V2 y = stepper.step_from(rhs, y0, rhs(0.0, y0), 0.0, 0.01);
+  EXPECT_NEAR(y[0], std::exp(-0.01), 1e-14);
+  EXPECT_NEAR(y[1], std::exp(-0.02), 1e-13);
+}
+
+TEST(Integrator, NonFiniteRightHandSideFails) {
+  auto rhs = [](double t, const V2& y) {
+    return t > 0.5 ? V2(std::nan(""), 0) : V2(y[1], -y[0]);
+  };
+  DormandPrince5<2> stepper(1e-8, 1e-8, 0.1);
+  stepper.reset(rhs, 0.0, V2(1, 0));
+  bool ok = true;
+  for (int i = 0; i < 1000 && ok; ++i) ok = stepper.step(rhs, 2.0);
+  EXPECT_FALSE(ok);
+  EXPECT_LE(stepper.t(), 0.5 + 1e-12);
+  EXPECT_TRUE(stepper.y().allFinite());  // left at its last good point
+}
+
+TEST(Integrator, CopiesContinueBitForBit) {
+  auto rhs = [](double, const V2& y) { return V2(y[1], -std::sin(y[0])); };
+  DormandPrince5<2> a(1e-9, 1e-9, 0.2);
+  a.reset(rhs, 0.0, V2(2.0, 0.0));
+  for (int i = 0; i < 7; ++i) a.step(rhs, 10.0);
+  DormandPrince5<2> b = a;
+  for (int i = 0; i < 20; ++i) {
+    a.step(rhs, 10.0);
+    b.step(rhs, 10.0);
+  }
+  EXPECT_EQ(a.t(), b.t());
+  EXPECT_EQ(a.y(), b.y());
+}
+
+}  // namespace
+}  // namespace wheelgait
