@@ -24,10 +24,13 @@ target_compile_options(wheelgait_warnings INTERFACE -Wall -Wextra -Wpedantic -Ws
 
 add_subdirectory(env)
 # The ZeroMQ server and the clients (protobuf and ZeroMQ are needed from here on only).
-if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/server/CMakeLists.txt)
-  add_subdirectory(proto)
-  add_subdirectory(server)
-  add_subdirectory(clients/cpp)
+option(WHEELGAIT_BUILD_SERVER "Build the ZeroMQ server and clients" ON)
+if(WHEELGAIT_BUILD_SERVER)
+  foreach(dir proto server clients/cpp)
+    if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/CMakeLists.txt)
+      add_subdirectory(${dir})
+    endif()
+  endforeach()
 endif()
 
 if(WHEELGAIT_BUILD_TESTS)

@@ -12,7 +12,7 @@ StanceTerms stance_terms(const Model& model, const State& s) {
   const double m = model.m(), m1 = model.m1(), m2 = model.m2();
   const double s1 = std::sin(theta1), c1 = std::cos(theta1);
   const double s2 = std::sin(theta2), c2 = std::cos(theta2);
-  const double sp = std::sin(p.phi), cp = std::cos(p.phi);
+  const double sp = model.sin_phi(), cp = model.cos_phi();
   const double c12 = c1 * c2 + s1 * s2;  // cos(θ1 - θ2)
   const double s12 = s1 * c2 - c1 * s2;  // sin(θ1 - θ2)
   const double w1 = dtheta1 * dtheta1, w2 = dtheta2 * dtheta2;

@@ -10,6 +10,8 @@ Model::Model(const Parameters& p) : p_(p) {
   m_ = p_.m_H + 2 * p_.m_L;
   m1_ = p_.m_H + p_.m_L;
   m2_ = m1_ * r_ + p_.m_L * p_.a;
+  sin_phi_ = std::sin(p_.phi);
+  cos_phi_ = std::cos(p_.phi);
 }
 
 Mat4 Model::M(const Vec4& q) const {

@@ -150,7 +150,8 @@ Walker::Vec5 Walker::state_at(double t) const {
   return cur(t);
 }
 
-ClosedLoopEval Walker::evaluate_at(double t, const State& s) const {
+ClosedLoopEval Walker::evaluate_at(double t, const State& s) {
+  ++d_.result.diagnostics.rhs_evaluations;
   const bool in_prev = d_.have_prev && t < d_.stepper.segment().t0;
   const double u_residual = in_prev ? d_.prev_residual : d_.residual;
   return ClosedLoop(model_, d_.trajectory, u_residual).evaluate(t, s);
@@ -358,6 +359,7 @@ void Walker::finish(const Event& event) {
     return;
   }
   const DenseSegment<5>& seg = stepper.segment();
+  const long evals0 = stepper.evaluations();
   double t = event.t;
   Vec5 x;
   if (t >= seg.t1()) {
@@ -392,6 +394,7 @@ void Walker::finish(const Event& event) {
   } else {
     x = state_at(t);  // a lift-off located in the previous segment
   }
+  g.rhs_evaluations += stepper.evaluations() - evals0;
   const State s = x.head<4>();
   d_.result.end = s;
   g.period = t;

@@ -76,8 +76,10 @@ struct StartNoise {
   double dtheta = 0;        ///< added to each pre-impact angular velocity independently [rad/s]
 };
 
-/// The environment's default integration options: SimulationOptions with rtol = atol = 1e-10
-/// (see env/src/environment.cc for the measurement behind the choice), record_interval = 0.
+/// The environment's default integration options: SimulationOptions with rtol = atol = 1e-11
+/// (tighter than the core's 1e-10 so that tick and stride mode agree to 1e-7 over ten strides of
+/// the unstable Table II gait; see env/src/environment.cc), record_interval = 0. Loosen
+/// EnvConfig::sim.rtol / atol for speed (a tick of 0.01 s costs ~5 µs at 1e-11, ~1 µs at 1e-6).
 SimulationOptions default_env_simulation_options();
 
 /// Everything an environment is made from. Plain data: copy, edit, validate.

@@ -37,6 +37,8 @@ class Model {
   double m() const { return m_; }
   double m1() const { return m1_; }
   double m2() const { return m2_; }
+  double sin_phi() const { return sin_phi_; }
+  double cos_phi() const { return cos_phi_; }
 
   /// Inertia matrix M(q) of Appendix A [kg, kg·m, kg·m²].
   Mat4 M(const Vec4& q) const;
@@ -61,7 +63,7 @@ class Model {
 
  private:
   Parameters p_;
-  double r_, m_, m1_, m2_;
+  double r_, m_, m1_, m2_, sin_phi_, cos_phi_;
 };
 
 }  // namespace wheelgait

@@ -58,7 +58,7 @@ struct StrideDiagnostics {
   double hip_work = 0;    ///< ∫ u ẏ dt [J]
   double step_length = 0; ///< stance tip advance at the impact [m]
   bool early_contact = false;  ///< the swing tip landed before T_set
-  long rhs_evaluations = 0;
+  long rhs_evaluations = 0;  ///< integration plus event location and extremum refinement
   int steps = 0;  ///< accepted integration steps
 };
 
@@ -142,7 +142,7 @@ class Walker {
   struct Event;
   struct Refined;
   Vec5 state_at(double t) const;
-  ClosedLoopEval evaluate_at(double t, const State& s) const;
+  ClosedLoopEval evaluate_at(double t, const State& s);
   Refined feed(Extremum* x, double t, double f, int which);
   bool sample(double t, const ClosedLoopEval& e, Event* lift_off);
   void record_until(double t_end);
