@@ -26,7 +26,7 @@ add_subdirectory(env)
 # The ZeroMQ server and the clients (protobuf and ZeroMQ are needed from here on only).
 option(WHEELGAIT_BUILD_SERVER "Build the ZeroMQ server and clients" ON)
 if(WHEELGAIT_BUILD_SERVER)
-  foreach(dir proto server clients/cpp)
+  foreach(dir proto server clients/cpp clients/python)
     if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/CMakeLists.txt)
       add_subdirectory(${dir})
     endif()

@@ -6,6 +6,6 @@ rm -rf build
 bash scripts/build.sh
 (cd build && ctest --output-on-failure -j"$(nproc)")
 if compgen -G "clients/python/tests/test_*.py" >/dev/null; then
-  WHEELGAIT_BUILD_DIR="$PWD/build" PYTHONPATH="$PWD/clients/python:$PWD/build/proto/python" \
+  WHEELGAIT_BUILD_DIR="$PWD/build" PYTHONPATH="$PWD/clients/python" \
     /usr/bin/python3 -m pytest -q clients/python/tests
 fi
