@@ -19,8 +19,8 @@ void OptionParser::add_int(const std::string& name, int* target, const std::stri
                         char* end = nullptr;
                         const long n = std::strtol(v.c_str(), &end, 10);
                         if (v.empty() || *end != '\0' || n < 0 || n > 1000000000)
-                          throw UsageError("--" + name + ": expected a non-negative integer, got '" +
-                                           v + "'");
+                          throw UsageError("--" + name +
+                                           ": expected a non-negative integer, got '" + v + "'");
                         *target = static_cast<int>(n);
                       }});
 }

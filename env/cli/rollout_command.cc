@@ -18,8 +18,8 @@ void print_json(int stride, const StrideResult& r, double distance) {
       "\"fz_max\": %.10g, \"t_fz_min\": %.10g, \"u_max\": %.10g, \"fx_fz_max\": %.10g, "
       "\"hip_work\": %.10g, \"step_length\": %.10g, \"distance\": %.10g, "
       "\"early_contact\": %s, \"rhs_evaluations\": %ld, \"steps\": %d}\n",
-      stride, std::string(to_string(r.outcome)).c_str(), g.period, s[0], s[1], s[2], s[3],
-      g.fz_min, g.fz_max, g.t_fz_min, g.u_max, g.fx_fz_max, g.hip_work, g.step_length, distance,
+      stride, std::string(to_string(r.outcome)).c_str(), g.period, s[0], s[1], s[2], s[3], g.fz_min,
+      g.fz_max, g.t_fz_min, g.u_max, g.fx_fz_max, g.hip_work, g.step_length, distance,
       g.early_contact ? "true" : "false", g.rhs_evaluations, g.steps);
 }
 
@@ -30,8 +30,8 @@ void print_row(int stride, const StrideResult& r) {
     std::printf("%6s  %-14s %9s %11s %11s %11s %11s %9s %9s %5s\n", "stride", "outcome", "period",
                 "theta1", "theta2", "dtheta1", "dtheta2", "fz_min", "u_max", "early");
   std::printf("%6d  %-14s %9.6f %11.7f %11.7f %11.7f %11.7f %9.4f %9.4f %5s\n", stride,
-              std::string(to_string(r.outcome)).c_str(), g.period, s[0], s[1], s[2], s[3],
-              g.fz_min, g.u_max, g.early_contact ? "yes" : "no");
+              std::string(to_string(r.outcome)).c_str(), g.period, s[0], s[1], s[2], s[3], g.fz_min,
+              g.u_max, g.early_contact ? "yes" : "no");
 }
 
 }  // namespace
@@ -70,11 +70,13 @@ int rollout(int argc, char** argv) {
   if (has_state) {
     post = State(start[0], start[1], start[2], start[3]);
   } else {
-    const ImpactResult first = apply_impact(model, paper_initial_state(model.parameters(),
-                                                                       dtheta_minus));
+    const ImpactResult first =
+        apply_impact(model, paper_initial_state(model.parameters(), dtheta_minus));
     if (!first.rear_leg_takes_off) {
-      std::fprintf(stderr, "wheelgait rollout: the Eq. (20) impact leaves the rear leg on the "
-                           "ground (dz+ = %g)\n", first.rear_tip_dz);
+      std::fprintf(stderr,
+                   "wheelgait rollout: the Eq. (20) impact leaves the rear leg on the "
+                   "ground (dz+ = %g)\n",
+                   first.rear_tip_dz);
       return 1;
     }
     post = first.post;

@@ -22,8 +22,8 @@ DesiredTrajectory DesiredTrajectory::plan(double y_plus, double dy_plus, double 
   return d;
 }
 
-DesiredTrajectory DesiredTrajectory::from_coefficients(const std::array<double, 6>& a,
-                                                       double y_set, double T_set) {
+DesiredTrajectory DesiredTrajectory::from_coefficients(const std::array<double, 6>& a, double y_set,
+                                                       double T_set) {
   DesiredTrajectory d;
   d.a_ = a;
   d.y_set_ = y_set;

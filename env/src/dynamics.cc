@@ -46,10 +46,10 @@ void constrained_acceleration_full(const Model& model, const Vec4& q, const Vec4
   const Vec4 h = model.h(q, dq);
   const Mat24 J_c = Model::J_c();
   const Vec4 Su_minus_h = Model::S() * u - h;
-  const Mat2 X_c = J_c * M_inv * J_c.transpose();                                 // Eq. (4)
-  *lambda = -X_c.inverse() * J_c * M_inv * Su_minus_h;                            // Eq. (4)
+  const Mat2 X_c = J_c * M_inv * J_c.transpose();                                     // Eq. (4)
+  *lambda = -X_c.inverse() * J_c * M_inv * Su_minus_h;                                // Eq. (4)
   const Mat4 Y_c = Mat4::Identity() - J_c.transpose() * X_c.inverse() * J_c * M_inv;  // Eq. (5)
-  *ddq = M_inv * Y_c * Su_minus_h;                                                // Eq. (5)
+  *ddq = M_inv * Y_c * Su_minus_h;                                                    // Eq. (5)
 }
 
 }  // namespace wheelgait

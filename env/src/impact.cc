@@ -18,7 +18,7 @@ ImpactResult apply_impact(const Model& model, const State& pre) {
   const Mat24 J_I = model.J_I(q);
   const Mat2 X_I = J_I * M_inv * J_I.transpose();
   ImpactResult out;
-  out.impulse = -X_I.inverse() * (J_I * dq_minus);   // Eqs. (6)-(7)
+  out.impulse = -X_I.inverse() * (J_I * dq_minus);                 // Eqs. (6)-(7)
   out.dq_plus = dq_minus + M_inv * J_I.transpose() * out.impulse;  // Eq. (9)
   out.rear_tip_dz = out.dq_plus[1];
   out.rear_leg_takes_off = out.rear_tip_dz >= -kTakeOffTolerance;

@@ -58,14 +58,22 @@ std::invalid_argument bad(const char* name, double value, const char* rule) {
 
 std::string_view to_string(Outcome outcome) {
   switch (outcome) {
-    case Outcome::kImpact: return "impact";
-    case Outcome::kEarlyContact: return "early_contact";
-    case Outcome::kLiftOff: return "lift_off";
-    case Outcome::kFall: return "fall";
-    case Outcome::kScuff: return "scuff";
-    case Outcome::kTimeout: return "timeout";
-    case Outcome::kSlip: return "slip";
-    case Outcome::kNumericalError: return "numerical_error";
+    case Outcome::kImpact:
+      return "impact";
+    case Outcome::kEarlyContact:
+      return "early_contact";
+    case Outcome::kLiftOff:
+      return "lift_off";
+    case Outcome::kFall:
+      return "fall";
+    case Outcome::kScuff:
+      return "scuff";
+    case Outcome::kTimeout:
+      return "timeout";
+    case Outcome::kSlip:
+      return "slip";
+    case Outcome::kNumericalError:
+      return "numerical_error";
   }
   return "unknown";
 }
@@ -167,7 +175,7 @@ Walker::Refined Walker::feed(Extremum* x, double t, double f, int which) {
   Refined out;
   if (x->n == 2) {
     const double fa = x->f[0], fb = x->f[1];
-    const bool is_min = fb < fa && fb < f, is_max = fb > fa && fb > f;
+    const bool is_min = fb < fa && fb<f, is_max = fb> fa && fb > f;
     if (is_min || is_max) {
       const double sign = is_min ? 1.0 : -1.0;
       auto q = [&](double tq) {
@@ -233,8 +241,8 @@ void Walker::record_until(double t_end) {
     const double t = d_.next_record;
     const State s = t == phase_time() ? state() : State(state_at(t).head<4>());
     const ClosedLoopEval e = evaluate_at(t, s);
-    trace_.push_back({t, coordinates(s, d_.stance_x), velocities(s), e.u, e.lambda[0],
-                      e.lambda[1]});
+    trace_.push_back(
+        {t, coordinates(s, d_.stance_x), velocities(s), e.u, e.lambda[0], e.lambda[1]});
     d_.next_record = options_.record_interval * static_cast<double>(trace_.size());
   }
 }
@@ -412,8 +420,8 @@ void Walker::finish(const Event& event) {
         d_.result.outcome = Outcome::kScuff;  // the swing tip met the ground behind
         return;
       }
-      g.early_contact = model_.parameters().controller == ControllerKind::kBaseline &&
-                        t < d_.trajectory.T_set();
+      g.early_contact =
+          model_.parameters().controller == ControllerKind::kBaseline && t < d_.trajectory.T_set();
       d_.result.impact = apply_impact(model_, s);
       g.step_length = d_.result.impact.step_length;
       d_.result.post = d_.result.impact.post;
@@ -426,12 +434,24 @@ void Walker::finish(const Event& event) {
       }
       return;
     }
-    case Event::kTakeOffFailed: d_.result.outcome = Outcome::kScuff; return;
-    case Event::kFall: d_.result.outcome = Outcome::kFall; return;
-    case Event::kLiftOff: d_.result.outcome = Outcome::kLiftOff; return;
-    case Event::kSlip: d_.result.outcome = Outcome::kSlip; return;
-    case Event::kTimeout: d_.result.outcome = Outcome::kTimeout; return;
-    default: d_.result.outcome = Outcome::kNumericalError; return;
+    case Event::kTakeOffFailed:
+      d_.result.outcome = Outcome::kScuff;
+      return;
+    case Event::kFall:
+      d_.result.outcome = Outcome::kFall;
+      return;
+    case Event::kLiftOff:
+      d_.result.outcome = Outcome::kLiftOff;
+      return;
+    case Event::kSlip:
+      d_.result.outcome = Outcome::kSlip;
+      return;
+    case Event::kTimeout:
+      d_.result.outcome = Outcome::kTimeout;
+      return;
+    default:
+      d_.result.outcome = Outcome::kNumericalError;
+      return;
   }
 }
 

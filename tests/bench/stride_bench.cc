@@ -16,8 +16,8 @@ void BM_ClosedLoopRhs(benchmark::State& state) {
   const Model model{Parameters{}};
   const State post = table_ii_post(model);
   const Parameters& p = model.parameters();
-  const DesiredTrajectory d = DesiredTrajectory::plan(output(post), output_rate(post),
-                                                      p.y_set(), p.T_set);
+  const DesiredTrajectory d =
+      DesiredTrajectory::plan(output(post), output_rate(post), p.y_set(), p.T_set);
   const ClosedLoop loop(model, d, 0.0);
   State s = post;
   double t = 0;
@@ -43,8 +43,8 @@ void BM_Stride(benchmark::State& state) {
     ++strides;
   }
   state.counters["rhs_per_stride"] = static_cast<double>(evaluations) / strides;
-  state.counters["strides_per_s"] = benchmark::Counter(static_cast<double>(strides),
-                                                       benchmark::Counter::kIsRate);
+  state.counters["strides_per_s"] =
+      benchmark::Counter(static_cast<double>(strides), benchmark::Counter::kIsRate);
 }
 BENCHMARK(BM_Stride)->Arg(6)->Arg(8)->Arg(10)->Arg(12)->Unit(benchmark::kMicrosecond);
 

@@ -1,12 +1,12 @@
 // Tests of `wheelgait rollout` (rollout_command.cc, options.cc) through the built program.
 #include <gtest/gtest.h>
+#include <sys/wait.h>
 
 #include <cmath>
 #include <cstdio>
 #include <fstream>
 #include <regex>
 #include <string>
-#include <sys/wait.h>
 #include <vector>
 
 namespace {
@@ -52,8 +52,9 @@ std::string text(const std::string& line, const std::string& key) {
 }
 
 TEST(RolloutCommand, Vector3DriftsAndFailsInStride10) {
-  const Output r = run("rollout --phi 0.05 --alpha 0.5 --tset 1.12842 --dtheta-minus 1.5 "
-                    "--strides 20 --json");
+  const Output r =
+      run("rollout --phi 0.05 --alpha 0.5 --tset 1.12842 --dtheta-minus 1.5 "
+          "--strides 20 --json");
   ASSERT_EQ(r.status, 0) << r.out;
   const auto rows = lines(r.out);
   ASSERT_EQ(rows.size(), 10u);
@@ -105,16 +106,15 @@ TEST(RolloutCommand, TableAndTraceAndPolicies) {
   EXPECT_EQ(text(run("rollout --tset 0.95 --strides 1 --json --lift-off ignore").out, "outcome"),
             "fall");
   EXPECT_EQ(text(run("rollout --tset 1.25 --strides 1 --json").out, "outcome"), "impact");
-  EXPECT_EQ(text(run("rollout --tset 1.25 --strides 1 --json --early-contact fail").out,
-                 "outcome"),
+  EXPECT_EQ(text(run("rollout --tset 1.25 --strides 1 --json --early-contact fail").out, "outcome"),
             "early_contact");
 }
 
 TEST(RolloutCommand, BadOptionsAreOneLineErrorsWithExitCode2) {
   for (const char* args :
        {"rollout --phi abc", "rollout --bogus 1", "rollout --alpha 4", "rollout --mH -1",
-        "rollout --state 1,2,3", "rollout --gait hop", "rollout --strides -3",
-        "rollout --tset", "rollout --lift-off maybe", "frobnicate", ""}) {
+        "rollout --state 1,2,3", "rollout --gait hop", "rollout --strides -3", "rollout --tset",
+        "rollout --lift-off maybe", "frobnicate", ""}) {
     const Output r = run(args);
     EXPECT_EQ(r.status, 2) << args << ": " << r.out;
     EXPECT_EQ(lines(r.out).size(), 1u) << args << ": " << r.out;

@@ -32,8 +32,8 @@ TEST(Controller, DesiredTrajectoryMeetsItsBoundaryConditions) {
   EXPECT_NEAR(d(t).dy, (d(t + e).y - d(t - e).y) / (2 * e), 1e-8);
   EXPECT_NEAR(d(t).ddy, (d(t + e).dy - d(t - e).dy) / (2 * e), 1e-7);
   // Round trip through the stored coefficients.
-  const DesiredTrajectory copy = DesiredTrajectory::from_coefficients(d.coefficients(), y_set,
-                                                                      T_set);
+  const DesiredTrajectory copy =
+      DesiredTrajectory::from_coefficients(d.coefficients(), y_set, T_set);
   EXPECT_EQ(copy(t).y, d(t).y);
   EXPECT_EQ(d.coefficients()[2], 0);
 }

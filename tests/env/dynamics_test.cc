@@ -42,7 +42,8 @@ TEST(Dynamics, StandingStillTheGroundCarriesTheWeight) {
   Parameters p;
   p.phi = 0;
   const Model model(p);
-  const StanceAcceleration acc = constrained_acceleration(stance_terms(model, State(0, M_PI, 0, 0)), 0);
+  const StanceAcceleration acc =
+      constrained_acceleration(stance_terms(model, State(0, M_PI, 0, 0)), 0);
   EXPECT_NEAR(acc.ddtheta.norm(), 0, 1e-12);
   EXPECT_NEAR(acc.lambda[0], 0, 1e-12);
   EXPECT_NEAR(acc.lambda[1], model.m() * p.g, 1e-12);

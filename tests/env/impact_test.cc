@@ -17,7 +17,7 @@ double angular_momentum(const Model& model, const Vec4& q, const Vec4& dq, const
   const Vec4 qp = q + e * dq, qm = q - e * dq;
   double H = 0;
   auto add = [&](double m, Vec2 (Model::*pos)(const Vec4&) const) {
-    const Vec2 x = (model.*pos)(q) - P;
+    const Vec2 x = (model.*pos)(q)-P;
     const Vec2 v = ((model.*pos)(qp) - (model.*pos)(qm)) / (2 * e);
     H += m * (x[0] * v[1] - x[1] * v[0]);
   };

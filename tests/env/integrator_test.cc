@@ -46,9 +46,7 @@ TEST(Integrator, StepFromGivesTheFifthOrderSolution) {
 }
 
 TEST(Integrator, NonFiniteRightHandSideFails) {
-  auto rhs = [](double t, const V2& y) {
-    return t > 0.5 ? V2(std::nan(""), 0) : V2(y[1], -y[0]);
-  };
+  auto rhs = [](double t, const V2& y) { return t > 0.5 ? V2(std::nan(""), 0) : V2(y[1], -y[0]); };
   DormandPrince5<2> stepper(1e-8, 1e-8, 0.1);
   stepper.reset(rhs, 0.0, V2(1, 0));
   bool ok = true;

@@ -84,7 +84,7 @@ TEST(Model, SwingTipJacobianIsTheDerivativeOfTheSwingTip) {
   EXPECT_LT((J_fd - model.J_I(q)).norm(), 1e-9);  // Eq. (8)
   Mat24 J_c;
   J_c << 1, 0, 0, 0, 0, 1, 0, 0;
-  EXPECT_EQ(Model::J_c(), J_c);  // Eq. (3)
+  EXPECT_EQ(Model::J_c(), J_c);              // Eq. (3)
   EXPECT_EQ(Model::S(), Vec4(0, 0, 1, -1));  // Eq. (2)
 }
 

@@ -54,8 +54,7 @@ TEST(Parameters, BadValuesThrowNamingTheValue) {
   EXPECT_NE(error_of([](Parameters& p) { p.k_d = 0; }).find("k_d = 0"), std::string::npos);
   EXPECT_NE(error_of([](Parameters& p) { p.T_set = 0; }).find("T_set = 0"), std::string::npos);
   EXPECT_NE(error_of([](Parameters& p) { p.alpha = 0; }).find("alpha = 0"), std::string::npos);
-  EXPECT_NE(error_of([](Parameters& p) { p.alpha = 3.2; }).find("alpha = 3.2"),
-            std::string::npos);
+  EXPECT_NE(error_of([](Parameters& p) { p.alpha = 3.2; }).find("alpha = 3.2"), std::string::npos);
   EXPECT_NE(error_of([](Parameters& p) { p.phi = 2; }).find("phi = 2"), std::string::npos);
   EXPECT_EQ(error_of([](Parameters& p) { p.phi = -0.1; }), "");  // uphill is allowed
 }

@@ -105,9 +105,8 @@ TEST(Stride, Vector3RolloutFailsInStride10) {
 
 TEST(Stride, Vector5LiftOffAndEarlyContactThresholds) {
   auto outcome = [](double T_set) { return first_stride(table_ii(T_set)); };
-  const double lift_off = threshold(1.0, 1.1, 1e-5, [&](double T) {
-    return outcome(T).outcome != Outcome::kLiftOff;
-  });
+  const double lift_off =
+      threshold(1.0, 1.1, 1e-5, [&](double T) { return outcome(T).outcome != Outcome::kLiftOff; });
   EXPECT_NEAR(lift_off, 1.0766, 1e-3);
   for (double T : {1.0, 1.04, 1.07}) {
     const StrideResult r = outcome(T);
@@ -115,9 +114,8 @@ TEST(Stride, Vector5LiftOffAndEarlyContactThresholds) {
     EXPECT_GT(r.diagnostics.period, 0.39) << T;
     EXPECT_LT(r.diagnostics.period, 0.54) << T;
   }
-  const double early = threshold(1.1, 1.25, 1e-5, [&](double T) {
-    return outcome(T).diagnostics.early_contact;
-  });
+  const double early =
+      threshold(1.1, 1.25, 1e-5, [&](double T) { return outcome(T).diagnostics.early_contact; });
   EXPECT_NEAR(early, 1.17028, 1e-3);
   EXPECT_EQ(outcome(1.15).outcome, Outcome::kImpact);
   EXPECT_EQ(outcome(1.2).outcome, Outcome::kImpact);  // flagged early contact, still an impact
@@ -325,9 +323,9 @@ TEST(Stride, NormalGaitWalksThePassiveCompassGait) {
   const Model model(p);
   const StrideResult r = simulate_stride(model, SimulationOptions{}, State(-0.2, 0.2, 1.0, -1.0));
   ASSERT_EQ(r.outcome, Outcome::kImpact) << to_string(r.outcome);
-  EXPECT_NEAR(r.end[0], -r.end[1], 1e-9);  // swing tip on the ground: θ2 = -θ1
-  EXPECT_GT(r.end[0], 0);                  // the stance leg leans forward at heel strike
-  EXPECT_NEAR(r.post[0], r.end[1], 0);     // no 2π reset
+  EXPECT_NEAR(r.end[0], -r.end[1], 1e-9);     // swing tip on the ground: θ2 = -θ1
+  EXPECT_GT(r.end[0], 0);                     // the stance leg leans forward at heel strike
+  EXPECT_NEAR(r.post[0], r.end[1], 0);        // no 2π reset
   EXPECT_FALSE(r.diagnostics.early_contact);  // no T_set without the controller
 }
 

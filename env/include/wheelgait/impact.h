@@ -7,11 +7,11 @@ namespace wheelgait {
 
 /// The outcome of one impact.
 struct ImpactResult {
-  State post = State::Zero();  ///< post-impact stance state after the leg exchange (Eqs. 10-11)
-  double step_length = 0;      ///< x advance of the stance tip, r sin θ1⁻ - r sin θ2⁻ [m]
+  State post = State::Zero();   ///< post-impact stance state after the leg exchange (Eqs. 10-11)
+  double step_length = 0;       ///< x advance of the stance tip, r sin θ1⁻ - r sin θ2⁻ [m]
   Vec4 dq_plus = Vec4::Zero();  ///< q̇⁺ of Eq. (9), before the exchange
   Vec2 impulse = Vec2::Zero();  ///< λ_I of Eq. (6) [N·s]
-  double rear_tip_dz = 0;      ///< post-impact normal velocity of the old stance tip, ż⁺ [m/s]
+  double rear_tip_dz = 0;       ///< post-impact normal velocity of the old stance tip, ż⁺ [m/s]
   bool rear_leg_takes_off = false;  ///< ż⁺ ≥ 0: the rear leg can leave the ground
 };
 

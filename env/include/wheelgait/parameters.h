@@ -18,16 +18,16 @@ enum class ControllerKind { kBaseline, kNone };
 /// Physical and control parameters. Defaults are Table I with Table II's φ, α and T_set.
 /// Units: kg, m, m/s², rad, s.
 struct Parameters {
-  double m_H = 1.0;   ///< hip mass [kg]
-  double m_L = 0.5;   ///< leg mass [kg]
-  double a = 0.5;     ///< leg tip to leg mass [m]
-  double b = 0.5;     ///< leg mass to hip [m]
-  double g = 9.81;    ///< gravity [m/s²]
-  double phi = 0.05;  ///< slope angle [rad], positive downhill along +X
-  double k_p = 2500;  ///< proportional gain [1/s²], Eq. (15)
-  double k_d = 100;   ///< derivative gain [1/s], Eq. (15)
-  double alpha = 0.5;     ///< relative hip angle at impact [rad], in (0, π)
-  double T_set = 1.12842; ///< settling time of the desired trajectory [s], Eq. (16)
+  double m_H = 1.0;        ///< hip mass [kg]
+  double m_L = 0.5;        ///< leg mass [kg]
+  double a = 0.5;          ///< leg tip to leg mass [m]
+  double b = 0.5;          ///< leg mass to hip [m]
+  double g = 9.81;         ///< gravity [m/s²]
+  double phi = 0.05;       ///< slope angle [rad], positive downhill along +X
+  double k_p = 2500;       ///< proportional gain [1/s²], Eq. (15)
+  double k_d = 100;        ///< derivative gain [1/s], Eq. (15)
+  double alpha = 0.5;      ///< relative hip angle at impact [rad], in (0, π)
+  double T_set = 1.12842;  ///< settling time of the desired trajectory [s], Eq. (16)
   Gait gait = Gait::kWheel;
   ControllerKind controller = ControllerKind::kBaseline;
 

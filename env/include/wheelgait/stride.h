@@ -15,14 +15,14 @@ namespace wheelgait {
 
 /// How a stride ended (SPEC.md, "Outcomes of a stride").
 enum class Outcome {
-  kImpact,        ///< the swing tip landed ahead; the next stride can start
-  kEarlyContact,  ///< landed before T_set under EarlyContactPolicy::kFail (a failure)
-  kLiftOff,       ///< Fz ≤ 0: the stance tip would leave the ground (condition i)
-  kFall,          ///< the hip reached the ground, r cos θ1 ≤ 0
-  kScuff,         ///< the rear leg cannot take off, or the swing tip hit the ground behind
-  kTimeout,       ///< no impact within SimulationOptions::t_max
-  kSlip,          ///< |Fx| > μ Fz with μ configured
-  kNumericalError ///< non-finite state or step-size underflow (reported, never propagated)
+  kImpact,         ///< the swing tip landed ahead; the next stride can start
+  kEarlyContact,   ///< landed before T_set under EarlyContactPolicy::kFail (a failure)
+  kLiftOff,        ///< Fz ≤ 0: the stance tip would leave the ground (condition i)
+  kFall,           ///< the hip reached the ground, r cos θ1 ≤ 0
+  kScuff,          ///< the rear leg cannot take off, or the swing tip hit the ground behind
+  kTimeout,        ///< no impact within SimulationOptions::t_max
+  kSlip,           ///< |Fx| > μ Fz with μ configured
+  kNumericalError  ///< non-finite state or step-size underflow (reported, never propagated)
 };
 std::string_view to_string(Outcome outcome);
 
@@ -35,10 +35,10 @@ LiftOffPolicy parse_lift_off_policy(std::string_view name);            ///< "fai
 
 /// Integration and event options.
 struct SimulationOptions {
-  double rtol = 1e-10;   ///< relative tolerance of DOPRI5
-  double atol = 1e-10;   ///< absolute tolerance of DOPRI5
-  double h_max = 0.05;   ///< largest step [s]
-  double t_max = 10.0;   ///< stride time after which the stride times out [s]
+  double rtol = 1e-10;  ///< relative tolerance of DOPRI5
+  double atol = 1e-10;  ///< absolute tolerance of DOPRI5
+  double h_max = 0.05;  ///< largest step [s]
+  double t_max = 10.0;  ///< stride time after which the stride times out [s]
   EarlyContactPolicy early_contact = EarlyContactPolicy::kImpact;
   LiftOffPolicy lift_off = LiftOffPolicy::kFail;
   double mu = 0;               ///< friction coefficient for the slip check; 0 disables it
@@ -49,17 +49,17 @@ struct SimulationOptions {
 
 /// What happened over one stride. Extremes are located on the dense output, not just sampled.
 struct StrideDiagnostics {
-  double period = 0;  ///< stride time T [s]
+  double period = 0;                                         ///< stride time T [s]
   double fz_min = std::numeric_limits<double>::infinity();   ///< [N]
   double fz_max = -std::numeric_limits<double>::infinity();  ///< [N]
-  double t_fz_min = 0;    ///< phase time of fz_min [s]
-  double u_max = 0;       ///< max |u| [N·m]
-  double fx_fz_max = 0;   ///< max |Fx / Fz|
-  double hip_work = 0;    ///< ∫ u ẏ dt [J]
-  double step_length = 0; ///< stance tip advance at the impact [m]
+  double t_fz_min = 0;                                       ///< phase time of fz_min [s]
+  double u_max = 0;                                          ///< max |u| [N·m]
+  double fx_fz_max = 0;                                      ///< max |Fx / Fz|
+  double hip_work = 0;                                       ///< ∫ u ẏ dt [J]
+  double step_length = 0;      ///< stance tip advance at the impact [m]
   bool early_contact = false;  ///< the swing tip landed before T_set
-  long rhs_evaluations = 0;  ///< integration plus event location and extremum refinement
-  int steps = 0;  ///< accepted integration steps
+  long rhs_evaluations = 0;    ///< integration plus event location and extremum refinement
+  int steps = 0;               ///< accepted integration steps
 };
 
 /// One recorded instant: phase time, q = [x, z, θ1, θ2] with the stance tip at (x, 0), q̇, u, λ.
@@ -72,9 +72,10 @@ struct TraceSample {
 /// The end of a stride.
 struct StrideResult {
   Outcome outcome = Outcome::kTimeout;
-  State end = State::Zero();   ///< state at the event: pre-impact, or where it failed
-  State post = State::Zero();  ///< post-impact state (valid when outcome == kImpact or kEarlyContact)
-  ImpactResult impact{};       ///< valid when outcome is kImpact, kEarlyContact or a failed take-off
+  State end = State::Zero();  ///< state at the event: pre-impact, or where it failed
+  State post =
+      State::Zero();      ///< post-impact state (valid when outcome == kImpact or kEarlyContact)
+  ImpactResult impact{};  ///< valid when outcome is kImpact, kEarlyContact or a failed take-off
   StrideDiagnostics diagnostics;
   /// True when the walker goes on: a valid impact.
   bool walking() const { return outcome == Outcome::kImpact; }
