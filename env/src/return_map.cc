@@ -70,7 +70,7 @@ MapResult ReturnMap::apply(const SectionState& x0, double T_set, int n) const {
       r.outcome = s.outcome;
       return r;
     }
-    post = s.post;
+    post = from_section(to_section(s.post));  // P acts on the section: θ2 = -θ1 exactly
   }
   r.ok = true;
   r.x = to_section(post);

@@ -143,12 +143,17 @@ TEST(FindOrbit, PoorGuessReportsFailure) {
 }
 
 TEST(FindOrbit, TsetSolveRejectsAnOrbitThatIsNotPeriodic) {
-  // At α = 0.55 and θ̇⁻ = 1.76674 the 1-D residual has a root only with early contacts, where the
-  // landing is not an Eq. (20) state: either no root is found or it is flagged not periodic.
+  // At α = 0.55 and θ̇⁻ = 1.76674 the 1-D residual θ̇⁻' - θ̇⁻ has a root at T_set ≈ 1.0866 where
+  // the stride lands before T_set: the landing is not an Eq. (20) state, so θ̇⁻ returns while the
+  // post-impact state does not. That is reported, not passed off as a fixed point.
   const ReturnMap map = make_map(0.55);
-  const Orbit orbit = find_orbit_tset(map, 1.76674, 1.08752);
+  const Orbit orbit = find_orbit_tset(map, 1.76674, 1.10);
   EXPECT_FALSE(orbit.converged());
-  EXPECT_NE(orbit.report.status, NewtonStatus::kConverged);
+  EXPECT_EQ(orbit.report.status, NewtonStatus::kNotPeriodic) << orbit.report.message;
+  EXPECT_LE(orbit.report.residual, 1e-12);  // the 1-D residual did vanish
+  EXPECT_NEAR(orbit.T_set, 1.0866, 1e-3);
+  ASSERT_EQ(orbit.early_contact.size(), 1u);
+  EXPECT_TRUE(orbit.early_contact[0]);
 }
 
 TEST(FindOrbit, RejectsBadArguments) {
