@@ -127,8 +127,9 @@ void ModelOptions::add_to(OptionParser* parser) {
   parser->add_double("kd", &p.k_d, "derivative gain [1/s] (default 100)");
   parser->add_string("gait", &gait, "wheel|normal (default wheel)");
   parser->add_string("controller", &controller, "baseline|none (default baseline)");
-  parser->add_string("early-contact", &early_contact, "impact|fail (default impact)");
-  parser->add_string("lift-off", &lift_off, "fail|ignore (default fail)");
+  parser->add_string("early-contact", &early_contact,
+                     "impact|fail (default " + early_contact + ")");
+  parser->add_string("lift-off", &lift_off, "fail|ignore (default " + lift_off + ")");
   parser->add_double("tol", &tol, "integrator rtol = atol (default 1e-10)");
   parser->add_double("mu", &sim.mu, "friction coefficient for the slip check, 0 = off");
   parser->add_double("t-max", &sim.t_max, "stride timeout [s] (default 10)");
