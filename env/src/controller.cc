@@ -56,14 +56,21 @@ double output_tracking_torque(const StanceTerms& t, double v) {
 
 ClosedLoopEval ClosedLoop::evaluate(double t, const State& s) const {
   const StanceTerms terms = stance_terms(*model_, s);
-  double u = u_residual_;
   const Parameters& p = model_->parameters();
+  // One inverse of the θ block serves Eq. (14) and Eq. (5): w = M_θθ⁻¹ S_θ, θ̈ = w u - M_θθ⁻¹ h_θ.
+  const Mat2& M = terms.M_tt;
+  const double det = M(0, 0) * M(1, 1) - M(0, 1) * M(1, 0);
+  const double i00 = M(1, 1) / det, i01 = -M(0, 1) / det, i11 = M(0, 0) / det;
+  const double w0 = i00 - i01, w1 = i01 - i11;
+  const double Mh0 = i00 * terms.h_t[0] + i01 * terms.h_t[1];
+  const double Mh1 = i01 * terms.h_t[0] + i11 * terms.h_t[1];
+  double u = u_residual_;
   if (p.controller == ControllerKind::kBaseline) {
     const double v = desired_acceleration(p, (*trajectory_)(t), output(s), output_rate(s));
-    u += output_tracking_torque(terms, v);
+    u += (v + w0 * terms.h_t[0] + w1 * terms.h_t[1]) / (w0 - w1);  // Eq. (14)
   }
-  const StanceAcceleration acc = constrained_acceleration(terms, u);
-  return {Vec4(s[2], s[3], acc.ddtheta[0], acc.ddtheta[1]), u, acc.lambda};
+  const Vec2 ddtheta(w0 * u - Mh0, w1 * u - Mh1);  // Eq. (5) on the θ block
+  return {Vec4(s[2], s[3], ddtheta[0], ddtheta[1]), u, terms.M_xt * ddtheta + terms.h_x};
 }
 
 }  // namespace wheelgait

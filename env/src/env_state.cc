@@ -254,9 +254,9 @@ std::uint64_t hash_config(const EnvConfig& c) {
   const RewardWeights& rw = c.reward;
   out(rw.survival), out(rw.velocity_change), out(rw.progress), out(rw.torque), out(rw.stride);
   out(rw.failure);
-  for (const std::optional<Range>* r : {&c.randomization.phi, &c.randomization.m_H,
-                                        &c.randomization.m_L, &c.randomization.a,
-                                        &c.randomization.b}) {
+  for (const std::optional<Range>* r :
+       {&c.randomization.phi, &c.randomization.m_H, &c.randomization.m_L, &c.randomization.a,
+        &c.randomization.b}) {
     out(r->has_value());
     if (*r) out((*r)->low), out((*r)->high);
   }

@@ -1,3 +1,4 @@
+// The environment: reset, the two step modes, rewards, info (environment.h).
 #include "wheelgait/environment.h"
 
 #include <cmath>
@@ -13,7 +14,6 @@ namespace {
 
 using env_detail::EnvData;
 
-constexpr double kPi = 3.14159265358979323846;
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
 std::invalid_argument bad(const std::string& name, double value, const char* rule) {
@@ -23,51 +23,8 @@ std::invalid_argument bad(const std::string& name, double value, const char* rul
   return std::invalid_argument(msg.str());
 }
 
-void require(bool ok, const std::string& name, double value, const char* rule) {
-  if (!ok) throw bad(name, value, rule);
-}
-
 void require_finite(const std::string& name, double value) {
-  require(std::isfinite(value), name, value, "must be finite");
-}
-
-void require_range(const std::string& name, const Range& r) {
-  require_finite(name + ".low", r.low);
-  require_finite(name + ".high", r.high);
-  require(r.low <= r.high, name + ".low", r.low, "must be <= high");
-}
-
-Spec make_observation_spec(const EnvConfig& c) {
-  Spec s;
-  const double theta2_high = c.params.gait == Gait::kWheel ? 3 * kPi : kPi;
-  s.names = {"theta1", "theta2", "dtheta1", "dtheta2"};
-  s.low = {-kPi, -kPi, -c.max_rate, -c.max_rate};
-  s.high = {kPi, theta2_high, c.max_rate, c.max_rate};
-  if (c.mode == ActionMode::kTick) {
-    s.names.push_back("time_since_impact");
-    s.low.push_back(0);
-    s.high.push_back(c.sim.t_max);
-  }
-  return s;
-}
-
-Spec make_action_spec(const EnvConfig& c) {
-  Spec s;
-  if (c.mode == ActionMode::kTick) {
-    s.names = {"u_residual"};
-    s.low = {-c.u_max};
-    s.high = {c.u_max};
-  } else {
-    s.names = {"T_set"};
-    s.low = {c.T_set_bounds.low};
-    s.high = {c.T_set_bounds.high};
-    if (c.stride_action_alpha) {
-      s.names.push_back("alpha");
-      s.low.push_back(c.alpha_bounds.low);
-      s.high.push_back(c.alpha_bounds.high);
-    }
-  }
-  return s;
+  if (!std::isfinite(value)) throw bad(name, value, "must be finite");
 }
 
 double hip_position(const Walker& w, double stance_x, const State& s) {
@@ -75,109 +32,6 @@ double hip_position(const Walker& w, double stance_x, const State& s) {
 }
 
 }  // namespace
-
-std::string_view to_string(ActionMode mode) {
-  return mode == ActionMode::kStride ? "stride" : "tick";
-}
-
-ActionMode parse_action_mode(std::string_view name) {
-  if (name == "stride") return ActionMode::kStride;
-  if (name == "tick") return ActionMode::kTick;
-  throw std::invalid_argument("unknown action mode '" + std::string(name) +
-                              "' (expected stride|tick)");
-}
-
-// The env's tolerance: see the report in the benchmark and the tick-vs-stride test. At 1e-10 a
-// tick of 0.01 s takes about one DOPRI5 step; the agreement of tick and stride mode over ten
-// strides of the unstable Table II gait (deviation ×3.8 a stride) needs the tight tolerance.
-SimulationOptions default_env_simulation_options() {
-  SimulationOptions o;
-  o.rtol = 1e-10;
-  o.atol = 1e-10;
-  o.record_interval = 0;
-  return o;
-}
-
-void EnvConfig::validate() const {
-  params.validate();
-  sim.validate();
-  require(sim.record_interval == 0, "sim.record_interval", sim.record_interval,
-          "must be 0 in an environment");
-  require_range("T_set_bounds", T_set_bounds);
-  require(T_set_bounds.low > 0, "T_set_bounds.low", T_set_bounds.low, "must be > 0");
-  require_range("alpha_bounds", alpha_bounds);
-  require(alpha_bounds.low > 0, "alpha_bounds.low", alpha_bounds.low, "must be > 0");
-  require(alpha_bounds.high < kPi, "alpha_bounds.high", alpha_bounds.high, "must be < pi");
-  require(std::isfinite(dt) && dt >= 1e-4 && dt <= 0.1, "dt", dt, "must be in [1e-4, 0.1]");
-  require(std::isfinite(u_max) && u_max > 0, "u_max", u_max, "must be finite and > 0");
-  require_finite("dtheta_minus", dtheta_minus);
-  require(std::isfinite(start_noise.dtheta_minus) && start_noise.dtheta_minus >= 0,
-          "start_noise.dtheta_minus", start_noise.dtheta_minus, "must be finite and >= 0");
-  require(std::isfinite(start_noise.dtheta) && start_noise.dtheta >= 0, "start_noise.dtheta",
-          start_noise.dtheta, "must be finite and >= 0");
-  require(max_strides >= 0, "max_strides", max_strides, "must be >= 0");
-  require(std::isfinite(max_seconds) && max_seconds >= 0, "max_seconds", max_seconds,
-          "must be finite and >= 0");
-  require(std::isfinite(max_rate) && max_rate > 0, "max_rate", max_rate,
-          "must be finite and > 0");
-  require_finite("reward.survival", reward.survival);
-  require_finite("reward.velocity_change", reward.velocity_change);
-  require_finite("reward.progress", reward.progress);
-  require_finite("reward.torque", reward.torque);
-  require_finite("reward.stride", reward.stride);
-  require_finite("reward.failure", reward.failure);
-  const std::pair<const char*, const std::optional<Range>*> ranges[] = {
-      {"randomization.phi", &randomization.phi}, {"randomization.m_H", &randomization.m_H},
-      {"randomization.m_L", &randomization.m_L}, {"randomization.a", &randomization.a},
-      {"randomization.b", &randomization.b}};
-  for (const auto& [name, range] : ranges) {
-    if (!range->has_value()) continue;
-    require_range(name, **range);
-  }
-  // The parameters at either end of every range must be valid.
-  for (int end = 0; end < 2; ++end) {
-    Parameters p = params;
-    auto pick = [end](const std::optional<Range>& r, double* v) {
-      if (r) *v = end == 0 ? r->low : r->high;
-    };
-    pick(randomization.phi, &p.phi);
-    pick(randomization.m_H, &p.m_H);
-    pick(randomization.m_L, &p.m_L);
-    pick(randomization.a, &p.a);
-    pick(randomization.b, &p.b);
-    try {
-      p.validate();
-    } catch (const std::invalid_argument& e) {
-      throw std::invalid_argument(std::string("randomization range ") +
-                                  (end == 0 ? "low" : "high") + " end: " + e.what());
-    }
-  }
-}
-
-bool Spec::contains(const double* x) const {
-  for (std::size_t i = 0; i < size(); ++i) {
-    if (!(x[i] >= low[i] && x[i] <= high[i])) return false;  // NaN fails too
-  }
-  return true;
-}
-
-bool operator==(const Spec& a, const Spec& b) {
-  return a.names == b.names && a.low == b.low && a.high == b.high;
-}
-
-namespace env_detail {
-
-EnvData::EnvData(const EnvConfig& c)
-    : config((c.validate(), c)),
-      observation_spec(make_observation_spec(c)),
-      action_spec(make_action_spec(c)),
-      config_hash(hash_config(c)),
-      params(c.params),
-      walker(Model(c.params), c.sim) {
-  rng.seed(0);
-}
-
-}  // namespace env_detail
 
 struct Environment::Impl : EnvData {
   using EnvData::EnvData;
@@ -214,8 +68,8 @@ void Environment::Impl::step_stride(const double* action, double* reward) {
     stance_x += g.step_length;
     write_observation(post, 0);
     hip_x = hip_position(walker, stance_x, post);
-    *reward = config.reward.survival -
-              config.reward.velocity_change * std::abs(post[2] - dtheta1_before);
+    *reward =
+        config.reward.survival - config.reward.velocity_change * std::abs(post[2] - dtheta1_before);
   } else {
     info.terminated = true;
     write_observation(r.end, g.period);
@@ -371,8 +225,8 @@ void Environment::reset_into(std::optional<std::uint64_t> seed, const ResetOptio
     }
     post = apply_impact(model, pre).post;  // Eq. (20) then Eq. (9)
   }
-  const bool same_model = p.phi == d.params.phi && p.m_H == d.params.m_H &&
-                          p.m_L == d.params.m_L && p.a == d.params.a && p.b == d.params.b;
+  const bool same_model = p.phi == d.params.phi && p.m_H == d.params.m_H && p.m_L == d.params.m_L &&
+                          p.a == d.params.a && p.b == d.params.b;
   if (!same_model) d.walker = Walker(model, c.sim);
   d.params = p;
   d.has_episode = true;

@@ -253,11 +253,19 @@ bool Walker::advance(double duration, double u_residual) {
   if (!(duration >= 0)) throw bad("duration", duration, "must be >= 0");
   StanceRhs rhs{&model_, &d_.trajectory, u_residual};
   DormandPrince5<5>& stepper = d_.stepper;
+  StrideDiagnostics& g = d_.result.diagnostics;
   if (u_residual != d_.residual) {
     stepper.reset(rhs, stepper.t(), stepper.y(), stepper.h_next());  // f changed: FSAL is void
+    ++g.rhs_evaluations;
+    d_.residual = u_residual;
+    if (d_.sampled_start) {
+      // u, Fx and Fz jump with the residual: extremes are located only within smooth stretches,
+      // so the trackers start again from the value just after the jump.
+      d_.fz = d_.u = d_.ratio = Extremum{};
+      Event unused;
+      sample(stepper.t(), rhs.last, &unused);
+    }
   }
-  d_.residual = u_residual;
-  StrideDiagnostics& g = d_.result.diagnostics;
   const double r = model_.r();
   const bool wheel = model_.parameters().gait == Gait::kWheel;
   if (!d_.sampled_start) {

@@ -33,9 +33,12 @@ std::vector<EnvConfig> copies(const EnvConfig& config, std::size_t n) {
 
 std::string_view to_string(AutoresetMode mode) {
   switch (mode) {
-    case AutoresetMode::kNextStep: return "next_step";
-    case AutoresetMode::kSameStep: return "same_step";
-    default: return "disabled";
+    case AutoresetMode::kNextStep:
+      return "next_step";
+    case AutoresetMode::kSameStep:
+      return "same_step";
+    default:
+      return "disabled";
   }
 }
 
@@ -51,8 +54,8 @@ VectorEnvironment::VectorEnvironment(const EnvConfig& config, std::size_t num_en
                                      AutoresetMode autoreset, int threads)
     : VectorEnvironment(copies(config, num_envs), autoreset, threads) {}
 
-VectorEnvironment::VectorEnvironment(const std::vector<EnvConfig>& configs,
-                                     AutoresetMode autoreset, int threads)
+VectorEnvironment::VectorEnvironment(const std::vector<EnvConfig>& configs, AutoresetMode autoreset,
+                                     int threads)
     : envs_(make_envs(configs)), autoreset_(autoreset), pool_(threads) {}
 
 void VectorEnvironment::check_index(std::size_t i) const {

@@ -23,7 +23,7 @@ def test_stride_mode_episode_reproduces_table_ii(endpoint):
     obs, reward, terminated, truncated, info = env.step([1.1284205476])
     assert not terminated and not truncated
     assert info["outcome"] == "impact"
-    assert obs[2] == pytest.approx(1.175851750, abs=1e-7)  # the fixed point returns to itself
+    assert obs[2] == pytest.approx(1.175851750, abs=1e-6)  # the fixed point returns (env tol 1e-6)
     assert np.isfinite(reward)
     assert env.observation_space.contains(obs)
     env.close()

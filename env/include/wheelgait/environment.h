@@ -26,8 +26,8 @@ enum class ActionMode {
   /// controller and held over the tick. Observation: [θ1, θ2, θ̇1, θ̇2, time since last impact].
   kTick,
 };
-std::string_view to_string(ActionMode mode);           ///< "stride" | "tick"
-ActionMode parse_action_mode(std::string_view name);   ///< throws std::invalid_argument
+std::string_view to_string(ActionMode mode);          ///< "stride" | "tick"
+ActionMode parse_action_mode(std::string_view name);  ///< throws std::invalid_argument
 
 /// A closed interval [low, high] sampled uniformly (low == high gives a constant).
 struct Range {
@@ -76,10 +76,11 @@ struct StartNoise {
   double dtheta = 0;        ///< added to each pre-impact angular velocity independently [rad/s]
 };
 
-/// The environment's default integration options: SimulationOptions with rtol = atol = 1e-11
-/// (tighter than the core's 1e-10 so that tick and stride mode agree to 1e-7 over ten strides of
-/// the unstable Table II gait; see env/src/environment.cc), record_interval = 0. Loosen
-/// EnvConfig::sim.rtol / atol for speed (a tick of 0.01 s costs ~5 µs at 1e-11, ~1 µs at 1e-6).
+/// The environment's default integration options: SimulationOptions with rtol = atol = 1e-6 and
+/// record_interval = 0. A learner needs speed more than the 1e-10 of the analysis: at 1e-6 a
+/// post-impact state is within ~1e-7 of the converged one and a tick of 0.01 s costs about 1 µs.
+/// Tighten EnvConfig::sim.rtol / atol for reference work: tick and stride mode agree to 1e-7 over
+/// ten strides of the unstable Table II gait (×3.8 a stride) only from about 1e-11.
 SimulationOptions default_env_simulation_options();
 
 /// Everything an environment is made from. Plain data: copy, edit, validate.
@@ -100,9 +101,9 @@ struct EnvConfig {
   double u_max = 5.0;            ///< tick mode residual bound |u| ≤ u_max [N·m], > 0
   double dtheta_minus = 1.5;     ///< θ̇⁻ of the start, Eq. (20) [rad/s]
   StartNoise start_noise;
-  int max_strides = 100;    ///< truncate after this many completed strides; 0: no limit
-  double max_seconds = 0;   ///< truncate once episode time reaches this [s]; 0: no limit
-  double max_rate = 50;     ///< declared observation bound on |θ̇1|, |θ̇2| [rad/s]
+  int max_strides = 100;   ///< truncate after this many completed strides; 0: no limit
+  double max_seconds = 0;  ///< truncate once episode time reaches this [s]; 0: no limit
+  double max_rate = 50;    ///< declared observation bound on |θ̇1|, |θ̇2| [rad/s]
   RewardWeights reward;
   DomainRandomization randomization;
 
@@ -137,13 +138,13 @@ struct StepInfo {
   /// How the last stride that ended in this step ended; kImpact when no stride ended (tick mode
   /// mid-stride) — check stride_ended. A failure outcome means terminated.
   Outcome outcome = Outcome::kImpact;
-  bool stride_ended = false;    ///< a stride ended in this step (always, in stride mode)
-  bool early_contact = false;   ///< a stride that ended in this step landed before T_set
+  bool stride_ended = false;   ///< a stride ended in this step (always, in stride mode)
+  bool early_contact = false;  ///< a stride that ended in this step landed before T_set
   /// The observation left its declared bounds (Spec::contains false): the episode is
   /// terminated with the outcome of the stride (kImpact if it was walking).
   bool out_of_bounds = false;
-  int strides = 0;              ///< completed strides (valid impacts) in the episode so far
-  double stride_time = 0;       ///< period of the last stride that ended in this step [s], else 0
+  int strides = 0;         ///< completed strides (valid impacts) in the episode so far
+  double stride_time = 0;  ///< period of the last stride that ended in this step [s], else 0
   /// Post-impact state [θ1, θ2, θ̇1, θ̇2] of the last stride that ended in a valid impact in this
   /// step (in tick mode the observation is the state at the end of the tick, later); zeros when
   /// none did.
@@ -152,11 +153,11 @@ struct StepInfo {
   /// tracks extremes per stride): stride mode: over the stride; tick mode: the current stride's
   /// minimum so far (and of any stride that ended in the tick). +inf when nothing was sampled.
   double fz_min = 0;
-  double hip_work = 0;          ///< hip work ∫ u ẏ dt over this step [J]
-  double distance = 0;          ///< hip advance down the slope since reset [m]
-  double time = 0;              ///< episode time [s]
-  bool terminated = false;      ///< the episode ended in a failure (or left the bounds)
-  bool truncated = false;       ///< the episode hit max_strides or max_seconds
+  double hip_work = 0;      ///< hip work ∫ u ẏ dt over this step [J]
+  double distance = 0;      ///< hip advance down the slope since reset [m]
+  double time = 0;          ///< episode time [s]
+  bool terminated = false;  ///< the episode ended in a failure (or left the bounds)
+  bool truncated = false;   ///< the episode hit max_strides or max_seconds
   /// The episode is over (terminated or truncated): step() needs a reset() first.
   bool episode_over() const { return terminated || truncated; }
 };

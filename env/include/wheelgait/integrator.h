@@ -43,8 +43,12 @@ class DormandPrince5 {
     t_ = t;
     y_ = y;
     k1_ = eval(rhs, t, y);
-    h_ = h_guess > 0 ? std::min(h_guess, h_max_) : initial_step(rhs);
-    facold_ = 1e-4;
+    if (h_guess > 0) {
+      h_ = std::min(h_guess, h_max_);  // a continuation: keep the controller's memory
+    } else {
+      h_ = initial_step(rhs);
+      facold_pow_ = kFacoldPow;
+    }
   }
 
   /// Takes one accepted step that does not pass `t_end`. Returns false if the step size
@@ -74,10 +78,10 @@ class DormandPrince5 {
       }
       // PI control (beta = 0.04) as in DOPRI5.
       const double fac11 = std::pow(e, 0.17);
-      double fac = fac11 / std::pow(facold_, 0.04);
+      double fac = fac11 / facold_pow_;
       fac = std::clamp(fac / 0.9, 0.1, 5.0);
       if (e <= 1.0) {
-        facold_ = std::max(e, 1e-4);
+        facold_pow_ = std::pow(std::max(e, 1e-4), 0.04);
         segment_.t0 = t_;
         segment_.h = h;
         dense(h, y_new, k);
@@ -186,7 +190,8 @@ class DormandPrince5 {
   }
 
   double rtol_ = 1e-10, atol_ = 1e-10, h_max_ = 0.1;
-  double t_ = 0, h_ = 0, facold_ = 1e-4;
+  static constexpr double kFacoldPow = 0.69183097091893631;  // (1e-4)^0.04
+  double t_ = 0, h_ = 0, facold_pow_ = kFacoldPow;
   Vector y_ = Vector::Zero(), k1_ = Vector::Zero();
   DenseSegment<N> segment_;
   long evaluations_ = 0;

@@ -35,17 +35,17 @@ AutoresetMode parse_autoreset_mode(std::string_view name);  ///< throws std::inv
 /// Reusable output buffers of a batch step or reset (resized as needed; reuse one to avoid
 /// allocation). N = num_envs(), O = observation size.
 struct VectorStepResult {
-  std::vector<double> observations;         ///< N × O, row-major (env i at [i·O, (i+1)·O))
-  std::vector<double> rewards;              ///< N
-  std::vector<std::uint8_t> terminated;     ///< N, 0 / 1
-  std::vector<std::uint8_t> truncated;      ///< N, 0 / 1
-  std::vector<StepInfo> infos;              ///< N
+  std::vector<double> observations;      ///< N × O, row-major (env i at [i·O, (i+1)·O))
+  std::vector<double> rewards;           ///< N
+  std::vector<std::uint8_t> terminated;  ///< N, 0 / 1
+  std::vector<std::uint8_t> truncated;   ///< N, 0 / 1
+  std::vector<StepInfo> infos;           ///< N
   /// N, 0 / 1: next-step: env i was reset in this step instead of stepped; same-step: env i's
   /// episode ended in this step and it was reset (final_* hold the terminal data); reset(): the
   /// env was reset by this call.
   std::vector<std::uint8_t> autoreset;
-  std::vector<double> final_observations;   ///< same-step only: N × O, valid where autoreset[i]
-  std::vector<StepInfo> final_infos;        ///< same-step only: N, valid where autoreset[i]
+  std::vector<double> final_observations;  ///< same-step only: N × O, valid where autoreset[i]
+  std::vector<StepInfo> final_infos;       ///< same-step only: N, valid where autoreset[i]
 };
 
 /// N independent environments as one batch. Each sub-environment's result depends only on its
