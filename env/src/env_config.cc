@@ -5,23 +5,16 @@
 #include <stdexcept>
 
 #include "env_internal.h"
+#include "invalid_value.h"
 #include "wheelgait/environment.h"
 
 namespace wheelgait {
 namespace {
 
+using detail::invalid_value;
+using detail::require;
+
 constexpr double kPi = 3.14159265358979323846;
-
-std::invalid_argument bad(const std::string& name, double value, const char* rule) {
-  std::ostringstream msg;
-  msg.precision(17);
-  msg << "invalid " << name << " = " << value << ": " << rule;
-  return std::invalid_argument(msg.str());
-}
-
-void require(bool ok, const std::string& name, double value, const char* rule) {
-  if (!ok) throw bad(name, value, rule);
-}
 
 void require_finite(const std::string& name, double value) {
   require(std::isfinite(value), name, value, "must be finite");

@@ -7,24 +7,21 @@
 #include <stdexcept>
 
 #include "env_internal.h"
+#include "invalid_value.h"
 #include "wheelgait/impact.h"
 
 namespace wheelgait {
 namespace {
 
+using detail::invalid_value;
+using detail::require;
+
 using env_detail::EnvData;
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
-std::invalid_argument bad(const std::string& name, double value, const char* rule) {
-  std::ostringstream msg;
-  msg.precision(17);
-  msg << "invalid " << name << " = " << value << ": " << rule;
-  return std::invalid_argument(msg.str());
-}
-
 void require_finite(const std::string& name, double value) {
-  if (!std::isfinite(value)) throw bad(name, value, "must be finite");
+  if (!std::isfinite(value)) throw invalid_value(name, value, "must be finite");
 }
 
 double hip_position(const Walker& w, double stance_x, const State& s) {

@@ -7,28 +7,25 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "invalid_value.h"
 #include "wheelgait/analysis.h"
 
 namespace wheelgait {
 namespace {
 
+using detail::invalid_value;
+using detail::require;
+
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
-template <class T>
-std::invalid_argument bad(const char* name, T value, const char* why) {
-  std::ostringstream msg;
-  msg.precision(17);
-  msg << name << " = " << value << ": " << why;
-  return std::invalid_argument(msg.str());
-}
-
 void check_T_set(double T_set) {
-  if (!(std::isfinite(T_set) && T_set > 0)) throw bad("T_set", T_set, "must be finite and > 0");
+  if (!(std::isfinite(T_set) && T_set > 0))
+    throw invalid_value("T_set", T_set, "must be finite and > 0");
 }
 
 void check_period(int n) {
-  if (n < 1) throw bad("period", n, "must be >= 1");
+  if (n < 1) throw invalid_value("period", n, "must be >= 1");
 }
 
 std::string describe_failure(const MapResult& r, const char* where) {
@@ -72,13 +69,15 @@ bool map_jacobian(const ReturnMap& map, const SectionState& x, double T_set, int
 }  // namespace
 
 void NewtonOptions::validate() const {
-  if (!(tolerance > 0)) throw bad("tolerance", tolerance, "must be > 0");
-  if (!(fd_step > 0 && std::isfinite(fd_step))) throw bad("fd_step", fd_step, "must be > 0");
-  if (max_iterations < 1) throw bad("max_iterations", max_iterations, "must be >= 1");
-  if (!(max_step > 0)) throw bad("max_step", max_step, "must be > 0");
-  if (max_halvings < 0) throw bad("max_halvings", max_halvings, "must be >= 0");
-  if (settle_strides < 0) throw bad("settle_strides", settle_strides, "must be >= 0");
-  if (!(periodic_tolerance > 0)) throw bad("periodic_tolerance", periodic_tolerance, "must be > 0");
+  if (!(tolerance > 0)) throw invalid_value("tolerance", tolerance, "must be > 0");
+  if (!(fd_step > 0 && std::isfinite(fd_step)))
+    throw invalid_value("fd_step", fd_step, "must be > 0");
+  if (max_iterations < 1) throw invalid_value("max_iterations", max_iterations, "must be >= 1");
+  if (!(max_step > 0)) throw invalid_value("max_step", max_step, "must be > 0");
+  if (max_halvings < 0) throw invalid_value("max_halvings", max_halvings, "must be >= 0");
+  if (settle_strides < 0) throw invalid_value("settle_strides", settle_strides, "must be >= 0");
+  if (!(periodic_tolerance > 0))
+    throw invalid_value("periodic_tolerance", periodic_tolerance, "must be > 0");
 }
 
 std::string_view to_string(NewtonStatus status) {
@@ -310,7 +309,8 @@ Orbit find_orbit_tset(const ReturnMap& map, double dtheta_minus, double T_set_gu
 Multipliers orbit_multipliers(const ReturnMap& map, const Orbit& orbit, double fd_step) {
   if (!orbit.converged() || orbit.states.empty())
     throw std::invalid_argument("orbit_multipliers: the orbit did not converge");
-  if (!(fd_step > 0 && std::isfinite(fd_step))) throw bad("fd_step", fd_step, "must be > 0");
+  if (!(fd_step > 0 && std::isfinite(fd_step)))
+    throw invalid_value("fd_step", fd_step, "must be > 0");
   Multipliers m;
   const SectionState x = to_section(orbit.states.front());
   std::string why;

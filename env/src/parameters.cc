@@ -4,18 +4,15 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "invalid_value.h"
+
 namespace wheelgait {
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
+using detail::invalid_value;
+using detail::require;
 
-void require(bool ok, const char* name, double value, const char* rule) {
-  if (ok) return;
-  std::ostringstream msg;
-  msg.precision(17);
-  msg << "invalid parameter " << name << " = " << value << ": " << rule;
-  throw std::invalid_argument(msg.str());
-}
+constexpr double kPi = 3.14159265358979323846;
 
 void require_positive(const char* name, double value) {
   require(std::isfinite(value) && value > 0, name, value, "must be finite and > 0");

@@ -4,27 +4,24 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "invalid_value.h"
 #include "wheelgait/analysis.h"
 
 namespace wheelgait {
 namespace {
 
+using detail::invalid_value;
+using detail::require;
+
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
-template <class T>
-std::invalid_argument bad(const char* name, T value, const char* why) {
-  std::ostringstream msg;
-  msg.precision(17);
-  msg << name << " = " << value << ": " << why;
-  return std::invalid_argument(msg.str());
-}
-
 void check_T_set(double T_set) {
-  if (!(std::isfinite(T_set) && T_set > 0)) throw bad("T_set", T_set, "must be finite and > 0");
+  if (!(std::isfinite(T_set) && T_set > 0))
+    throw invalid_value("T_set", T_set, "must be finite and > 0");
 }
 
 void check_period(int n) {
-  if (n < 1) throw bad("period", n, "must be >= 1");
+  if (n < 1) throw invalid_value("period", n, "must be >= 1");
 }
 
 }  // namespace
@@ -34,12 +31,13 @@ SectionState to_section(const State& post) { return SectionState(post[0], post[2
 State from_section(const SectionState& x) { return State(x[0], -x[0], x[1], x[2]); }
 
 State paper_start_post_impact(const Model& model, double dtheta_minus) {
-  if (!std::isfinite(dtheta_minus)) throw bad("dtheta_minus", dtheta_minus, "must be finite");
+  if (!std::isfinite(dtheta_minus))
+    throw invalid_value("dtheta_minus", dtheta_minus, "must be finite");
   const ImpactResult impact =
       apply_impact(model, paper_initial_state(model.parameters(), dtheta_minus));
   if (!impact.rear_leg_takes_off)
-    throw bad("dtheta_minus", dtheta_minus,
-              "the Eq. (20) impact leaves the rear leg on the ground");
+    throw invalid_value("dtheta_minus", dtheta_minus,
+                        "the Eq. (20) impact leaves the rear leg on the ground");
   return impact.post;
 }
 

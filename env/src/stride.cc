@@ -6,8 +6,13 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "invalid_value.h"
+
 namespace wheelgait {
 namespace {
+
+using detail::invalid_value;
+using detail::require;
 
 constexpr double kPi = 3.14159265358979323846;
 // The swing tip counts as off the ground above this height [m] (arms the impact guard).
@@ -45,13 +50,6 @@ double locate(F&& f, double a, double b, double fa, double fb) {
   auto tol = [](double lo, double hi) { return std::abs(hi - lo) <= 1e-15 * (1 + std::abs(lo)); };
   const auto r = boost::math::tools::toms748_solve(f, a, b, fa, fb, tol, iterations);
   return 0.5 * (r.first + r.second);
-}
-
-std::invalid_argument bad(const char* name, double value, const char* rule) {
-  std::ostringstream msg;
-  msg.precision(17);
-  msg << "invalid " << name << " = " << value << ": " << rule;
-  return std::invalid_argument(msg.str());
 }
 
 }  // namespace
@@ -93,13 +91,17 @@ LiftOffPolicy parse_lift_off_policy(std::string_view name) {
 }
 
 void SimulationOptions::validate() const {
-  if (!(std::isfinite(rtol) && rtol > 0 && rtol < 1)) throw bad("rtol", rtol, "must be in (0, 1)");
-  if (!(std::isfinite(atol) && atol > 0)) throw bad("atol", atol, "must be finite and > 0");
-  if (!(std::isfinite(h_max) && h_max > 0)) throw bad("h_max", h_max, "must be finite and > 0");
-  if (!(std::isfinite(t_max) && t_max > 0)) throw bad("t_max", t_max, "must be finite and > 0");
-  if (!(std::isfinite(mu) && mu >= 0)) throw bad("mu", mu, "must be finite and >= 0");
+  if (!(std::isfinite(rtol) && rtol > 0 && rtol < 1))
+    throw invalid_value("rtol", rtol, "must be in (0, 1)");
+  if (!(std::isfinite(atol) && atol > 0))
+    throw invalid_value("atol", atol, "must be finite and > 0");
+  if (!(std::isfinite(h_max) && h_max > 0))
+    throw invalid_value("h_max", h_max, "must be finite and > 0");
+  if (!(std::isfinite(t_max) && t_max > 0))
+    throw invalid_value("t_max", t_max, "must be finite and > 0");
+  if (!(std::isfinite(mu) && mu >= 0)) throw invalid_value("mu", mu, "must be finite and >= 0");
   if (!(std::isfinite(record_interval) && record_interval >= 0))
-    throw bad("record_interval", record_interval, "must be finite and >= 0");
+    throw invalid_value("record_interval", record_interval, "must be finite and >= 0");
 }
 
 // A located event within the last step.
@@ -133,10 +135,11 @@ void Walker::begin_stride(const State& post, double T_set, double alpha, double 
     msg << "invalid post-impact state [" << post.transpose() << "]: must be finite";
     throw std::invalid_argument(msg.str());
   }
-  if (!(std::isfinite(T_set) && T_set > 0)) throw bad("T_set", T_set, "must be finite and > 0");
+  if (!(std::isfinite(T_set) && T_set > 0))
+    throw invalid_value("T_set", T_set, "must be finite and > 0");
   if (!(std::isfinite(alpha) && alpha > 0 && alpha < kPi))
-    throw bad("alpha", alpha, "must be in (0, pi)");
-  if (!std::isfinite(stance_x)) throw bad("stance_x", stance_x, "must be finite");
+    throw invalid_value("alpha", alpha, "must be in (0, pi)");
+  if (!std::isfinite(stance_x)) throw invalid_value("stance_x", stance_x, "must be finite");
   Parameters p = model_.parameters();
   p.alpha = alpha;
   d_ = Data{};
@@ -249,8 +252,8 @@ void Walker::record_until(double t_end) {
 
 bool Walker::advance(double duration, double u_residual) {
   if (d_.finished) throw std::logic_error("Walker::advance: the stride has ended; begin a new one");
-  if (!std::isfinite(u_residual)) throw bad("u_residual", u_residual, "must be finite");
-  if (!(duration >= 0)) throw bad("duration", duration, "must be >= 0");
+  if (!std::isfinite(u_residual)) throw invalid_value("u_residual", u_residual, "must be finite");
+  if (!(duration >= 0)) throw invalid_value("duration", duration, "must be >= 0");
   StanceRhs rhs{&model_, &d_.trajectory, u_residual};
   DormandPrince5<5>& stepper = d_.stepper;
   StrideDiagnostics& g = d_.result.diagnostics;

@@ -6,20 +6,16 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "invalid_value.h"
 #include "wheelgait/analysis.h"
 
 namespace wheelgait {
 namespace {
 
-constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+using detail::invalid_value;
+using detail::require;
 
-template <class T>
-std::invalid_argument bad(const char* name, T value, const char* why) {
-  std::ostringstream msg;
-  msg.precision(17);
-  msg << name << " = " << value << ": " << why;
-  return std::invalid_argument(msg.str());
-}
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
 }  // namespace
 
@@ -31,13 +27,14 @@ double SweepAxis::value(int i) const {
 void SweepGrid::validate() const {
   const auto check = [](const SweepAxis& a, const char* name_min, const char* name_n) {
     if (!std::isfinite(a.min) || !std::isfinite(a.max))
-      throw bad(name_min, a.min, "must be finite");
-    if (a.n < 1) throw bad(name_n, a.n, "must be >= 1");
+      throw invalid_value(name_min, a.min, "must be finite");
+    if (a.n < 1) throw invalid_value(name_n, a.n, "must be >= 1");
   };
   check(dtheta1_first, "dtheta1_first.min", "dtheta1_first.n");
   check(T_set, "T_set.min", "T_set.n");
   for (int j = 0; j < T_set.n; ++j)
-    if (!(T_set.value(j) > 0)) throw bad("T_set", T_set.value(j), "grid values must be > 0");
+    if (!(T_set.value(j) > 0))
+      throw invalid_value("T_set", T_set.value(j), "grid values must be > 0");
 }
 
 std::vector<SweepPoint> sweep_first_return(

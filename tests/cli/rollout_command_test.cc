@@ -9,25 +9,12 @@
 #include <string>
 #include <vector>
 
+#include "run_cli.h"
+
 namespace {
 
-struct Output {
-  int status;
-  std::string out;
-};
-
-// Runs the wheelgait program with `args`, capturing stdout and stderr.
-Output run(const std::string& args) {
-  const std::string command = std::string(WHEELGAIT_CLI) + " " + args + " 2>&1";
-  FILE* pipe = popen(command.c_str(), "r");
-  Output r{-1, ""};
-  if (!pipe) return r;
-  char buffer[4096];
-  while (size_t n = fread(buffer, 1, sizeof buffer, pipe)) r.out.append(buffer, n);
-  const int status = pclose(pipe);
-  r.status = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  return r;
-}
+using wheelgait::testing::Output;
+using wheelgait::testing::run;
 
 std::vector<std::string> lines(const std::string& text) {
   std::vector<std::string> out;
