@@ -1,6 +1,7 @@
 // A fixed pool of worker threads for data-parallel loops (vectorized environments, sweeps).
 #pragma once
 
+#include <atomic>
 #include <condition_variable>
 #include <cstddef>
 #include <exception>
@@ -14,6 +15,8 @@ namespace wheelgait {
 /// Runs `parallel_for` loops on `threads` threads (the caller is one of them). Each loop splits
 /// [0, n) into `threads` contiguous chunks, so which thread computes an index never changes a
 /// result that depends on the index alone. Not reentrant: one loop at a time per pool.
+/// Workers spin briefly (about 50 µs) for the next loop before they sleep, so back-to-back loops
+/// (a vectorized environment's steps) do not pay a futex wake-up each.
 class ThreadPool {
  public:
   /// threads ≥ 1; throws std::invalid_argument otherwise.
@@ -37,9 +40,9 @@ class ThreadPool {
   std::condition_variable start_, done_;
   const std::function<void(std::size_t, std::size_t)>* fn_ = nullptr;
   std::size_t n_ = 0;
-  long generation_ = 0;
-  int pending_ = 0;
-  bool stop_ = false;
+  std::atomic<long> generation_{0};
+  std::atomic<int> pending_{0};
+  std::atomic<bool> stop_{false};
   std::exception_ptr error_;
 };
 
