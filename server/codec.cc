@@ -1,0 +1,337 @@
+#include "codec.h"
+
+#include <cmath>
+
+namespace wheelgait::server::codec {
+namespace {
+
+[[noreturn]] void invalid(const std::string& message) {
+  throw StatusError(v1::STATUS_CODE_INVALID_ARGUMENT, message);
+}
+
+Range decode(const v1::Range& r) { return {r.low(), r.high()}; }
+
+}  // namespace
+
+Parameters decode(const v1::Parameters& m, Parameters p) {
+  if (m.has_m_h()) p.m_H = m.m_h();
+  if (m.has_m_l()) p.m_L = m.m_l();
+  if (m.has_a()) p.a = m.a();
+  if (m.has_b()) p.b = m.b();
+  if (m.has_g()) p.g = m.g();
+  if (m.has_phi()) p.phi = m.phi();
+  if (m.has_k_p()) p.k_p = m.k_p();
+  if (m.has_k_d()) p.k_d = m.k_d();
+  if (m.has_alpha()) p.alpha = m.alpha();
+  if (m.has_t_set()) p.T_set = m.t_set();
+  switch (m.gait()) {
+    case v1::GAIT_UNSPECIFIED:
+      break;
+    case v1::GAIT_WHEEL:
+      p.gait = Gait::kWheel;
+      break;
+    case v1::GAIT_NORMAL:
+      p.gait = Gait::kNormal;
+      break;
+    default:
+      invalid("parameters.gait = " + std::to_string(m.gait()) + ": unknown gait");
+  }
+  switch (m.controller()) {
+    case v1::CONTROLLER_KIND_UNSPECIFIED:
+      break;
+    case v1::CONTROLLER_KIND_BASELINE:
+      p.controller = ControllerKind::kBaseline;
+      break;
+    case v1::CONTROLLER_KIND_NONE:
+      p.controller = ControllerKind::kNone;
+      break;
+    default:
+      invalid("parameters.controller = " + std::to_string(m.controller()) + ": unknown");
+  }
+  return p;
+}
+
+SimulationOptions decode(const v1::SimulationOptions& m, SimulationOptions s) {
+  if (m.has_rtol()) s.rtol = m.rtol();
+  if (m.has_atol()) s.atol = m.atol();
+  if (m.has_h_max()) s.h_max = m.h_max();
+  if (m.has_t_max()) s.t_max = m.t_max();
+  if (m.has_mu()) s.mu = m.mu();
+  switch (m.early_contact()) {
+    case v1::EARLY_CONTACT_POLICY_UNSPECIFIED:
+      break;
+    case v1::EARLY_CONTACT_POLICY_IMPACT:
+      s.early_contact = EarlyContactPolicy::kImpact;
+      break;
+    case v1::EARLY_CONTACT_POLICY_FAIL:
+      s.early_contact = EarlyContactPolicy::kFail;
+      break;
+    default:
+      invalid("simulation.early_contact = " + std::to_string(m.early_contact()));
+  }
+  switch (m.lift_off()) {
+    case v1::LIFT_OFF_POLICY_UNSPECIFIED:
+      break;
+    case v1::LIFT_OFF_POLICY_FAIL:
+      s.lift_off = LiftOffPolicy::kFail;
+      break;
+    case v1::LIFT_OFF_POLICY_IGNORE:
+      s.lift_off = LiftOffPolicy::kIgnore;
+      break;
+    default:
+      invalid("simulation.lift_off = " + std::to_string(m.lift_off()));
+  }
+  return s;
+}
+
+ActionMode decode(v1::ActionMode mode) {
+  switch (mode) {
+    case v1::ACTION_MODE_UNSPECIFIED:
+    case v1::ACTION_MODE_STRIDE:
+      return ActionMode::kStride;
+    case v1::ACTION_MODE_TICK:
+      return ActionMode::kTick;
+    default:
+      invalid("action_mode = " + std::to_string(mode) + ": unknown action mode");
+  }
+}
+
+AutoresetMode decode(v1::AutoresetMode mode) {
+  switch (mode) {
+    case v1::AUTORESET_MODE_UNSPECIFIED:
+    case v1::AUTORESET_MODE_NEXT_STEP:
+      return AutoresetMode::kNextStep;
+    case v1::AUTORESET_MODE_SAME_STEP:
+      return AutoresetMode::kSameStep;
+    case v1::AUTORESET_MODE_DISABLED:
+      return AutoresetMode::kDisabled;
+    default:
+      invalid("autoreset_mode = " + std::to_string(mode) + ": unknown autoreset mode");
+  }
+}
+
+v1::ActionMode encode(ActionMode mode) {
+  return mode == ActionMode::kTick ? v1::ACTION_MODE_TICK : v1::ACTION_MODE_STRIDE;
+}
+
+v1::AutoresetMode encode(AutoresetMode mode) {
+  switch (mode) {
+    case AutoresetMode::kSameStep:
+      return v1::AUTORESET_MODE_SAME_STEP;
+    case AutoresetMode::kDisabled:
+      return v1::AUTORESET_MODE_DISABLED;
+    default:
+      return v1::AUTORESET_MODE_NEXT_STEP;
+  }
+}
+
+v1::Outcome encode(Outcome outcome) {
+  return static_cast<v1::Outcome>(static_cast<int>(outcome) + 1);
+}
+
+EnvConfig decode(const v1::EnvConfig& m, v1::ActionMode mode) {
+  EnvConfig c;
+  c.params = decode(m.parameters(), c.params);
+  c.sim = decode(m.simulation(), c.sim);
+  c.mode = decode(mode);
+  c.stride_action_alpha = m.stride_action_alpha();
+  if (m.has_t_set_bounds()) c.T_set_bounds = decode(m.t_set_bounds());
+  if (m.has_alpha_bounds()) c.alpha_bounds = decode(m.alpha_bounds());
+  if (m.has_dt()) c.dt = m.dt();
+  if (m.has_u_max()) c.u_max = m.u_max();
+  if (m.has_dtheta_minus()) c.dtheta_minus = m.dtheta_minus();
+  if (m.start_noise().has_dtheta_minus())
+    c.start_noise.dtheta_minus = m.start_noise().dtheta_minus();
+  if (m.start_noise().has_dtheta()) c.start_noise.dtheta = m.start_noise().dtheta();
+  if (m.has_max_strides()) c.max_strides = m.max_strides();
+  if (m.has_max_seconds()) c.max_seconds = m.max_seconds();
+  if (m.has_max_rate()) c.max_rate = m.max_rate();
+  const v1::RewardWeights& w = m.reward();
+  if (w.has_survival()) c.reward.survival = w.survival();
+  if (w.has_velocity_change()) c.reward.velocity_change = w.velocity_change();
+  if (w.has_progress()) c.reward.progress = w.progress();
+  if (w.has_torque()) c.reward.torque = w.torque();
+  if (w.has_stride()) c.reward.stride = w.stride();
+  if (w.has_failure()) c.reward.failure = w.failure();
+  const v1::DomainRandomization& r = m.randomization();
+  if (r.has_phi()) c.randomization.phi = decode(r.phi());
+  if (r.has_m_h()) c.randomization.m_H = decode(r.m_h());
+  if (r.has_m_l()) c.randomization.m_L = decode(r.m_l());
+  if (r.has_a()) c.randomization.a = decode(r.a());
+  if (r.has_b()) c.randomization.b = decode(r.b());
+  try {
+    c.validate();
+  } catch (const std::invalid_argument& e) {
+    invalid(std::string("config: ") + e.what());
+  }
+  return c;
+}
+
+void encode(const Spec& spec, v1::Spec* out) {
+  for (const auto& n : spec.names) out->add_names(n);
+  out->mutable_lower()->Add(spec.low.begin(), spec.low.end());
+  out->mutable_upper()->Add(spec.high.begin(), spec.high.end());
+}
+
+void encode(const std::vector<StepInfo>& infos, bool full, v1::Info* out) {
+  const int n = static_cast<int>(infos.size());
+  out->mutable_outcome()->Reserve(n);
+  out->mutable_flags()->Reserve(n);
+  out->mutable_strides()->Reserve(n);
+  for (const StepInfo& i : infos) {
+    out->add_outcome(encode(i.outcome));
+    out->add_flags((i.stride_ended ? 1u : 0u) | (i.early_contact ? 2u : 0u) |
+                   (i.out_of_bounds ? 4u : 0u));
+    out->add_strides(i.strides);
+  }
+  if (!full) return;
+  for (auto* f : {out->mutable_stride_time(), out->mutable_fz_min(), out->mutable_hip_work(),
+                  out->mutable_distance(), out->mutable_time()}) {
+    f->Reserve(n);
+  }
+  for (const StepInfo& i : infos) {
+    out->add_stride_time(i.stride_time);
+    out->add_fz_min(i.fz_min);
+    out->add_hip_work(i.hip_work);
+    out->add_distance(i.distance);
+    out->add_time(i.time);
+  }
+}
+
+ResetArgs decode(const v1::ResetRequest& m, std::size_t n) {
+  auto check = [n](const char* name, int size, std::size_t per) {
+    if (size != 0 && static_cast<std::size_t>(size) != n * per) {
+      invalid(std::string(name) + " has " + std::to_string(size) + " values; expected 0 or " +
+              std::to_string(n * per) + " (num_envs = " + std::to_string(n) + ")");
+    }
+  };
+  check("seeds", m.seeds_size(), 1);
+  check("mask", m.mask_size(), 1);
+  check("dtheta_minus", m.dtheta_minus_size(), 1);
+  check("post_impact", m.post_impact_size(), 4);
+  ResetArgs a;
+  for (std::uint64_t s : m.seeds()) a.seeds.emplace_back(s);
+  for (bool b : m.mask()) a.mask.push_back(b ? 1 : 0);
+  if (m.dtheta_minus_size() || m.post_impact_size()) {
+    a.options.resize(n);
+    for (std::size_t i = 0; i < n; ++i) {
+      if (m.dtheta_minus_size()) a.options[i].dtheta_minus = m.dtheta_minus(static_cast<int>(i));
+      if (m.post_impact_size()) {
+        const double* p = m.post_impact().data() + 4 * i;
+        a.options[i].post_impact = State(p[0], p[1], p[2], p[3]);
+      }
+    }
+  }
+  return a;
+}
+
+void check_action_count(const v1::StepRequest& m, std::size_t num_envs, std::size_t action_size) {
+  const std::size_t want = num_envs * action_size;
+  if (static_cast<std::size_t>(m.actions_size()) != want) {
+    invalid("actions has " + std::to_string(m.actions_size()) + " values; expected num_envs (" +
+            std::to_string(num_envs) + ") x action size (" + std::to_string(action_size) +
+            ") = " + std::to_string(want));
+  }
+}
+
+void encode_reset(const VectorStepResult& r, bool full_info, v1::ResetResponse* out) {
+  out->mutable_observation()->Add(r.observations.begin(), r.observations.end());
+  encode(r.infos, full_info, out->mutable_info());
+  for (std::uint8_t b : r.autoreset) out->add_reset(b != 0);
+}
+
+void encode_step(const VectorStepResult& r, bool same_step, bool full_info, v1::StepResponse* out) {
+  out->mutable_observation()->Add(r.observations.begin(), r.observations.end());
+  out->mutable_reward()->Add(r.rewards.begin(), r.rewards.end());
+  const std::size_t n = r.rewards.size();
+  out->mutable_terminated()->Reserve(static_cast<int>(n));
+  out->mutable_truncated()->Reserve(static_cast<int>(n));
+  out->mutable_autoreset()->Reserve(static_cast<int>(n));
+  for (std::size_t i = 0; i < n; ++i) {
+    out->add_terminated(r.terminated[i] != 0);
+    out->add_truncated(r.truncated[i] != 0);
+    out->add_autoreset(r.autoreset[i] != 0);
+  }
+  encode(r.infos, full_info, out->mutable_info());
+  if (same_step) {
+    out->mutable_final_observation()->Add(r.final_observations.begin(), r.final_observations.end());
+    encode(r.final_infos, full_info, out->mutable_final_info());
+  }
+}
+
+NewtonOptions decode(const v1::NewtonOptions& m) {
+  NewtonOptions o;
+  if (m.has_tolerance()) o.tolerance = m.tolerance();
+  if (m.has_fd_step()) o.fd_step = m.fd_step();
+  if (m.has_max_iterations()) o.max_iterations = m.max_iterations();
+  if (m.has_max_step()) o.max_step = m.max_step();
+  if (m.has_max_halvings()) o.max_halvings = m.max_halvings();
+  if (m.has_periodic_tolerance()) o.periodic_tolerance = m.periodic_tolerance();
+  // Bounds on the work one request may ask of a worker.
+  if (o.max_iterations > 200) {
+    invalid("newton.max_iterations = " + std::to_string(o.max_iterations) + ": at most 200");
+  }
+  if (o.max_halvings > 60) {
+    invalid("newton.max_halvings = " + std::to_string(o.max_halvings) + ": at most 60");
+  }
+  try {
+    o.validate();
+  } catch (const std::invalid_argument& e) {
+    invalid(std::string("newton: ") + e.what());
+  }
+  return o;
+}
+
+void encode(const Orbit& o, v1::FixedPointResponse* out) {
+  out->set_converged(o.converged());
+  out->set_status(std::string(to_string(o.report.status)));
+  out->set_message(o.report.message);
+  out->set_iterations(static_cast<std::uint32_t>(o.report.iterations));
+  out->set_residual(o.report.residual);
+  out->set_period(static_cast<std::uint32_t>(o.period));
+  out->set_t_set(o.T_set);
+  out->set_dtheta_minus(o.dtheta_minus);
+  for (const State& s : o.states) out->mutable_states()->Add(s.data(), s.data() + 4);
+  out->mutable_periods()->Add(o.periods.begin(), o.periods.end());
+  for (bool b : o.early_contact) out->add_early_contact(b);
+}
+
+void encode(const Multipliers& m, v1::MultipliersResponse* out) {
+  for (int i = 0; i < 3; ++i) {
+    for (int j = 0; j < 3; ++j) out->add_jacobian(m.jacobian(i, j));
+  }
+  for (const auto& e : m.eigenvalues) {
+    out->add_eigenvalue_real(e.real());
+    out->add_eigenvalue_imag(e.imag());
+  }
+  if (m.multiplier_1d) out->set_multiplier_1d(*m.multiplier_1d);
+  out->set_spectral_radius(m.spectral_radius);
+  out->set_stable(m.stable);
+}
+
+SweepGrid decode(const v1::SweepRequest& m) {
+  SweepGrid g;
+  g.dtheta1_first = {m.dtheta1_first().min(), m.dtheta1_first().max(), m.dtheta1_first().n()};
+  g.T_set = {m.t_set().min(), m.t_set().max(), m.t_set().n()};
+  try {
+    g.validate();
+  } catch (const std::invalid_argument& e) {
+    invalid(std::string("sweep grid: ") + e.what());
+  }
+  return g;
+}
+
+void encode(const std::vector<SweepPoint>& points, v1::SweepResponse* out) {
+  for (const SweepPoint& p : points) {
+    out->add_dtheta1_first(p.dtheta1_first);
+    out->add_t_set(p.T_set);
+    out->add_outcome(encode(p.outcome));
+    out->add_early_contact(p.early_contact);
+    out->add_dtheta1_second(p.dtheta1_second);
+    out->add_difference(p.difference);
+    out->add_period(p.period);
+    out->add_fz_min(p.fz_min);
+  }
+}
+
+}  // namespace wheelgait::server::codec

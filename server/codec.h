@@ -1,0 +1,56 @@
+// Codec: wire messages (wheelgait.v1) <-> environment and analysis types. The env library knows
+// nothing of protobuf; this is the only place the two meet. Decoders validate and throw
+// StatusError (INVALID_ARGUMENT) naming the offending field; they change nothing.
+#pragma once
+
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "status.h"
+#include "wheelgait/analysis.h"
+#include "wheelgait/environment.h"
+#include "wheelgait/v1/wheelgait.pb.h"
+#include "wheelgait/vector_env.h"
+
+namespace wheelgait::server::codec {
+
+/// Unset optional fields keep the value of `base`.
+Parameters decode(const v1::Parameters& m, Parameters base = {});
+SimulationOptions decode(const v1::SimulationOptions& m, SimulationOptions base);
+/// The environment configuration (validated with EnvConfig::validate()).
+EnvConfig decode(const v1::EnvConfig& m, v1::ActionMode mode);
+ActionMode decode(v1::ActionMode mode);
+AutoresetMode decode(v1::AutoresetMode mode);
+v1::ActionMode encode(ActionMode mode);
+v1::AutoresetMode encode(AutoresetMode mode);
+v1::Outcome encode(Outcome outcome);
+void encode(const Spec& spec, v1::Spec* out);
+
+/// The info columns of every sub-environment; the doubles only when `full`.
+void encode(const std::vector<StepInfo>& infos, bool full, v1::Info* out);
+
+/// A decoded ResetRequest for a batch of `n` sub-environments.
+struct ResetArgs {
+  std::vector<std::optional<std::uint64_t>> seeds;
+  std::vector<ResetOptions> options;
+  std::vector<std::uint8_t> mask;
+};
+ResetArgs decode(const v1::ResetRequest& m, std::size_t n);
+
+/// Checks a StepRequest's action count against the batch (INVALID_ARGUMENT otherwise).
+void check_action_count(const v1::StepRequest& m, std::size_t num_envs, std::size_t action_size);
+
+/// Fills a reset or step reply from the batch's result buffers.
+void encode_reset(const VectorStepResult& r, bool full_info, v1::ResetResponse* out);
+void encode_step(const VectorStepResult& r, bool same_step, bool full_info, v1::StepResponse* out);
+
+/// Analysis.
+NewtonOptions decode(const v1::NewtonOptions& m);
+void encode(const Orbit& orbit, v1::FixedPointResponse* out);
+void encode(const Multipliers& multipliers, v1::MultipliersResponse* out);
+SweepGrid decode(const v1::SweepRequest& m);
+void encode(const std::vector<SweepPoint>& points, v1::SweepResponse* out);
+
+}  // namespace wheelgait::server::codec

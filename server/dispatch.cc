@@ -1,0 +1,264 @@
+#include "dispatch.h"
+
+#include <cmath>
+#include <new>
+#include <stdexcept>
+
+#include "codec.h"
+#include "logging.h"
+#include "status.h"
+#include "wheelgait/analysis.h"
+#include "wheelgait/vector_env.h"
+
+namespace wheelgait::server {
+
+struct Dispatcher::Entry {
+  std::unique_ptr<VectorEnvironment> env;
+  VectorStepResult buffer;
+  bool full_info = true;
+};
+
+Dispatcher::Dispatcher(const ServerOptions& options, const std::atomic<bool>* cancel)
+    : options_(options), cancel_(cancel) {}
+Dispatcher::~Dispatcher() = default;
+
+std::vector<std::string> Dispatcher::capabilities() {
+  return {"env",
+          "state",
+          "retry",
+          "autoreset.next_step",
+          "autoreset.same_step",
+          "autoreset.disabled",
+          "analysis.fixed_point",
+          "analysis.multipliers",
+          "analysis.sweep"};
+}
+
+ThreadPool& Dispatcher::pool() {
+  if (!pool_) pool_ = std::make_unique<ThreadPool>(options_.threads);
+  return *pool_;
+}
+
+Dispatcher::Entry& Dispatcher::find(std::uint64_t handle) {
+  auto it = envs_.find(handle);
+  if (it == envs_.end()) {
+    throw StatusError(v1::STATUS_CODE_NOT_FOUND, "unknown handle " + std::to_string(handle));
+  }
+  return *it->second;
+}
+
+void Dispatcher::close(std::uint64_t handle) { envs_.erase(handle); }
+
+void Dispatcher::run(Job* job) {
+  if (job->kind == Job::Kind::kCloseHandles) {
+    for (std::uint64_t h : job->handles) close(h);
+    return;
+  }
+  v1::Response response;
+  serve(job->request, job->new_handle, &response);
+  job->ok = !response.has_error();
+  job->reply = response.SerializeAsString();
+}
+
+void Dispatcher::serve(const v1::Request& q, std::uint64_t new_handle, v1::Response* r) {
+  r->set_request_id(q.request_id());
+  r->set_session(q.session());
+  r->set_sequence(q.sequence());
+  try {
+    switch (q.payload_case()) {
+      case v1::Request::kCreate:
+        create(q.create(), new_handle, r->mutable_create());
+        break;
+      case v1::Request::kReset:
+        reset(q.reset(), r->mutable_reset());
+        break;
+      case v1::Request::kStep:
+        step(q.step(), r->mutable_step());
+        break;
+      case v1::Request::kGetState:
+        get_state(q.get_state(), r->mutable_get_state());
+        break;
+      case v1::Request::kSetState:
+        set_state(q.set_state(), r->mutable_set_state());
+        break;
+      case v1::Request::kClose:
+        find(q.close().handle());
+        close(q.close().handle());
+        r->mutable_close();
+        break;
+      case v1::Request::kFixedPoint:
+        fixed_point(q.fixed_point(), r->mutable_fixed_point());
+        break;
+      case v1::Request::kMultipliers:
+        multipliers(q.multipliers(), r->mutable_multipliers());
+        break;
+      case v1::Request::kSweep:
+        sweep(q.sweep(), r->mutable_sweep());
+        break;
+      default:
+        throw StatusError(v1::STATUS_CODE_UNKNOWN_MESSAGE, "unknown or missing request payload");
+    }
+  } catch (const StatusError& e) {
+    set_error(r, e.code(), e.what());
+  } catch (const std::invalid_argument& e) {
+    set_error(r, v1::STATUS_CODE_INVALID_ARGUMENT, e.what());
+  } catch (const std::out_of_range& e) {
+    set_error(r, v1::STATUS_CODE_INVALID_ARGUMENT, e.what());
+  } catch (const std::logic_error& e) {
+    set_error(r, v1::STATUS_CODE_FAILED_PRECONDITION, e.what());
+  } catch (const std::bad_alloc&) {
+    set_error(r, v1::STATUS_CODE_RESOURCE_EXHAUSTED, "out of memory serving the request");
+  } catch (const std::exception& e) {
+    Log(LogLevel::kError) << "internal error: " << e.what();
+    set_error(r, v1::STATUS_CODE_INTERNAL, std::string("internal error: ") + e.what());
+  } catch (...) {
+    set_error(r, v1::STATUS_CODE_INTERNAL, "internal error: unknown exception");
+  }
+}
+
+void Dispatcher::create(const v1::CreateRequest& m, std::uint64_t handle, v1::CreateResponse* out) {
+  if (m.num_envs() < 1 || m.num_envs() > options_.limits.max_batch_size) {
+    throw StatusError(v1::STATUS_CODE_INVALID_ARGUMENT,
+                      "num_envs = " + std::to_string(m.num_envs()) + ": must be in [1, " +
+                          std::to_string(options_.limits.max_batch_size) + "]");
+  }
+  const EnvConfig config = codec::decode(m.config(), m.action_mode());
+  const AutoresetMode autoreset = codec::decode(m.autoreset_mode());
+  // Large batches are split over the handle's own pool (the worker thread is one of its threads).
+  const int threads = m.num_envs() >= options_.parallel_batch_threshold ? options_.threads : 1;
+  auto entry = std::make_unique<Entry>();
+  entry->env = std::make_unique<VectorEnvironment>(config, m.num_envs(), autoreset, threads);
+  out->set_handle(handle);
+  out->set_num_envs(m.num_envs());
+  codec::encode(entry->env->observation_spec(), out->mutable_observation_spec());
+  codec::encode(entry->env->action_spec(), out->mutable_action_spec());
+  out->set_action_mode(codec::encode(config.mode));
+  out->set_autoreset_mode(codec::encode(autoreset));
+  switch (m.info_detail()) {
+    case v1::INFO_DETAIL_UNSPECIFIED:
+    case v1::INFO_DETAIL_FULL:
+      entry->full_info = true;
+      break;
+    case v1::INFO_DETAIL_EVENTS:
+      entry->full_info = false;
+      break;
+    default:
+      throw StatusError(v1::STATUS_CODE_INVALID_ARGUMENT,
+                        "info_detail = " + std::to_string(m.info_detail()) + ": unknown");
+  }
+  out->set_info_detail(entry->full_info ? v1::INFO_DETAIL_FULL : v1::INFO_DETAIL_EVENTS);
+  envs_.emplace(handle, std::move(entry));
+}
+
+void Dispatcher::reset(const v1::ResetRequest& m, v1::ResetResponse* out) {
+  Entry& e = find(m.handle());
+  const codec::ResetArgs args = codec::decode(m, e.env->num_envs());
+  e.env->reset(args.seeds, args.options, args.mask, &e.buffer);
+  codec::encode_reset(e.buffer, e.full_info, out);
+}
+
+void Dispatcher::step(const v1::StepRequest& m, v1::StepResponse* out) {
+  Entry& e = find(m.handle());
+  codec::check_action_count(m, e.env->num_envs(), e.env->action_size());
+  e.env->step(m.actions().data(), static_cast<std::size_t>(m.actions_size()), &e.buffer);
+  codec::encode_step(e.buffer, e.env->autoreset_mode() == AutoresetMode::kSameStep, e.full_info,
+                     out);
+}
+
+void Dispatcher::get_state(const v1::GetStateRequest& m, v1::GetStateResponse* out) {
+  Entry& e = find(m.handle());
+  for (std::size_t i = 0; i < e.env->num_envs(); ++i) {
+    out->add_states(e.env->get_state(i));
+    out->add_checksums(e.env->env(i).state_checksum());
+  }
+}
+
+void Dispatcher::set_state(const v1::SetStateRequest& m, v1::SetStateResponse* out) {
+  Entry& e = find(m.handle());
+  const std::size_t n = e.env->num_envs();
+  if (static_cast<std::size_t>(m.states_size()) != n) {
+    throw StatusError(v1::STATUS_CODE_INVALID_ARGUMENT,
+                      "states has " + std::to_string(m.states_size()) +
+                          " blobs; expected one per sub-environment (" + std::to_string(n) + ")");
+  }
+  // All or nothing: keep the current states and put them back if any blob is refused.
+  std::vector<std::string> saved(n);
+  for (std::size_t i = 0; i < n; ++i) saved[i] = e.env->get_state(i);
+  std::size_t i = 0;
+  try {
+    for (; i < n; ++i) e.env->set_state(i, m.states(static_cast<int>(i)));
+  } catch (const std::invalid_argument& ex) {
+    for (std::size_t j = 0; j < i; ++j) e.env->set_state(j, saved[j]);
+    throw StatusError(v1::STATUS_CODE_INVALID_ARGUMENT,
+                      "states[" + std::to_string(i) + "]: " + ex.what());
+  }
+  for (std::size_t j = 0; j < n; ++j) out->add_checksums(e.env->env(j).state_checksum());
+}
+
+namespace {
+
+Orbit solve(const v1::FixedPointRequest& m) {
+  const Parameters p = codec::decode(m.parameters());
+  const SimulationOptions sim = codec::decode(m.simulation(), SimulationOptions{});
+  const NewtonOptions newton = codec::decode(m.newton());
+  p.validate();
+  const ReturnMap map(Model(p), sim);
+  const int period = m.period() == 0 ? 1 : static_cast<int>(m.period());
+  if (period > 16) throw std::invalid_argument("period = " + std::to_string(period) + ": max 16");
+  if (m.solve_t_set()) {
+    return find_orbit_tset(map, m.dtheta_minus(), m.t_set() > 0 ? m.t_set() : p.T_set, period,
+                           newton);
+  }
+  if (m.guess_size() != 3) {
+    throw std::invalid_argument("guess has " + std::to_string(m.guess_size()) +
+                                " values; expected 3 (theta1, dtheta1, dtheta2)");
+  }
+  const SectionState guess(m.guess(0), m.guess(1), m.guess(2));
+  return find_orbit(map, guess, m.t_set() > 0 ? m.t_set() : p.T_set, period, newton);
+}
+
+}  // namespace
+
+void Dispatcher::fixed_point(const v1::FixedPointRequest& m, v1::FixedPointResponse* out) {
+  codec::encode(solve(m), out);
+}
+
+void Dispatcher::multipliers(const v1::MultipliersRequest& m, v1::MultipliersResponse* out) {
+  const Orbit orbit = solve(m.orbit());
+  codec::encode(orbit, out->mutable_orbit());
+  if (!orbit.converged()) {
+    throw StatusError(v1::STATUS_CODE_FAILED_PRECONDITION,
+                      "the orbit did not converge: " + orbit.report.message);
+  }
+  const Parameters p = codec::decode(m.orbit().parameters());
+  const SimulationOptions sim = codec::decode(m.orbit().simulation(), SimulationOptions{});
+  const ReturnMap map(Model(p), sim);
+  try {
+    codec::encode(orbit_multipliers(map, orbit, m.fd_step() > 0 ? m.fd_step() : 1e-6), out);
+  } catch (const std::runtime_error& e) {
+    throw StatusError(v1::STATUS_CODE_FAILED_PRECONDITION, e.what());
+  }
+}
+
+void Dispatcher::sweep(const v1::SweepRequest& m, v1::SweepResponse* out) {
+  const SweepGrid grid = codec::decode(m);
+  const std::uint64_t points =
+      static_cast<std::uint64_t>(grid.dtheta1_first.n) * static_cast<std::uint64_t>(grid.T_set.n);
+  if (points > options_.limits.max_sweep_points) {
+    throw StatusError(v1::STATUS_CODE_RESOURCE_EXHAUSTED,
+                      "sweep of " + std::to_string(points) + " points exceeds the limit of " +
+                          std::to_string(options_.limits.max_sweep_points));
+  }
+  const Parameters p = codec::decode(m.parameters());
+  p.validate();
+  const ReturnMap map(Model(p), codec::decode(m.simulation(), SimulationOptions{}));
+  // The progress callback aborts the sweep (every chunk stops at its next point) on shutdown.
+  const auto progress = [this](std::size_t, std::size_t) {
+    if (cancel_ && cancel_->load(std::memory_order_relaxed)) {
+      throw StatusError(v1::STATUS_CODE_UNAVAILABLE, "the server is shutting down");
+    }
+  };
+  codec::encode(sweep_first_return(map, grid, pool(), progress), out);
+}
+
+}  // namespace wheelgait::server

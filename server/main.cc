@@ -1,0 +1,71 @@
+// wheelgait-server: serves wheelgait environments over ZeroMQ. See --help.
+#include <pthread.h>
+#include <signal.h>
+
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <exception>
+#include <future>
+#include <iostream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "curve.h"
+#include "logging.h"
+#include "options.h"
+#include "server.h"
+
+int main(int argc, char** argv) {
+  using namespace wheelgait::server;
+  // Block SIGINT and SIGTERM in every thread; the main thread waits for them with sigwait, so no
+  // ZeroMQ call is ever interrupted by a handler.
+  sigset_t signals;
+  sigemptyset(&signals);
+  sigaddset(&signals, SIGINT);
+  sigaddset(&signals, SIGTERM);
+  pthread_sigmask(SIG_BLOCK, &signals, nullptr);
+  try {
+    const CommandLine cl = parse_command_line(std::vector<std::string>(argv + 1, argv + argc));
+    if (cl.action == CommandLine::Action::kHelp) {
+      std::cout << help_text();
+      return 0;
+    }
+    if (cl.action == CommandLine::Action::kGenKeys) {
+      const KeyPair keys = generate_keypair();
+      write_keypair(cl.gen_keys_prefix, keys);
+      std::cout << "wrote " << cl.gen_keys_prefix << ".key (secret) and " << cl.gen_keys_prefix
+                << ".pub (public: " << keys.public_key << ")\n";
+      return 0;
+    }
+    Server server(cl.options);
+    server.start();
+    std::cout << "wheelgait-server ready on";
+    for (const auto& e : server.endpoints()) std::cout << " " << e;
+    std::cout << std::endl;
+    int sig = 0;
+    sigwait(&signals, &sig);
+    Log(LogLevel::kInfo) << "signal " << sig << ": shutting down";
+    // Workers finish their current request; if one is still busy after 900 ms (a long
+    // analysis), exit anyway: the sockets are closed and no state outlives the process.
+    std::promise<void> stopped;
+    auto done = stopped.get_future();
+    std::thread stopper([&] {
+      server.stop();
+      stopped.set_value();
+    });
+    if (done.wait_for(std::chrono::milliseconds(900)) != std::future_status::ready) {
+      Log(LogLevel::kWarn) << "a worker is still busy: exiting without waiting for it";
+      std::_Exit(0);
+    }
+    stopper.join();
+    return 0;
+  } catch (const std::invalid_argument& e) {
+    std::cerr << "wheelgait-server: " << e.what() << "\n";
+    return 2;
+  } catch (const std::exception& e) {
+    std::cerr << "wheelgait-server: " << e.what() << "\n";
+    return 1;
+  }
+}

@@ -1,0 +1,57 @@
+// Command-line options of wheelgait-server and the limits it enforces.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace wheelgait::server {
+
+/// Resource limits, announced in the handshake.
+struct Limits {
+  std::uint32_t max_sessions = 64;
+  std::uint32_t max_environments_per_session = 16;
+  std::uint32_t max_batch_size = 4096;             ///< sub-environments per handle
+  std::uint64_t max_message_bytes = 16u << 20;     ///< per frame (ZMQ_MAXMSGSIZE)
+  std::uint32_t idle_timeout_ms = 10 * 60 * 1000;  ///< idle sessions are closed
+  std::uint32_t max_sweep_points = 100000;         ///< grid points of one SweepRequest
+};
+
+/// Everything the server is configured with.
+struct ServerOptions {
+  std::string bind = "tcp://127.0.0.1:5555";  ///< "tcp://127.0.0.1:*" picks a free port
+  /// More endpoints on the same socket, e.g. "ipc:///tmp/wheelgait.sock" (local clients: large
+  /// replies are several times faster over ipc than over loopback TCP).
+  std::vector<std::string> extra_binds;
+  int threads = 2;  ///< worker threads, >= 1
+  Limits limits;
+  /// Large batches (at least this many sub-environments) are stepped on `threads` threads of the
+  /// handle's own pool; smaller ones on the owning worker alone.
+  std::uint32_t parallel_batch_threshold = 64;
+  std::string curve_secret_key_file;  ///< server secret key (Z85 text); enables CURVE
+  std::string curve_allow_file;       ///< allowed client public keys (Z85, one per line)
+  bool insecure = false;              ///< allow a non-loopback bind without CURVE
+  std::string log_level = "info";
+
+  /// Throws std::invalid_argument naming the offending option: threads < 1, zero limits, CURVE
+  /// half configured, or a non-loopback bind without CURVE or --insecure.
+  void validate() const;
+  bool curve() const { return !curve_secret_key_file.empty(); }
+};
+
+/// What the command line asks for.
+struct CommandLine {
+  enum class Action { kServe, kHelp, kGenKeys } action = Action::kServe;
+  ServerOptions options;
+  std::string gen_keys_prefix;  ///< kGenKeys: writes PREFIX.key (secret) and PREFIX.pub
+};
+
+/// Parses argv (without argv[0]); throws std::invalid_argument with a message on a bad option.
+CommandLine parse_command_line(const std::vector<std::string>& args);
+/// The --help text.
+std::string help_text();
+/// True for endpoints reachable only from this host: ipc://, inproc://, tcp on 127.0.0.0/8,
+/// [::1] or localhost.
+bool is_loopback_endpoint(const std::string& endpoint);
+
+}  // namespace wheelgait::server

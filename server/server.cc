@@ -1,0 +1,385 @@
+#include "server.h"
+
+#include <cerrno>
+#include <chrono>
+#include <sstream>
+#include <stdexcept>
+
+#include "curve.h"
+#include "dispatch.h"
+#include "logging.h"
+#include "session.h"
+#include "status.h"
+#include "wheelgait/v1/wheelgait.pb.h"
+#include "worker.h"
+
+namespace wheelgait::server {
+namespace {
+
+constexpr std::uint32_t kProtocolVersion = 1;
+constexpr int kPollMs = 50;     // bounds the stop latency
+constexpr int kMaxBurst = 256;  // messages read per poll round before serving workers
+constexpr auto kExpiryPeriod = std::chrono::milliseconds(500);
+
+std::string hex(std::uint64_t v) {
+  std::ostringstream s;
+  s << "0x" << std::hex << v;
+  return s.str();
+}
+
+/// The handle a handle-based request names, or 0.
+std::uint64_t handle_of(const v1::Request& q) {
+  switch (q.payload_case()) {
+    case v1::Request::kReset:
+      return q.reset().handle();
+    case v1::Request::kStep:
+      return q.step().handle();
+    case v1::Request::kGetState:
+      return q.get_state().handle();
+    case v1::Request::kSetState:
+      return q.set_state().handle();
+    case v1::Request::kClose:
+      return q.close().handle();
+    default:
+      return 0;
+  }
+}
+
+bool names_handle(const v1::Request& q) {
+  switch (q.payload_case()) {
+    case v1::Request::kReset:
+    case v1::Request::kStep:
+    case v1::Request::kGetState:
+    case v1::Request::kSetState:
+    case v1::Request::kClose:
+      return true;
+    default:
+      return false;
+  }
+}
+
+}  // namespace
+
+Server::Server(ServerOptions options) : options_(std::move(options)), context_(1) {
+  options_.validate();
+  set_log_level(parse_log_level(options_.log_level));
+  if (options_.curve()) {
+    secret_key_ = read_key_file(options_.curve_secret_key_file);
+    public_key_ = public_key_of(secret_key_);
+    zap_ = std::make_unique<ZapHandler>(context_, read_allow_list(options_.curve_allow_file));
+  }
+  sessions_ = std::make_unique<SessionTable>(
+      options_.limits.max_sessions, std::chrono::milliseconds(options_.limits.idle_timeout_ms));
+}
+
+Server::~Server() { stop(); }
+
+void Server::start() {
+  if (running_) return;
+  auto router = std::make_unique<zmq::socket_t>(context_, zmq::socket_type::router);
+  router->set(zmq::sockopt::linger, 0);
+  router->set(zmq::sockopt::router_mandatory, 1);
+  router->set(zmq::sockopt::maxmsgsize, static_cast<int64_t>(options_.limits.max_message_bytes));
+  router->set(zmq::sockopt::sndhwm, 1000);
+  router->set(zmq::sockopt::rcvhwm, 1000);
+  router->set(zmq::sockopt::heartbeat_ivl, 1000);
+  router->set(zmq::sockopt::heartbeat_timeout, 5000);
+  router->set(zmq::sockopt::heartbeat_ttl, 5000);
+  router->set(zmq::sockopt::handshake_ivl, 5000);
+  if (options_.curve()) {
+    router->set(zmq::sockopt::curve_server, 1);
+    router->set(zmq::sockopt::curve_secretkey, secret_key_);
+    router->set(zmq::sockopt::zap_domain, "wheelgait");
+  }
+  std::vector<std::string> binds = options_.extra_binds;
+  binds.insert(binds.begin(), options_.bind);
+  endpoints_.clear();
+  for (const std::string& b : binds) {
+    try {
+      router->bind(b);
+    } catch (const zmq::error_t& e) {
+      throw std::runtime_error("cannot bind " + b + ": " + e.what());
+    }
+    endpoints_.push_back(router->get(zmq::sockopt::last_endpoint));
+  }
+  router_ = std::move(router);
+  std::ostringstream prefix;
+  prefix << "wheelgait-worker-" << static_cast<const void*>(this) << "-";
+  for (int i = 0; i < options_.threads; ++i) {
+    workers_.push_back(
+        std::make_unique<Worker>(context_, options_, prefix.str() + std::to_string(i), &stop_));
+  }
+  stop_ = false;
+  running_ = true;
+  thread_ = std::thread([this] { run(); });
+  std::string listening;
+  for (const auto& e : endpoints_) listening += (listening.empty() ? "" : ", ") + e;
+  Log(LogLevel::kInfo) << "wheelgait-server listening on " << listening << " (" << options_.threads
+                       << " workers, " << (options_.curve() ? "CURVE" : "no encryption") << ")";
+}
+
+void Server::stop() {
+  stop_ = true;
+  if (thread_.joinable()) thread_.join();
+  running_ = false;
+}
+
+void Server::run() {
+  std::vector<zmq::pollitem_t> items;
+  items.push_back({router_->handle(), 0, ZMQ_POLLIN, 0});
+  for (auto& w : workers_) items.push_back({w->socket().handle(), 0, ZMQ_POLLIN, 0});
+  auto next_expiry = Clock::now() + kExpiryPeriod;
+  while (!stop_) {
+    try {
+      zmq::poll(items.data(), items.size(), std::chrono::milliseconds(kPollMs));
+      for (std::size_t w = 0; w < workers_.size(); ++w) {
+        if (!(items[w + 1].revents & ZMQ_POLLIN)) continue;
+        while (Job* job = workers_[w]->take()) on_done(static_cast<int>(w), job);
+      }
+      if (items[0].revents & ZMQ_POLLIN) {
+        for (int n = 0; n < kMaxBurst; ++n) {
+          std::vector<zmq::message_t> frames;
+          zmq::message_t frame;
+          if (!router_->recv(frame, zmq::recv_flags::dontwait)) break;
+          bool more = frame.more();
+          frames.push_back(std::move(frame));
+          while (more) {
+            zmq::message_t next;
+            (void)router_->recv(next, zmq::recv_flags::none);
+            more = next.more();
+            frames.push_back(std::move(next));
+          }
+          on_message(frames);
+        }
+      }
+      if (Clock::now() >= next_expiry) {
+        expire_sessions();
+        next_expiry = Clock::now() + kExpiryPeriod;
+      }
+    } catch (const zmq::error_t& e) {
+      if (e.num() == EINTR) continue;
+      if (e.num() == ETERM) break;
+      Log(LogLevel::kError) << "router: " << e.what();
+    } catch (const std::exception& e) {
+      Log(LogLevel::kError) << "router: " << e.what();
+    }
+  }
+  // Workers finish their current Job; Jobs still queued are discarded with their replies.
+  for (auto& w : workers_) {
+    try {
+      w->request_stop();
+    } catch (const std::exception&) {
+    }
+  }
+  workers_.clear();
+  router_.reset();
+  Log(LogLevel::kInfo) << "wheelgait-server stopped";
+}
+
+void Server::on_message(std::vector<zmq::message_t>& frames) {
+  ++stats_.requests;
+  Route route;
+  route.routing_id = frames[0].to_string();
+  route.delimiter = frames.size() >= 2 && frames[1].size() == 0;
+  const std::size_t body_index = route.delimiter ? 2 : 1;
+  if (frames.size() != body_index + 1) {
+    reply_error(route, 0, 0, 0, v1::STATUS_CODE_MALFORMED,
+                "expected one body frame (optionally after an empty delimiter), got " +
+                    std::to_string(frames.size() - 1) + " frames");
+    return;
+  }
+  std::string user;
+  if (options_.curve()) {
+    try {
+      const char* id = frames[body_index].gets("User-Id");
+      if (id) user = id;
+    } catch (const zmq::error_t&) {
+    }
+  }
+  on_request(route, user, frames[body_index]);
+}
+
+void Server::on_request(const Route& route, const std::string& user, zmq::message_t& body) {
+  auto job = std::make_unique<Job>();
+  v1::Request& q = job->request;
+  if (body.size() > static_cast<std::size_t>(INT32_MAX) ||
+      !q.ParseFromArray(body.data(), static_cast<int>(body.size()))) {
+    reply_error(
+        route, 0, 0, 0, v1::STATUS_CODE_MALFORMED,
+        "could not parse " + std::to_string(body.size()) + " bytes as a wheelgait.v1.Request");
+    return;
+  }
+  const auto id = q.request_id();
+  const auto seq = q.sequence();
+  if (options_.curve() && (user.empty() || !zap_->allowed(user))) {
+    reply_error(route, id, q.session(), seq, v1::STATUS_CODE_UNAUTHENTICATED,
+                "client key is not on the allow-list");
+    return;
+  }
+  const auto now = Clock::now();
+  if (q.has_handshake()) {
+    const v1::HandshakeRequest& h = q.handshake();
+    if (h.protocol_version() != kProtocolVersion) {
+      reply_error(route, id, 0, seq, v1::STATUS_CODE_FAILED_PRECONDITION,
+                  "protocol version " + std::to_string(h.protocol_version()) +
+                      " is not supported; this server speaks version 1");
+      return;
+    }
+    Session* s = sessions_->open(user, h.client_name(), next_worker_, now);
+    if (!s) {
+      reply_error(route, id, 0, seq, v1::STATUS_CODE_RESOURCE_EXHAUSTED,
+                  "the server has its maximum of " + std::to_string(options_.limits.max_sessions) +
+                      " sessions open");
+      return;
+    }
+    next_worker_ = (next_worker_ + 1) % static_cast<int>(workers_.size());
+    stats_.sessions = static_cast<long>(sessions_->size());
+    v1::Response r;
+    r.set_request_id(id);
+    r.set_session(s->id);
+    r.set_sequence(seq);
+    v1::HandshakeResponse* out = r.mutable_handshake();
+    out->set_protocol_version(kProtocolVersion);
+    out->set_session(s->id);
+    for (const auto& c : Dispatcher::capabilities()) out->add_capabilities(c);
+    if (options_.curve()) out->add_capabilities("curve");
+    v1::ServerLimits* l = out->mutable_limits();
+    l->set_max_sessions(options_.limits.max_sessions);
+    l->set_max_environments_per_session(options_.limits.max_environments_per_session);
+    l->set_max_batch_size(options_.limits.max_batch_size);
+    l->set_max_message_bytes(options_.limits.max_message_bytes);
+    l->set_idle_timeout_ms(options_.limits.idle_timeout_ms);
+    l->set_threads(static_cast<std::uint32_t>(options_.threads));
+    out->set_server_version("wheelgait-server 0.1.0");
+    Log(LogLevel::kInfo) << "session " << hex(s->id) << " opened by '" << h.client_name()
+                         << "' on worker " << s->worker;
+    reply(route, r.SerializeAsString());
+    return;
+  }
+  Session* s = sessions_->find(q.session());
+  if (!s) {
+    reply_error(route, id, q.session(), seq, v1::STATUS_CODE_NOT_FOUND,
+                "unknown session " + hex(q.session()) +
+                    ": handshake first (idle sessions expire after " +
+                    std::to_string(options_.limits.idle_timeout_ms / 1000) + " s)");
+    return;
+  }
+  if (s->owner_key != user) {
+    reply_error(route, id, q.session(), seq, v1::STATUS_CODE_PERMISSION_DENIED,
+                "session " + hex(q.session()) + " belongs to another client key");
+    return;
+  }
+  switch (SessionTable::classify(*s, seq)) {
+    case SequenceDecision::kReplay:
+      ++stats_.replays;
+      s->last_seen = now;
+      reply(route, s->cached_reply);
+      return;
+    case SequenceDecision::kInFlight:
+      s->in_flight_route = route;  // the reply goes to the latest retry
+      return;
+    case SequenceDecision::kBusy:
+      reply_error(route, id, q.session(), seq, v1::STATUS_CODE_ABORTED,
+                  "sequence " + std::to_string(s->in_flight_sequence) +
+                      " is still in flight; one request per session at a time");
+      return;
+    case SequenceDecision::kStale:
+      reply_error(route, id, q.session(), seq, v1::STATUS_CODE_ABORTED,
+                  "stale sequence " + std::to_string(seq) + ": the last completed is " +
+                      std::to_string(s->last_sequence));
+      return;
+    case SequenceDecision::kNew:
+      break;
+  }
+  if (q.payload_case() == v1::Request::PAYLOAD_NOT_SET) {
+    reply_error(route, id, q.session(), seq, v1::STATUS_CODE_UNKNOWN_MESSAGE,
+                "unknown or missing request payload (this server speaks wheelgait.v1)");
+    return;
+  }
+  if (names_handle(q)) {
+    const std::uint64_t h = handle_of(q);
+    switch (sessions_->access(*s, h)) {
+      case HandleAccess::kOwned:
+        break;
+      case HandleAccess::kNotFound:
+        reply_error(route, id, q.session(), seq, v1::STATUS_CODE_NOT_FOUND,
+                    "unknown handle " + std::to_string(h));
+        return;
+      case HandleAccess::kOtherSession:
+        reply_error(route, id, q.session(), seq, v1::STATUS_CODE_PERMISSION_DENIED,
+                    "handle " + std::to_string(h) + " belongs to another session");
+        return;
+    }
+  }
+  if (q.has_create()) {
+    if (s->handles.size() >= options_.limits.max_environments_per_session) {
+      reply_error(route, id, q.session(), seq, v1::STATUS_CODE_RESOURCE_EXHAUSTED,
+                  "the session already has its maximum of " +
+                      std::to_string(options_.limits.max_environments_per_session) +
+                      " environment handles; close one first");
+      return;
+    }
+    job->new_handle = sessions_->next_handle();
+  }
+  job->session = s->id;
+  SessionTable::begin(s, seq, route, now);
+  workers_[static_cast<std::size_t>(s->worker)]->submit(job.release());
+}
+
+void Server::on_done(int /*worker*/, Job* raw) {
+  std::unique_ptr<Job> job(raw);
+  if (job->kind != Job::Kind::kRequest) return;
+  ++stats_.served;
+  stats_.worker_ns += job->busy_ns;
+  if (!job->ok) ++stats_.errors;
+  Session* s = sessions_->find(job->session);
+  if (!s) return;  // cannot happen: sessions with a request in flight do not expire
+  const v1::Request& q = job->request;
+  if (job->ok && q.has_create()) sessions_->add_handle(s, job->new_handle);
+  if (job->ok && q.has_close()) sessions_->remove_handle(s, q.close().handle());
+  const Route route = s->in_flight_route;
+  SessionTable::complete(s, std::move(job->reply), Clock::now());
+  reply(route, s->cached_reply);
+}
+
+void Server::expire_sessions() {
+  for (Session& s : sessions_->expire(Clock::now())) {
+    Log(LogLevel::kInfo) << "session " << hex(s.id) << " expired with " << s.handles.size()
+                         << " handles";
+    if (!s.handles.empty()) {
+      auto job = std::make_unique<Job>();
+      job->kind = Job::Kind::kCloseHandles;
+      job->handles.assign(s.handles.begin(), s.handles.end());
+      workers_[static_cast<std::size_t>(s.worker)]->submit(job.release());
+    }
+  }
+  stats_.sessions = static_cast<long>(sessions_->size());
+}
+
+void Server::reply(const Route& route, const std::string& bytes) {
+  try {
+    router_->send(zmq::buffer(route.routing_id),
+                  zmq::send_flags::sndmore | zmq::send_flags::dontwait);
+    if (route.delimiter) router_->send(zmq::message_t(), zmq::send_flags::sndmore);
+    if (!router_->send(zmq::buffer(bytes), zmq::send_flags::dontwait)) ++stats_.dropped;
+  } catch (const zmq::error_t& e) {
+    // EHOSTUNREACH: the peer is gone (it gets the cached reply if it retries); EAGAIN: its queue
+    // is full.
+    ++stats_.dropped;
+    Log(LogLevel::kDebug) << "reply dropped: " << e.what();
+  }
+}
+
+void Server::reply_error(const Route& route, std::uint64_t request_id, std::uint64_t session,
+                         std::uint64_t sequence, int code, const std::string& message) {
+  ++stats_.errors;
+  Log(LogLevel::kDebug) << "request " << request_id << " refused: " << message;
+  v1::Response r;
+  r.set_request_id(request_id);
+  r.set_session(session);
+  r.set_sequence(sequence);
+  set_error(&r, static_cast<v1::StatusCode>(code), message);
+  reply(route, r.SerializeAsString());
+}
+
+}  // namespace wheelgait::server

@@ -1,0 +1,84 @@
+// The wheelgait ZeroMQ server: a ROUTER socket served by one router thread, which owns the
+// session table and the reply cache, and hands environment work to worker threads.
+#pragma once
+
+#include <atomic>
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <thread>
+#include <vector>
+#include <zmq.hpp>
+
+#include "options.h"
+
+namespace wheelgait::server {
+
+class Worker;
+class ZapHandler;
+class SessionTable;
+struct Job;
+struct Route;
+
+/// Counters for logs and tests (updated by the router thread, read from anywhere).
+struct ServerStats {
+  std::atomic<long> requests{0};        ///< request messages received
+  std::atomic<long> served{0};          ///< requests executed on a worker
+  std::atomic<long> replays{0};         ///< replies resent from the cache
+  std::atomic<long> errors{0};          ///< replies carrying a Status
+  std::atomic<long> dropped{0};         ///< replies that could not be delivered
+  std::atomic<long> sessions{0};        ///< open sessions
+  std::atomic<long long> worker_ns{0};  ///< total time workers spent serving requests
+};
+
+/// Usage: Server s(options); s.start(); ... s.stop(). The constructor validates the options and
+/// reads the key files; start() binds. Thread-safe: stop() may be called from any thread.
+class Server {
+ public:
+  /// Throws std::invalid_argument on bad options or key files.
+  explicit Server(ServerOptions options);
+  ~Server();
+  Server(const Server&) = delete;
+  Server& operator=(const Server&) = delete;
+
+  /// Binds and starts the threads; throws std::runtime_error when the bind fails.
+  void start();
+  /// Stops the threads (each finishes its current request) and closes the sockets. Idempotent.
+  void stop();
+  bool running() const { return running_; }
+
+  /// The bound endpoint (the actual port when the bind asked for "*").
+  const std::string& endpoint() const { return endpoints_.front(); }
+  /// Every bound endpoint: options().bind, then options().extra_binds.
+  const std::vector<std::string>& endpoints() const { return endpoints_; }
+  /// The server's CURVE public key (Z85), or "" without CURVE.
+  const std::string& public_key() const { return public_key_; }
+  const ServerOptions& options() const { return options_; }
+  const ServerStats& stats() const { return stats_; }
+
+ private:
+  void run();
+  void on_message(std::vector<zmq::message_t>& frames);
+  void on_request(const Route& route, const std::string& user, zmq::message_t& body);
+  void on_done(int worker, Job* job);
+  void expire_sessions();
+  void reply(const Route& route, const std::string& bytes);
+  void reply_error(const Route& route, std::uint64_t request_id, std::uint64_t session,
+                   std::uint64_t sequence, int code, const std::string& message);
+
+  ServerOptions options_;
+  std::string secret_key_, public_key_;
+  std::vector<std::string> endpoints_{""};
+  zmq::context_t context_;
+  std::unique_ptr<ZapHandler> zap_;
+  std::unique_ptr<zmq::socket_t> router_;
+  std::vector<std::unique_ptr<Worker>> workers_;
+  std::unique_ptr<SessionTable> sessions_;
+  int next_worker_ = 0;
+  std::atomic<bool> stop_{false};
+  std::atomic<bool> running_{false};
+  std::thread thread_;
+  ServerStats stats_;
+};
+
+}  // namespace wheelgait::server

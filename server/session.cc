@@ -1,0 +1,94 @@
+#include "session.h"
+
+namespace wheelgait::server {
+
+SessionTable::SessionTable(std::uint32_t max_sessions, std::chrono::milliseconds idle_timeout,
+                           std::uint64_t seed)
+    : max_sessions_(max_sessions), idle_timeout_(idle_timeout) {
+  if (seed == 0) {
+    std::random_device rd;
+    seed = (static_cast<std::uint64_t>(rd()) << 32) ^ rd();
+  }
+  rng_.seed(seed);
+}
+
+Session* SessionTable::open(const std::string& owner_key, const std::string& client_name,
+                            int worker, Clock::time_point now) {
+  if (sessions_.size() >= max_sessions_) return nullptr;
+  std::uint64_t id = 0;
+  while (id == 0 || sessions_.count(id)) id = rng_();
+  Session& s = sessions_[id];
+  s.id = id;
+  s.owner_key = owner_key;
+  s.client_name = client_name;
+  s.worker = worker;
+  s.last_seen = now;
+  return &s;
+}
+
+Session* SessionTable::find(std::uint64_t id) {
+  auto it = sessions_.find(id);
+  return it == sessions_.end() ? nullptr : &it->second;
+}
+
+SequenceDecision SessionTable::classify(const Session& s, std::uint64_t sequence) {
+  if (s.in_flight) {
+    return sequence == s.in_flight_sequence ? SequenceDecision::kInFlight : SequenceDecision::kBusy;
+  }
+  if (s.has_cached && sequence == s.last_sequence) return SequenceDecision::kReplay;
+  if (sequence <= s.last_sequence) return SequenceDecision::kStale;
+  return SequenceDecision::kNew;
+}
+
+void SessionTable::begin(Session* s, std::uint64_t sequence, const Route& route,
+                         Clock::time_point now) {
+  s->in_flight = true;
+  s->in_flight_sequence = sequence;
+  s->in_flight_route = route;
+  s->last_seen = now;
+}
+
+void SessionTable::complete(Session* s, std::string reply, Clock::time_point now) {
+  s->in_flight = false;
+  s->last_sequence = s->in_flight_sequence;
+  s->cached_reply = std::move(reply);
+  s->has_cached = true;
+  s->last_seen = now;
+}
+
+HandleAccess SessionTable::access(const Session& s, std::uint64_t handle) const {
+  auto it = handle_owner_.find(handle);
+  if (it == handle_owner_.end()) return HandleAccess::kNotFound;
+  return it->second == s.id ? HandleAccess::kOwned : HandleAccess::kOtherSession;
+}
+
+void SessionTable::add_handle(Session* s, std::uint64_t handle) {
+  s->handles.insert(handle);
+  handle_owner_[handle] = s->id;
+}
+
+void SessionTable::remove_handle(Session* s, std::uint64_t handle) {
+  s->handles.erase(handle);
+  handle_owner_.erase(handle);
+}
+
+std::vector<Session> SessionTable::expire(Clock::time_point now) {
+  std::vector<std::uint64_t> ids;
+  for (const auto& [id, s] : sessions_) {
+    if (!s.in_flight && now - s.last_seen > idle_timeout_) ids.push_back(id);
+  }
+  std::vector<Session> out;
+  for (std::uint64_t id : ids) out.push_back(close(id));
+  return out;
+}
+
+Session SessionTable::close(std::uint64_t id) {
+  auto it = sessions_.find(id);
+  if (it == sessions_.end()) return {};
+  Session s = std::move(it->second);
+  sessions_.erase(it);
+  for (std::uint64_t h : s.handles) handle_owner_.erase(h);
+  return s;
+}
+
+}  // namespace wheelgait::server

@@ -1,0 +1,93 @@
+// The session table of the router thread: sessions, their (session, sequence) reply cache, the
+// handles they own and idle expiry. Single-threaded by design (only the router thread uses it).
+#pragma once
+
+#include <chrono>
+#include <cstdint>
+#include <map>
+#include <random>
+#include <set>
+#include <string>
+#include <unordered_map>
+#include <vector>
+
+namespace wheelgait::server {
+
+using Clock = std::chrono::steady_clock;
+
+/// Where a reply goes: the ZeroMQ routing id of the peer and whether it framed its request with
+/// an empty delimiter (REQ style). Only used to send, never to key state.
+struct Route {
+  std::string routing_id;
+  bool delimiter = true;
+};
+
+struct Session {
+  std::uint64_t id = 0;
+  std::string owner_key;  ///< CURVE public key (Z85) of the client that opened it, or ""
+  std::string client_name;
+  int worker = 0;  ///< the worker that owns this session's environments
+  Clock::time_point last_seen;
+  std::uint64_t last_sequence = 0;  ///< of the last completed request
+  std::string cached_reply;         ///< its serialized Response
+  bool has_cached = false;
+  bool in_flight = false;
+  std::uint64_t in_flight_sequence = 0;
+  Route in_flight_route;  ///< the latest route of the in-flight request (retries update it)
+  std::set<std::uint64_t> handles;
+};
+
+/// What to do with a request's sequence number.
+enum class SequenceDecision {
+  kNew,       ///< a new request: serve it
+  kReplay,    ///< the last completed request again: resend the cached reply
+  kInFlight,  ///< a retry of the request being served: its reply will go to the new route
+  kBusy,      ///< another request of the session is in flight
+  kStale,     ///< older than the last completed request
+};
+
+/// Whether a handle may be used by a session.
+enum class HandleAccess { kOwned, kNotFound, kOtherSession };
+
+class SessionTable {
+ public:
+  /// `seed` seeds the session-id generator (0: from std::random_device).
+  SessionTable(std::uint32_t max_sessions, std::chrono::milliseconds idle_timeout,
+               std::uint64_t seed = 0);
+
+  /// Opens a session owned by `owner_key` on `worker`; nullptr when max_sessions are open.
+  Session* open(const std::string& owner_key, const std::string& client_name, int worker,
+                Clock::time_point now);
+  Session* find(std::uint64_t id);
+  std::size_t size() const { return sessions_.size(); }
+
+  /// Classifies `sequence` for `session` (does not change anything).
+  static SequenceDecision classify(const Session& session, std::uint64_t sequence);
+  /// Marks a new request in flight.
+  static void begin(Session* session, std::uint64_t sequence, const Route& route,
+                    Clock::time_point now);
+  /// Completes the in-flight request, caching its reply.
+  static void complete(Session* session, std::string reply, Clock::time_point now);
+
+  HandleAccess access(const Session& session, std::uint64_t handle) const;
+  /// A new, never used handle id (not yet owned).
+  std::uint64_t next_handle() { return ++last_handle_; }
+  void add_handle(Session* session, std::uint64_t handle);
+  void remove_handle(Session* session, std::uint64_t handle);
+
+  /// Removes the sessions idle for longer than the timeout that have nothing in flight, and
+  /// returns them (with their handles, which the caller must close on their workers).
+  std::vector<Session> expire(Clock::time_point now);
+  /// Removes one session (and its handles from the ownership map); returns it.
+  Session close(std::uint64_t id);
+
+ private:
+  std::uint32_t max_sessions_;
+  std::chrono::milliseconds idle_timeout_;
+  std::mt19937_64 rng_;
+  std::unordered_map<std::uint64_t, Session> sessions_;
+  std::unordered_map<std::uint64_t, std::uint64_t> handle_owner_;  ///< handle -> session id
+  std::uint64_t last_handle_ = 0;
+};
+
+}  // namespace wheelgait::server

@@ -1,0 +1,252 @@
+// Benchmark of the server: round-trip latency (p50, p99) of a step from the C++ client at batch
+// 1, 64 and 1024, and environment steps per second through the server against in-process
+// stepping of the same VectorEnvironment (the server steps batches >= 64 on 2 threads; the
+// in-process baseline uses the same thread count).
+#include <benchmark/benchmark.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <memory>
+#include <thread>
+#include <vector>
+#include <zmq.hpp>
+
+#include "codec.h"
+#include "server.h"
+#include "wheelgait/client/client.h"
+#include "wheelgait/vector_env.h"
+
+namespace {
+
+using namespace wheelgait;
+constexpr int kThreads = 2;
+
+server::Server& shared_server() {
+  static std::unique_ptr<server::Server> s = [] {
+    server::ServerOptions o;
+    o.bind = "tcp://127.0.0.1:*";
+    o.extra_binds.push_back("ipc:///tmp/wheelgait-bench-" + std::to_string(::getpid()) + ".sock");
+    o.threads = kThreads;
+    o.log_level = "error";
+    auto p = std::make_unique<server::Server>(o);
+    p->start();
+    return p;
+  }();
+  return *s;
+}
+
+ActionMode mode_of(int64_t m) { return m == 0 ? ActionMode::kTick : ActionMode::kStride; }
+double action_of(int64_t m) { return m == 0 ? 0.0 : 1.12842; }
+
+void set_percentiles(benchmark::State& state, std::vector<double>& us) {
+  if (us.empty()) return;
+  std::sort(us.begin(), us.end());
+  state.counters["p50_us"] = us[us.size() / 2];
+  state.counters["p99_us"] = us[std::min(us.size() - 1, us.size() * 99 / 100)];
+}
+
+/// Args: batch, mode (0 tick, 1 stride), full info (1) or events only (0).
+void BM_ServerStep(benchmark::State& state) {
+  const auto n = static_cast<std::uint32_t>(state.range(0));
+  client::ClientOptions o;
+  o.endpoint = shared_server().endpoint();
+  o.timeout = std::chrono::milliseconds(60000);
+  client::Client c(o);
+  c.handshake();
+  const auto env = c.create(
+      v1::EnvConfig(), n, state.range(1) == 0 ? v1::ACTION_MODE_TICK : v1::ACTION_MODE_STRIDE,
+      v1::AUTORESET_MODE_NEXT_STEP, state.range(2) ? v1::INFO_DETAIL_FULL : v1::INFO_DETAIL_EVENTS);
+  std::vector<std::uint64_t> seeds(n);
+  for (std::uint32_t i = 0; i < n; ++i) seeds[i] = i + 1;
+  c.reset(env.handle(), seeds);
+  const std::vector<double> actions(n, action_of(state.range(1)));
+  std::vector<double> us;
+  for (auto _ : state) {
+    const auto t0 = std::chrono::steady_clock::now();
+    const auto& r = c.step(env.handle(), actions);
+    us.push_back(
+        std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count());
+    benchmark::DoNotOptimize(r.reward_size());
+  }
+  c.close(env.handle());
+  set_percentiles(state, us);
+  state.SetItemsProcessed(static_cast<int64_t>(state.iterations()) * n);
+}
+
+void BM_InProcessStep(benchmark::State& state) {
+  const auto n = static_cast<std::size_t>(state.range(0));
+  EnvConfig config;
+  config.mode = mode_of(state.range(1));
+  VectorEnvironment env(config, n, AutoresetMode::kNextStep, n >= 64 ? kThreads : 1);
+  VectorStepResult out;
+  std::vector<std::optional<std::uint64_t>> seeds(n);
+  for (std::size_t i = 0; i < n; ++i) seeds[i] = i + 1;
+  env.reset(seeds, {}, {}, &out);
+  const std::vector<double> actions(n, action_of(state.range(1)));
+  std::vector<double> us;
+  for (auto _ : state) {
+    const auto t0 = std::chrono::steady_clock::now();
+    env.step(actions, &out);
+    us.push_back(
+        std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count());
+    benchmark::DoNotOptimize(out.rewards.data());
+  }
+  set_percentiles(state, us);
+  state.SetItemsProcessed(static_cast<int64_t>(state.iterations()) * static_cast<int64_t>(n));
+}
+
+/// The codec's share: encode a step reply of `batch` sub-environments, serialize it, parse it.
+void BM_StepReplyCodec(benchmark::State& state) {
+  const auto n = static_cast<std::size_t>(state.range(0));
+  EnvConfig config;
+  config.mode = mode_of(state.range(1));
+  VectorEnvironment env(config, n, AutoresetMode::kNextStep, 1);
+  VectorStepResult out;
+  env.reset(std::uint64_t{1}, &out);
+  env.step(std::vector<double>(n, action_of(state.range(1))), &out);
+  std::string bytes;
+  v1::Response parsed;
+  for (auto _ : state) {
+    v1::Response r;
+    server::codec::encode_step(out, false, state.range(2) != 0, r.mutable_step());
+    r.SerializeToString(&bytes);
+    parsed.ParseFromString(bytes);
+    benchmark::DoNotOptimize(parsed.step().reward_size());
+  }
+  state.counters["bytes"] = static_cast<double>(bytes.size());
+}
+BENCHMARK(BM_StepReplyCodec)
+    ->ArgNames({"batch", "stride", "full_info"})
+    ->Args({1, 0, 1})
+    ->Args({1024, 0, 1})
+    ->Args({1024, 0, 0});
+
+/// Server and in-process stepping interleaved step by step (so that load from other processes
+/// hits both alike); reports both rates and their ratio. Args: batch, mode, transport (0 loopback
+/// TCP, 1 ipc).
+void BM_ServerVsInProcess(benchmark::State& state) {
+  const auto n = static_cast<std::uint32_t>(state.range(0));
+  client::ClientOptions o;
+  o.endpoint = shared_server().endpoints()[state.range(2) ? 1 : 0];
+  o.timeout = std::chrono::milliseconds(60000);
+  client::Client c(o);
+  c.handshake();
+  const auto env = c.create(v1::EnvConfig(), n,
+                            state.range(1) == 0 ? v1::ACTION_MODE_TICK : v1::ACTION_MODE_STRIDE);
+  std::vector<std::uint64_t> seeds(n);
+  std::vector<std::optional<std::uint64_t>> local_seeds(n);
+  for (std::uint32_t i = 0; i < n; ++i) seeds[i] = *(local_seeds[i] = i + 1);
+  c.reset(env.handle(), seeds);
+  EnvConfig config;
+  config.mode = mode_of(state.range(1));
+  VectorEnvironment local(config, n, AutoresetMode::kNextStep, n >= 64 ? kThreads : 1);
+  VectorStepResult out;
+  local.reset(local_seeds, {}, {}, &out);
+  const std::vector<double> actions(n, action_of(state.range(1)));
+  double server_s = 0, local_s = 0;
+  const long long busy0 = shared_server().stats().worker_ns.load();
+  for (auto _ : state) {
+    auto t0 = std::chrono::steady_clock::now();
+    local.step(actions, &out);
+    auto t1 = std::chrono::steady_clock::now();
+    const auto& r = c.step(env.handle(), actions);
+    auto t2 = std::chrono::steady_clock::now();
+    benchmark::DoNotOptimize(r.reward_size());
+    local_s += std::chrono::duration<double>(t1 - t0).count();
+    server_s += std::chrono::duration<double>(t2 - t1).count();
+  }
+  c.close(env.handle());
+  const double steps = static_cast<double>(state.iterations()) * n;
+  state.counters["inproc_steps_per_s"] = steps / local_s;
+  state.counters["server_steps_per_s"] = steps / server_s;
+  state.counters["server_over_inproc"] = local_s / server_s;
+  // The share of the round trip the worker spent serving (stepping, encoding, serializing).
+  state.counters["worker_share"] =
+      1e-9 * static_cast<double>(shared_server().stats().worker_ns.load() - busy0) / server_s;
+}
+BENCHMARK(BM_ServerVsInProcess)
+    ->ArgNames({"batch", "stride", "ipc"})
+    ->Args({1, 0, 0})
+    ->Args({64, 0, 0})
+    ->Args({1024, 0, 0})
+    ->Args({1024, 0, 1})
+    ->Args({1, 1, 0})
+    ->Args({64, 1, 0})
+    ->Args({1024, 1, 0})
+    ->UseRealTime()
+    ->MinTime(2.0);
+
+/// The transport floor: a bare ZeroMQ DEALER -> ROUTER echo on loopback TCP with a 150-byte
+/// message (the size of a batch-1 step), no protobuf, no worker hop.
+void BM_ZmqEchoFloor(benchmark::State& state) {
+  zmq::context_t ctx(1);
+  zmq::socket_t router(ctx, zmq::socket_type::router);
+  router.set(zmq::sockopt::linger, 0);
+  router.bind("tcp://127.0.0.1:*");
+  const std::string ep = router.get(zmq::sockopt::last_endpoint);
+  std::atomic<bool> stop{false};
+  std::thread echo([&] {
+    zmq::pollitem_t item{router.handle(), 0, ZMQ_POLLIN, 0};
+    while (!stop) {
+      if (zmq::poll(&item, 1, std::chrono::milliseconds(20)) == 0) continue;
+      zmq::message_t id, body;
+      (void)router.recv(id);
+      (void)router.recv(body);
+      router.send(id, zmq::send_flags::sndmore);
+      router.send(body, zmq::send_flags::none);
+    }
+  });
+  zmq::socket_t dealer(ctx, zmq::socket_type::dealer);
+  dealer.set(zmq::sockopt::linger, 0);
+  dealer.connect(ep);
+  const std::string msg(150, 'x');
+  std::vector<double> us;
+  for (auto _ : state) {
+    const auto t0 = std::chrono::steady_clock::now();
+    dealer.send(zmq::buffer(msg), zmq::send_flags::none);
+    zmq::message_t m;
+    (void)dealer.recv(m);
+    us.push_back(
+        std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count());
+  }
+  stop = true;
+  echo.join();
+  set_percentiles(state, us);
+}
+BENCHMARK(BM_ZmqEchoFloor)->UseRealTime()->MinTime(1.0);
+
+/// A request the router thread answers itself (no payload: UNKNOWN_MESSAGE): transport, parse and
+/// session lookup without the worker hop.
+void BM_ServerRouterOnly(benchmark::State& state) {
+  client::ClientOptions o;
+  o.endpoint = shared_server().endpoint();
+  client::Client c(o);
+  c.handshake();
+  std::vector<double> us;
+  v1::Request q;
+  for (auto _ : state) {
+    q.Clear();
+    const auto t0 = std::chrono::steady_clock::now();
+    benchmark::DoNotOptimize(c.call(&q).has_error());
+    us.push_back(
+        std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count());
+  }
+  set_percentiles(state, us);
+}
+BENCHMARK(BM_ServerRouterOnly)->UseRealTime()->MinTime(1.0);
+
+void args(benchmark::internal::Benchmark* b) {
+  for (int mode : {0, 1}) {
+    for (int n : {1, 64, 1024}) b->Args({n, mode, 1});
+  }
+  b->ArgNames({"batch", "stride", "full_info"})->UseRealTime()->MinTime(1.0);
+}
+
+BENCHMARK(BM_InProcessStep)->Apply(args);
+BENCHMARK(BM_ServerStep)->Apply(args)->Args({64, 0, 0})->Args({1024, 0, 0});
+
+}  // namespace
+
+BENCHMARK_MAIN();

@@ -1,0 +1,107 @@
+// Tests of server/main.cc: the wheelgait-server binary's command line, key generation and its
+// clean shutdown on SIGINT and SIGTERM.
+#include <gtest/gtest.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+#include <thread>
+
+#include "server_test_util.h"
+
+namespace wheelgait::server {
+namespace {
+
+using namespace std::chrono_literals;
+const std::string kServer = std::string(WHEELGAIT_BINARY_DIR) + "/bin/wheelgait-server";
+
+pid_t spawn(const std::vector<std::string>& args) {
+  const pid_t pid = fork();
+  if (pid == 0) {
+    std::vector<char*> argv;
+    argv.push_back(const_cast<char*>(kServer.c_str()));
+    for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
+    argv.push_back(nullptr);
+    freopen("/dev/null", "w", stdout);
+    freopen("/dev/null", "w", stderr);
+    execv(kServer.c_str(), argv.data());
+    _exit(127);
+  }
+  return pid;
+}
+
+/// The exit status of `pid`, or -1 if it is still running after `timeout`.
+int wait_for(pid_t pid, std::chrono::milliseconds timeout) {
+  const auto deadline = std::chrono::steady_clock::now() + timeout;
+  int status = 0;
+  while (std::chrono::steady_clock::now() < deadline) {
+    if (waitpid(pid, &status, WNOHANG) == pid) return WIFEXITED(status) ? WEXITSTATUS(status) : 128;
+    std::this_thread::sleep_for(5ms);
+  }
+  return -1;
+}
+
+int run(const std::vector<std::string>& args) {
+  const pid_t pid = spawn(args);
+  const int code = wait_for(pid, 10s);
+  if (code < 0) kill(pid, SIGKILL), waitpid(pid, nullptr, 0);
+  return code;
+}
+
+std::string free_endpoint() {
+  zmq::context_t ctx(1);
+  zmq::socket_t s(ctx, zmq::socket_type::router);
+  s.set(zmq::sockopt::linger, 0);
+  s.bind("tcp://127.0.0.1:*");
+  return s.get(zmq::sockopt::last_endpoint);
+}
+
+TEST(ServerMain, HelpAndBadOptions) {
+  ASSERT_TRUE(std::filesystem::exists(kServer)) << kServer << ": build wheelgait-server first";
+  EXPECT_EQ(run({"--help"}), 0);
+  EXPECT_EQ(run({"--frobnicate"}), 2);
+  EXPECT_EQ(run({"--threads", "0"}), 2);
+  EXPECT_EQ(run({"--bind", "tcp://0.0.0.0:0"}), 2);  // not loopback, no CURVE
+}
+
+TEST(ServerMain, GeneratesKeys) {
+  const auto prefix =
+      std::filesystem::temp_directory_path() / ("wg_keys_" + std::to_string(getpid()));
+  ASSERT_EQ(run({"--gen-keys", prefix.string()}), 0);
+  std::ifstream pub(prefix.string() + ".pub"), sec(prefix.string() + ".key");
+  EXPECT_TRUE(pub.good());
+  EXPECT_TRUE(sec.good());
+  std::filesystem::remove(prefix.string() + ".pub");
+  std::filesystem::remove(prefix.string() + ".key");
+}
+
+class ServerMainSignal : public ::testing::TestWithParam<int> {};
+
+TEST_P(ServerMainSignal, ShutsDownWithinASecond) {
+  const std::string endpoint = free_endpoint();
+  const pid_t pid = spawn({"--bind", endpoint});
+  client::ClientOptions o;
+  o.endpoint = endpoint;
+  o.timeout = 200ms;
+  o.retries = 25;
+  {
+    client::Client c(o);
+    ASSERT_NO_THROW(c.handshake());  // it is serving
+    const auto env = c.create(v1::EnvConfig(), 4);
+    c.reset(env.handle());
+  }
+  const auto t0 = std::chrono::steady_clock::now();
+  kill(pid, GetParam());
+  const int code = wait_for(pid, 3s);
+  const auto elapsed = std::chrono::steady_clock::now() - t0;
+  if (code < 0) kill(pid, SIGKILL), waitpid(pid, nullptr, 0);
+  EXPECT_EQ(code, 0);
+  EXPECT_LT(elapsed, 1s);
+}
+
+INSTANTIATE_TEST_SUITE_P(Signals, ServerMainSignal, ::testing::Values(SIGINT, SIGTERM));
+
+}  // namespace
+}  // namespace wheelgait::server

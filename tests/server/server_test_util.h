@@ -1,0 +1,90 @@
+// Helpers of the server tests: an in-process server on a free loopback port, raw ZeroMQ peers.
+#pragma once
+
+#include <chrono>
+#include <memory>
+#include <optional>
+#include <string>
+#include <zmq.hpp>
+
+#include "server.h"
+#include "wheelgait/client/client.h"
+#include "wheelgait/v1/wheelgait.pb.h"
+
+namespace wheelgait::server::testing {
+
+/// Options of a test server: loopback, a free port, quiet logs.
+inline ServerOptions test_options(int threads = 2) {
+  ServerOptions o;
+  o.bind = "tcp://127.0.0.1:*";
+  o.threads = threads;
+  o.log_level = "error";
+  return o;
+}
+
+/// A started server that stops when it goes out of scope.
+inline std::unique_ptr<Server> start_server(const ServerOptions& options = test_options()) {
+  auto s = std::make_unique<Server>(options);
+  s->start();
+  return s;
+}
+
+inline client::ClientOptions client_options(
+    const Server& server, std::chrono::milliseconds timeout = std::chrono::milliseconds(10000),
+    int retries = 0) {
+  client::ClientOptions o;
+  o.endpoint = server.endpoint();
+  o.timeout = timeout;
+  o.retries = retries;
+  return o;
+}
+
+/// A raw DEALER peer that sends bytes as [empty, body] and reads one reply body.
+class RawPeer {
+ public:
+  explicit RawPeer(const std::string& endpoint)
+      : context_(1), socket_(context_, zmq::socket_type::dealer) {
+    socket_.set(zmq::sockopt::linger, 0);
+    socket_.connect(endpoint);
+  }
+  void send(const std::string& body, bool delimiter = true) {
+    if (delimiter) socket_.send(zmq::message_t(), zmq::send_flags::sndmore);
+    socket_.send(zmq::buffer(body), zmq::send_flags::none);
+  }
+  void send_frames(const std::vector<std::string>& frames) {
+    for (std::size_t i = 0; i < frames.size(); ++i) {
+      socket_.send(zmq::buffer(frames[i]),
+                   i + 1 < frames.size() ? zmq::send_flags::sndmore : zmq::send_flags::none);
+    }
+  }
+  void send(const v1::Request& request) { send(request.SerializeAsString()); }
+  /// The body of the next reply, or nullopt after `timeout`.
+  std::optional<std::string> receive(
+      std::chrono::milliseconds timeout = std::chrono::milliseconds(5000)) {
+    zmq::pollitem_t item{socket_.handle(), 0, ZMQ_POLLIN, 0};
+    if (zmq::poll(&item, 1, timeout) == 0) return std::nullopt;
+    std::string body;
+    zmq::message_t frame;
+    bool more = true;
+    while (more && socket_.recv(frame, zmq::recv_flags::none)) {
+      more = frame.more();
+      body = frame.to_string();
+    }
+    return body;
+  }
+  std::optional<v1::Response> call(const v1::Request& request) {
+    send(request);
+    auto body = receive();
+    if (!body) return std::nullopt;
+    v1::Response r;
+    if (!r.ParseFromString(*body)) return std::nullopt;
+    return r;
+  }
+  zmq::socket_t& socket() { return socket_; }
+
+ private:
+  zmq::context_t context_;
+  zmq::socket_t socket_;
+};
+
+}  // namespace wheelgait::server::testing
