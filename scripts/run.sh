@@ -12,7 +12,7 @@ if [ -x "$bin/wheelgait-server" ] && [ -x "$bin/wheelgait-demo-client" ]; then
   "$bin/wheelgait-server" --bind "$endpoint" &
   server=$!
   trap 'kill -TERM $server 2>/dev/null; wait $server 2>/dev/null || true' EXIT
-  "$bin/wheelgait-demo-client" --connect "$endpoint"
+  "$bin/wheelgait-demo-client" --endpoint "$endpoint"
 else
   "$bin/wheelgait" rollout --phi 0.05 --alpha 0.5 --tset 1.12842 --dtheta-minus 1.5 --strides 20
 fi

@@ -1,5 +1,9 @@
 #!/usr/bin/env python3
-"""Tune T_set per stride with a simple search, through the gym-style client.
+"""Stabilize the unstable Table II gait by tuning T_set per stride, through the gym-style client.
+
+The return map P(θ̇1, T_set) has the multiplier ∂P/∂θ̇1 ≈ 3.84 at the fixed point; the
+deadbeat correction is T_set = T* - (∂P/∂θ̇1 / ∂P/∂T_set)(θ̇1 - θ̇1*), the gain measured by the
+C++ demo client (wheelgait-demo-client prints it).
 
 Usage: /usr/bin/python3 clients/python/example.py [tcp://127.0.0.1:5555]
 """
@@ -14,8 +18,7 @@ env = wheelgait.WheelGaitEnv(endpoint, action_mode="stride")
 obs, info = env.reset(seed=0)
 total = 0.0
 for k in range(30):
-    # A proportional correction of T_set around the fixed point of Table II.
-    T_set = 1.1284205476 + 0.05 * (obs[2] - 1.175851750)
+    T_set = 1.1284205476 - 2.43 * (obs[2] - 1.175851750)
     obs, reward, terminated, truncated, info = env.step([T_set])
     total += reward
     print("stride %2d  T_set %.6f  dtheta1 %.6f  outcome %s" % (k + 1, T_set, obs[2],

@@ -77,7 +77,7 @@ class Client:
                                 (self.endpoint, self.retries + 1))
 
     def create(self, num_envs=1, action_mode="stride", autoreset_mode="next_step", config=None):
-        """Creates a batch; returns the CreateResponse (handle, specs, info_names).
+        """Creates a batch; returns the CreateResponse (handle, specs, modes in force).
 
         config: a pb.EnvConfig, or a dict of its fields (nested dicts for sub-messages).
         """

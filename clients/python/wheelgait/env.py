@@ -39,15 +39,21 @@ class _Batch:
         self.single_action_space = _space(created.action_spec)
         self.observation_names = list(created.observation_spec.names)
         self.action_names = list(created.action_spec.names)
-        self.info_names = list(created.info_names)
         self.obs_dim = len(self.observation_names)
         self.act_dim = len(self.action_names)
 
-    def infos(self, flat):
-        table = np.asarray(flat, dtype=np.float64).reshape(self.num_envs, len(self.info_names))
-        out = {name: table[:, k].copy() for k, name in enumerate(self.info_names)}
-        if "outcome" in out:
-            out["outcome"] = np.array([_outcome_name(v) for v in out["outcome"]])
+    def infos(self, info):
+        """The Info message's packed columns as a dict of arrays, one entry per sub-env."""
+        out = {"outcome": np.array([_outcome_name(v) for v in info.outcome])}
+        flags = np.asarray(info.flags, dtype=np.uint32)
+        out["stride_ended"] = (flags & 1).astype(bool)
+        out["early_contact"] = (flags & 2).astype(bool)
+        out["out_of_bounds"] = (flags & 4).astype(bool)
+        out["strides"] = np.asarray(info.strides, dtype=np.int64)
+        for name in ("stride_time", "fz_min", "hip_work", "distance", "time"):
+            values = getattr(info, name)
+            if len(values):
+                out[name] = np.asarray(values, dtype=np.float64)
         return out
 
     def observations(self, flat):
@@ -140,7 +146,6 @@ class WheelGaitVectorEnv:
         self.num_envs = self._batch.num_envs
         self.single_observation_space = self._batch.single_observation_space
         self.single_action_space = self._batch.single_action_space
-        self.info_names = self._batch.info_names
 
     def reset(self, *, seed=None, options=None):
         return self._batch.reset(seed, options)
