@@ -7,6 +7,7 @@
 #include <stdexcept>
 
 #include "invalid_value.h"
+#include "wheelgait/trig.h"
 
 namespace wheelgait {
 namespace {
@@ -34,11 +35,28 @@ struct StanceRhs {
   }
 };
 
-// Swing-tip height z_s and position x_s relative to the stance tip (SPEC.md conventions).
-double swing_height(double r, const State& s) { return r * (std::cos(s[0]) - std::cos(s[1])); }
-double swing_ahead(double r, const State& s) { return r * (std::sin(s[0]) - std::sin(s[1])); }
+// The guards' geometry at one state (SPEC.md conventions), from one sin_cos per angle.
+struct Geometry {
+  double z_s;    // swing-tip height above the slope [m]
+  double x_s;    // swing-tip X ahead of the stance tip [m]
+  double cos_1;  // cos θ1: the hip height over r
+  double sin_1, sin_2;
+};
+Geometry geometry(double r, const State& s) {
+  Geometry g;
+  double c2;
+  sin_cos(s[0], &g.sin_1, &g.cos_1);
+  sin_cos(s[1], &g.sin_2, &c2);
+  g.z_s = r * (g.cos_1 - c2);
+  g.x_s = r * (g.sin_1 - g.sin_2);
+  return g;
+}
+double swing_height(double r, const State& s) { return geometry(r, s).z_s; }
+double swing_ahead(double r, const State& s) { return geometry(r, s).x_s; }
+double hip_height(const State& s) { return geometry(1.0, s).cos_1; }
 double swing_height_rate(double r, const State& s, const Vec4& ds) {
-  return r * (-std::sin(s[0]) * ds[0] + std::sin(s[1]) * ds[1]);
+  const Geometry g = geometry(r, s);
+  return r * (-g.sin_1 * ds[0] + g.sin_2 * ds[1]);
 }
 
 // Root of f on [a, b], f(a) and f(b) of opposite sign (or f(b) = 0), by TOMS 748.
@@ -282,8 +300,11 @@ bool Walker::advance(double duration, double u_residual) {
   while (stepper.t() < t_stop) {
     double t_end = std::min(t_stop, options_.t_max);
     if (stepper.t() < T_set) t_end = std::min(t_end, T_set);  // y_d is only C2 at T_set
-    const DenseSegment<5> before = stepper.segment();
-    const double before_residual = d_.residual;
+    if (g.steps > 0) {  // the segment about to be replaced stays readable for the extremes
+      d_.prev_segment = stepper.segment();
+      d_.prev_residual = d_.residual;
+      d_.have_prev = true;
+    }
     const Vec5 x0 = stepper.y();
     const long evals0 = stepper.evaluations();
     const bool ok = stepper.step(rhs, t_end);
@@ -295,11 +316,6 @@ bool Walker::advance(double duration, double u_residual) {
       return true;
     }
     ++g.steps;
-    if (g.steps > 1) {
-      d_.prev_segment = before;
-      d_.prev_residual = before_residual;
-      d_.have_prev = true;
-    }
     const DenseSegment<5>& seg = stepper.segment();
     const double t0 = seg.t0, t1 = stepper.t();
     const State s0 = x0.head<4>(), s1 = stepper.y().head<4>();
@@ -309,7 +325,8 @@ bool Walker::advance(double duration, double u_residual) {
     Event event;
     // Swing-tip contact (Eqs. 6-8 apply there).
     const auto z_s = [r](const State& s) { return swing_height(r, s); };
-    const double z0 = z_s(s0), z1 = z_s(s1);
+    const Geometry g0 = geometry(r, s0), g1 = geometry(r, s1);
+    const double z0 = g0.z_s, z1 = g1.z_s;
     bool arm_now = false;
     if (wheel) {
       if (d_.armed && z1 <= 0) {
@@ -326,12 +343,11 @@ bool Walker::advance(double duration, double u_residual) {
         event.offer(Event::kContact, locate(guard_at(z_s), t0, t1, z0, z1), true);
       }
       if (!apart) d_.armed = false;
-      arm_now = apart && swing_ahead(r, s1) > 0;
+      arm_now = apart && g1.x_s > 0;
     }
     // Fall: the hip reaches the ground.
-    const auto hip_z = [](const State& s) { return std::cos(s[0]); };
-    if (hip_z(s1) <= 0) {
-      event.offer(Event::kFall, locate(guard_at(hip_z), t0, t1, hip_z(s0), hip_z(s1)), true);
+    if (g1.cos_1 <= 0) {
+      event.offer(Event::kFall, locate(guard_at(hip_height), t0, t1, g0.cos_1, g1.cos_1), true);
     }
     // Lift-off and slip, on the ground reaction at the step end (the cached f(t1, y1)).
     const ClosedLoopEval& e1 = rhs.last;
@@ -400,8 +416,9 @@ void Walker::finish(const Event& event) {
           gv = swing_height(r, s);
           dg = swing_height_rate(r, s, ds);
         } else {
-          gv = std::cos(s[0]);
-          dg = -std::sin(s[0]) * ds[0];
+          const Geometry geo = geometry(r, s);
+          gv = geo.cos_1;
+          dg = -geo.sin_1 * ds[0];
         }
         if (dg == 0) break;
         const double dt = -gv / dg;

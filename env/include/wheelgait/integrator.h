@@ -24,6 +24,21 @@ struct DenseSegment {
   }
 };
 
+/// x^p for x > 0 to about 1e-4 relative, at a fraction of std::pow's cost: the step-size
+/// controller's factors need no more (x ≤ 0 gives 0).
+inline double rough_pow(double x, double p) {
+  if (!(x > 0)) return 0;
+  int k;
+  const double m = std::frexp(x, &k);  // x = m 2^k, m in [0.5, 1)
+  // log2 m on [0.5, 1) through t = (m - 1/√2) / (m + 1/√2): log2 m = -1/2 + 2/ln2 atanh t.
+  const double t = (m - 0.70710678118654752) / (m + 0.70710678118654752), t2 = t * t;
+  const double log2_m = -0.5 + 2.8853900817779268 * t * (1 + t2 * (1.0 / 3 + t2 * (0.2 + t2 / 7)));
+  const double y = p * (k + log2_m);
+  const double n = std::floor(y), f = (y - n) * 0.69314718055994531;  // 2^y = 2^n e^f
+  const double e_f = 1 + f * (1 + f * (0.5 + f * (1.0 / 6 + f * (1.0 / 24 + f * (1.0 / 120)))));
+  return std::ldexp(e_f, static_cast<int>(n));
+}
+
 /// Adaptive DOPRI5 stepper with first-same-as-last reuse and PI step-size control.
 /// Plain data (trivially copyable, so a snapshot restores it bit for bit); every call that
 /// evaluates takes the right-hand side `rhs`, callable as `Vector rhs(double t, const Vector& y)`.
@@ -77,11 +92,11 @@ class DormandPrince5 {
         continue;
       }
       // PI control (beta = 0.04) as in DOPRI5.
-      const double fac11 = std::pow(e, 0.17);
+      const double fac11 = rough_pow(e, 0.17);
       double fac = fac11 / facold_pow_;
       fac = std::clamp(fac / 0.9, 0.1, 5.0);
       if (e <= 1.0) {
-        facold_pow_ = std::pow(std::max(e, 1e-4), 0.04);
+        facold_pow_ = rough_pow(std::max(e, 1e-4), 0.04);
         segment_.t0 = t_;
         segment_.h = h;
         dense(h, y_new, k);
