@@ -12,6 +12,11 @@ function(wheelgait_add_tests dir)
     target_compile_definitions(${name} PRIVATE
       WHEELGAIT_CLI="$<TARGET_FILE:wheelgait>" WHEELGAIT_BINARY_DIR="${CMAKE_BINARY_DIR}")
     gtest_discover_tests(${name} DISCOVERY_TIMEOUT 120 PROPERTIES TIMEOUT 600)
+    # Tests that run the programs need them built.
+    add_dependencies(${name} wheelgait)
+    if(TARGET wheelgait-server)
+      add_dependencies(${name} wheelgait-server)
+    endif()
   endforeach()
 endfunction()
 

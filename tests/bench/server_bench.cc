@@ -29,6 +29,7 @@ server::Server& shared_server() {
     o.bind = "tcp://127.0.0.1:*";
     o.extra_binds.push_back("ipc:///tmp/wheelgait-bench-" + std::to_string(::getpid()) + ".sock");
     o.threads = kThreads;
+    o.limits.max_sessions = 4096;  // every benchmark run opens sessions of its own
     o.log_level = "error";
     auto p = std::make_unique<server::Server>(o);
     p->start();
