@@ -59,8 +59,8 @@ ClosedLoopEval ClosedLoop::evaluate(double t, const State& s) const {
   const Parameters& p = model_->parameters();
   // One inverse of the θ block serves Eq. (14) and Eq. (5): w = M_θθ⁻¹ S_θ, θ̈ = w u - M_θθ⁻¹ h_θ.
   const Mat2& M = terms.M_tt;
-  const double det = M(0, 0) * M(1, 1) - M(0, 1) * M(1, 0);
-  const double i00 = M(1, 1) / det, i01 = -M(0, 1) / det, i11 = M(0, 0) / det;
+  const double inv_det = 1.0 / (M(0, 0) * M(1, 1) - M(0, 1) * M(1, 0));
+  const double i00 = M(1, 1) * inv_det, i01 = -M(0, 1) * inv_det, i11 = M(0, 0) * inv_det;
   const double w0 = i00 - i01, w1 = i01 - i11;
   const double Mh0 = i00 * terms.h_t[0] + i01 * terms.h_t[1];
   const double Mh1 = i01 * terms.h_t[0] + i11 * terms.h_t[1];

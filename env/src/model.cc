@@ -12,6 +12,9 @@ Model::Model(const Parameters& p) : p_(p) {
   m2_ = m1_ * r_ + p_.m_L * p_.a;
   sin_phi_ = std::sin(p_.phi);
   cos_phi_ = std::cos(p_.phi);
+  const double m_L = p_.m_L, a = p_.a, b = p_.b, g = p_.g, r = r_;
+  k_ = {m1_ * r * r + m_L * a * a, m_L * b * b,      m_L * b, m_L * r * b, m2_ * g, m_L * b * g,
+        m_ * g * sin_phi_,         m_ * g * cos_phi_};
 }
 
 Mat4 Model::M(const Vec4& q) const {

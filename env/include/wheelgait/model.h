@@ -40,6 +40,19 @@ class Model {
   double sin_phi() const { return sin_phi_; }
   double cos_phi() const { return cos_phi_; }
 
+  /// Products of parameters that the stance right-hand side needs at every evaluation.
+  struct Constants {
+    double M33;          ///< m1 r² + m_L a² (Appendix A)
+    double M44;          ///< m_L b²
+    double mL_b;         ///< m_L b
+    double mL_r_b;       ///< m_L r b
+    double m2_g;         ///< m2 g
+    double mL_b_g;       ///< m_L b g
+    double m_g_sin_phi;  ///< m g sin φ
+    double m_g_cos_phi;  ///< m g cos φ
+  };
+  const Constants& constants() const { return k_; }
+
   /// Inertia matrix M(q) of Appendix A [kg, kg·m, kg·m²].
   Mat4 M(const Vec4& q) const;
   /// Nonlinear force vector h(q, q̇) of Appendix A (Coriolis, centrifugal, gravity), with the
@@ -64,6 +77,7 @@ class Model {
  private:
   Parameters p_;
   double r_, m_, m1_, m2_, sin_phi_, cos_phi_;
+  Constants k_;
 };
 
 }  // namespace wheelgait
