@@ -1,5 +1,6 @@
 #include "dispatch.h"
 
+#include <algorithm>
 #include <cmath>
 #include <new>
 #include <stdexcept>
@@ -241,14 +242,15 @@ void Dispatcher::multipliers(const v1::MultipliersRequest& m, v1::MultipliersRes
 }
 
 void Dispatcher::sweep(const v1::SweepRequest& m, v1::SweepResponse* out) {
-  const SweepGrid grid = codec::decode(m);
-  const std::uint64_t points =
-      static_cast<std::uint64_t>(grid.dtheta1_first.n) * static_cast<std::uint64_t>(grid.T_set.n);
+  // The size first: decoding validates the axes point by point.
+  const std::uint64_t points = static_cast<std::uint64_t>(std::max(0, m.dtheta1_first().n())) *
+                               static_cast<std::uint64_t>(std::max(0, m.t_set().n()));
   if (points > options_.limits.max_sweep_points) {
     throw StatusError(v1::STATUS_CODE_RESOURCE_EXHAUSTED,
                       "sweep of " + std::to_string(points) + " points exceeds the limit of " +
                           std::to_string(options_.limits.max_sweep_points));
   }
+  const SweepGrid grid = codec::decode(m);
   const Parameters p = codec::decode(m.parameters());
   p.validate();
   const ReturnMap map(Model(p), codec::decode(m.simulation(), SimulationOptions{}));

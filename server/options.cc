@@ -82,8 +82,8 @@ Options:
   --bind ENDPOINT              endpoint to bind (default tcp://127.0.0.1:5555; port * = any);
                                repeat to bind more, e.g. --bind ipc:///tmp/wheelgait.sock
   --threads N                  worker threads (default 2)
-  --max-sessions N             concurrent sessions (default 64)
-  --max-envs-per-session N     environment handles per session (default 16)
+  --max-sessions N             concurrent sessions (default 32)
+  --max-envs-per-session N     environment handles per session (default 8)
   --max-batch N                sub-environments per handle (default 4096)
   --max-message-bytes N        largest frame accepted; larger ones drop the peer (default 16 MiB)
   --idle-timeout SECONDS       close sessions idle this long (default 600)

@@ -7,10 +7,11 @@
 
 namespace wheelgait::server {
 
-/// Resource limits, announced in the handshake.
+/// Resource limits, announced in the handshake. The defaults bound what clients can make to
+/// 32 x 8 x 4096 sub-environments (about 3 GB at ~3 KB each).
 struct Limits {
-  std::uint32_t max_sessions = 64;
-  std::uint32_t max_environments_per_session = 16;
+  std::uint32_t max_sessions = 32;
+  std::uint32_t max_environments_per_session = 8;
   std::uint32_t max_batch_size = 4096;             ///< sub-environments per handle
   std::uint64_t max_message_bytes = 16u << 20;     ///< per frame (ZMQ_MAXMSGSIZE)
   std::uint32_t idle_timeout_ms = 10 * 60 * 1000;  ///< idle sessions are closed

@@ -109,14 +109,11 @@ LiftOffPolicy parse_lift_off_policy(std::string_view name) {
 }
 
 void SimulationOptions::validate() const {
-  if (!(std::isfinite(rtol) && rtol > 0 && rtol < 1))
-    throw invalid_value("rtol", rtol, "must be in (0, 1)");
-  if (!(std::isfinite(atol) && atol > 0))
-    throw invalid_value("atol", atol, "must be finite and > 0");
-  if (!(std::isfinite(h_max) && h_max > 0))
-    throw invalid_value("h_max", h_max, "must be finite and > 0");
-  if (!(std::isfinite(t_max) && t_max > 0))
-    throw invalid_value("t_max", t_max, "must be finite and > 0");
+  // The bounds also cap the work one stride can take (a server runs strides for remote users).
+  require(rtol >= 1e-14 && rtol < 1, "rtol", rtol, "must be in [1e-14, 1)");
+  require(atol >= 1e-14 && atol <= 1, "atol", atol, "must be in [1e-14, 1]");
+  require(h_max >= 1e-6 && h_max <= 1, "h_max", h_max, "must be in [1e-6, 1] s");
+  require(t_max > 0 && t_max <= 1000, "t_max", t_max, "must be in (0, 1000] s");
   if (!(std::isfinite(mu) && mu >= 0)) throw invalid_value("mu", mu, "must be finite and >= 0");
   if (!(std::isfinite(record_interval) && record_interval >= 0))
     throw invalid_value("record_interval", record_interval, "must be finite and >= 0");
@@ -141,6 +138,7 @@ struct Walker::Refined {
 Walker::Walker(const Model& model, const SimulationOptions& options)
     : model_(model), options_(options) {
   options_.validate();
+  d_.stepper = DormandPrince5<5>(options_.rtol, options_.atol, options_.h_max);
 }
 
 void Walker::begin_stride(const State& post, double stance_x) {
@@ -171,6 +169,31 @@ void Walker::begin_stride(const State& post, double T_set, double alpha, double 
   x << post, 0.0;
   d_.stepper.reset(rhs, 0.0, x);
   trace_.clear();
+}
+
+void Walker::set_data(const Data& d) {
+  const DormandPrince5<5>& st = d.stepper;
+  auto fail = [](const char* what) {
+    throw std::invalid_argument(std::string("invalid walker state: ") + what);
+  };
+  if (st.rtol() != options_.rtol || st.atol() != options_.atol || st.h_max() != options_.h_max)
+    fail("integrator tolerances differ from this walker's options");
+  if (!(std::isfinite(st.t()) && st.t() >= 0 && st.y().allFinite() && st.f().allFinite() &&
+        std::isfinite(st.h_next()) && st.h_next() >= 0))
+    fail("non-finite or negative integrator state");
+  const DesiredTrajectory& tr = d.trajectory;
+  for (double c : tr.coefficients())
+    if (!std::isfinite(c)) fail("non-finite trajectory coefficient");
+  if (!(std::isfinite(tr.T_set()) && tr.T_set() > 0 && std::isfinite(tr.y_set())))
+    fail("bad trajectory T_set or y_set");
+  for (const Extremum* x : {&d.fz, &d.u, &d.ratio})
+    if (x->n < 0 || x->n > 2) fail("bad extremum tracker");
+  if (!(std::isfinite(d.stance_x) && std::isfinite(d.residual) && std::isfinite(d.prev_residual) &&
+        std::isfinite(d.next_record) && d.next_record >= 0))
+    fail("non-finite walker fields");
+  if (d.have_prev && !(d.prev_segment.h > 0 && d.prev_segment.t1() <= st.segment().t0 + 1e-9))
+    fail("inconsistent previous segment");
+  d_ = d;
 }
 
 Walker::Vec5 Walker::state_at(double t) const {
@@ -275,6 +298,7 @@ bool Walker::advance(double duration, double u_residual) {
   StanceRhs rhs{&model_, &d_.trajectory, u_residual};
   DormandPrince5<5>& stepper = d_.stepper;
   StrideDiagnostics& g = d_.result.diagnostics;
+  double segment_residual = d_.residual;  // the residual the current segment was integrated with
   if (u_residual != d_.residual) {
     stepper.reset(rhs, stepper.t(), stepper.y(), stepper.h_next());  // f changed: FSAL is void
     ++g.rhs_evaluations;
@@ -300,11 +324,23 @@ bool Walker::advance(double duration, double u_residual) {
   while (stepper.t() < t_stop) {
     double t_end = std::min(t_stop, options_.t_max);
     if (stepper.t() < T_set) t_end = std::min(t_end, T_set);  // y_d is only C2 at T_set
+    if (t_end - stepper.t() <= 1e-13 * std::max(1.0, std::abs(t_end))) {
+      // A boundary within round-off (ticks summing to 1e-16 short of T_set): already there.
+      stepper.snap_time(t_end);
+      if (stepper.t() >= options_.t_max) {
+        Event e;
+        e.offer(Event::kTimeout, stepper.t(), false);
+        finish(e);
+        return true;
+      }
+      continue;
+    }
     if (g.steps > 0) {  // the segment about to be replaced stays readable for the extremes
       d_.prev_segment = stepper.segment();
-      d_.prev_residual = d_.residual;
+      d_.prev_residual = segment_residual;
       d_.have_prev = true;
     }
+    segment_residual = u_residual;
     const Vec5 x0 = stepper.y();
     const long evals0 = stepper.evaluations();
     const bool ok = stepper.step(rhs, t_end);
@@ -435,8 +471,16 @@ void Walker::finish(const Event& event) {
   d_.result.end = s;
   g.period = t;
   g.hip_work = x[4];
-  Event unused;
-  sample(t, evaluate_at(t, s), &unused);
+  const ClosedLoopEval e = evaluate_at(t, s);
+  Event lift_off;
+  if (sample(t, e, &lift_off)) {
+    if (event.kind != Event::kLiftOff && lift_off.t < t) {
+      finish(lift_off);  // Fz dipped below zero before this event, between the last samples
+      return;
+    }
+    d_.fz = Extremum{};  // this is the lift-off: record its sample without the window
+    sample(t, e, &lift_off);
+  }
   record_until(t);
   if (!s.allFinite()) {
     d_.result.outcome = Outcome::kNumericalError;

@@ -329,6 +329,49 @@ TEST(Stride, NormalGaitWalksThePassiveCompassGait) {
   EXPECT_FALSE(r.diagnostics.early_contact);  // no T_set without the controller
 }
 
+TEST(Stride, TicksThatSumToTSetWithinRoundOffDoNotFail) {
+  // 110 ticks of 0.01 s sum to 1.0999999999999994, 6e-16 short of T_set = 1.1: the walker must
+  // treat the boundary as reached rather than attempt a step below round-off.
+  const Parameters p = table_ii(1.1);
+  const Model model(p);
+  Walker walker(model, SimulationOptions{});
+  walker.begin_stride(eq20_post(p, 1.5));
+  int ticks = 0;
+  while (!walker.advance(0.01) && ticks < 1000) ++ticks;
+  EXPECT_EQ(walker.result().outcome, Outcome::kImpact) << to_string(walker.result().outcome);
+  const StrideResult whole = simulate_stride(model, SimulationOptions{}, eq20_post(p, 1.5));
+  EXPECT_LT((walker.result().post - whole.post).norm(), 1e-8);
+  // A time-out that falls on a tick boundary is a time-out.
+  SimulationOptions o;
+  o.t_max = 0.3;
+  Walker short_walker(model, o);
+  short_walker.begin_stride(eq20_post(p, 1.5));
+  while (!short_walker.advance(0.1)) {
+  }
+  EXPECT_EQ(short_walker.result().outcome, Outcome::kTimeout);
+}
+
+TEST(Stride, ForgedSnapshotsAreRejectedAndChangeNothing) {
+  const Model model(table_ii());
+  Walker walker(model, SimulationOptions{});
+  walker.begin_stride(eq20_post(table_ii(), 1.5));
+  walker.advance(0.37);
+  const Walker::Data good = walker.data();
+  Walker::Data bad = good;
+  bad.fz.n = 100000000;  // would index past the tracker
+  EXPECT_THROW(walker.set_data(bad), std::invalid_argument);
+  bad = good;
+  bad.stepper = DormandPrince5<5>(1e-3, 1e-3, 0.5);  // other tolerances
+  EXPECT_THROW(walker.set_data(bad), std::invalid_argument);
+  bad = good;
+  bad.stance_x = NAN;
+  EXPECT_THROW(walker.set_data(bad), std::invalid_argument);
+  EXPECT_EQ(walker.phase_time(), good.stepper.t());
+  EXPECT_NO_THROW(walker.set_data(good));
+  EXPECT_TRUE(walker.advance(10.0));
+  EXPECT_EQ(walker.result().outcome, Outcome::kImpact);
+}
+
 TEST(Stride, BadInputThrows) {
   const Model model(table_ii());
   Walker walker(model, SimulationOptions{});
@@ -343,6 +386,12 @@ TEST(Stride, BadInputThrows) {
   EXPECT_THROW(Walker(model, o), std::invalid_argument);
   o = SimulationOptions{};
   o.mu = -1;
+  EXPECT_THROW(Walker(model, o), std::invalid_argument);
+  o = SimulationOptions{};
+  o.h_max = 1e-12;  // would let one stride take 1e12 steps
+  EXPECT_THROW(Walker(model, o), std::invalid_argument);
+  o = SimulationOptions{};
+  o.t_max = 1e9;
   EXPECT_THROW(Walker(model, o), std::invalid_argument);
 }
 

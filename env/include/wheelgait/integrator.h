@@ -40,8 +40,9 @@ inline double rough_pow(double x, double p) {
 }
 
 /// Adaptive DOPRI5 stepper with first-same-as-last reuse and PI step-size control.
-/// Plain data (trivially copyable, so a snapshot restores it bit for bit); every call that
-/// evaluates takes the right-hand side `rhs`, callable as `Vector rhs(double t, const Vector& y)`.
+/// Plain data (doubles, fixed-size Eigen vectors of doubles and a counter, so a copy of its bytes
+/// restores it bit for bit); every call that evaluates takes the right-hand side `rhs`, callable
+/// as `Vector rhs(double t, const Vector& y)`.
 template <int N>
 class DormandPrince5 {
  public:
@@ -129,6 +130,13 @@ class DormandPrince5 {
     return y_new;
   }
 
+  /// Moves the current time to `t` without stepping: for a boundary within round-off of the
+  /// current time (a sum of control ticks that falls 1e-16 short of T_set).
+  void snap_time(double t) { t_ = t; }
+
+  double rtol() const { return rtol_; }
+  double atol() const { return atol_; }
+  double h_max() const { return h_max_; }
   double t() const { return t_; }
   const Vector& y() const { return y_; }
   const Vector& f() const { return k1_; }  ///< f(t, y) at the current point

@@ -43,7 +43,8 @@ struct SimulationOptions {
   LiftOffPolicy lift_off = LiftOffPolicy::kFail;
   double mu = 0;               ///< friction coefficient for the slip check; 0 disables it
   double record_interval = 0;  ///< trace sampling interval [s]; 0 records nothing
-  /// Throws std::invalid_argument naming the offending value.
+  /// Throws std::invalid_argument naming the offending value: tolerances outside [1e-14, 1),
+  /// h_max outside [1e-6, 1] s, t_max outside (0, 1000] s, μ < 0, a negative record interval.
   void validate() const;
 };
 
@@ -137,7 +138,9 @@ class Walker {
     StrideResult result;
   };
   const Data& data() const { return d_; }
-  void set_data(const Data& d) { d_ = d; }
+  /// Restores a snapshot after checking that it is one this walker could have made (its options,
+  /// finite values, consistent flags); throws std::invalid_argument otherwise, changing nothing.
+  void set_data(const Data& d);
 
  private:
   struct Event;
