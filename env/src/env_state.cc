@@ -235,6 +235,10 @@ void deserialize(std::string_view blob, EnvData* d) {
   io_walker_data(in, wd);
   check_enum(wd.result.outcome, 8, "stride outcome");
   if (!r.done()) throw std::invalid_argument("invalid environment state: trailing bytes");
+  if (d->running && d->config.mode == ActionMode::kTick && wd.finished)
+    throw std::invalid_argument("invalid environment state: a running tick episode has no stride");
+  if (d->running && !d->has_episode)
+    throw std::invalid_argument("invalid environment state: running without an episode");
   d->walker = Walker(Model(p), d->config.sim);
   d->walker.set_data(wd);
   d->params = p;
