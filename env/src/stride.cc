@@ -321,6 +321,7 @@ bool Walker::advance(double duration, double u_residual) {
   }
   const double t_stop = stepper.t() + duration;
   const double T_set = d_.trajectory.T_set();
+  Geometry g_prev = geometry(r, state());  // at the start of each step
   while (stepper.t() < t_stop) {
     double t_end = std::min(t_stop, options_.t_max);
     if (stepper.t() < T_set) t_end = std::min(t_end, T_set);  // y_d is only C2 at T_set
@@ -341,7 +342,6 @@ bool Walker::advance(double duration, double u_residual) {
       d_.have_prev = true;
     }
     segment_residual = u_residual;
-    const Vec5 x0 = stepper.y();
     const long evals0 = stepper.evaluations();
     const bool ok = stepper.step(rhs, t_end);
     g.rhs_evaluations += stepper.evaluations() - evals0;
@@ -354,14 +354,15 @@ bool Walker::advance(double duration, double u_residual) {
     ++g.steps;
     const DenseSegment<5>& seg = stepper.segment();
     const double t0 = seg.t0, t1 = stepper.t();
-    const State s0 = x0.head<4>(), s1 = stepper.y().head<4>();
+    const State s1 = stepper.y().head<4>();
     auto guard_at = [&](auto&& guard) {
       return [&, guard](double t) { return guard(State(seg(t).head<4>())); };
     };
     Event event;
     // Swing-tip contact (Eqs. 6-8 apply there).
     const auto z_s = [r](const State& s) { return swing_height(r, s); };
-    const Geometry g0 = geometry(r, s0), g1 = geometry(r, s1);
+    const Geometry g0 = g_prev, g1 = geometry(r, s1);
+    g_prev = g1;
     const double z0 = g0.z_s, z1 = g1.z_s;
     bool arm_now = false;
     if (wheel) {
