@@ -10,6 +10,8 @@
 #include <string>
 #include <vector>
 
+#include "../../env/src/env_internal.h"  // fnv1a, to forge checksums
+
 namespace wheelgait {
 namespace {
 
@@ -349,6 +351,42 @@ TEST(EnvironmentTest, SetStateRejectsBadAndForeignBlobs) {
   EXPECT_TRUE(rejected(stride.get_state()));
   EXPECT_THROW(stride.set_state(blob), std::invalid_argument);
   EXPECT_NO_THROW(env.set_state(blob));
+}
+
+// Forged blobs (a byte rewritten, the checksum recomputed, as anyone can) are either refused or
+// leave an environment that steps without crashing: a server takes blobs from clients.
+TEST(EnvironmentTest, ForgedBlobsNeverCrash) {
+  for (ActionMode mode : {ActionMode::kTick, ActionMode::kStride}) {
+    Environment env(mode == ActionMode::kTick ? tick_config() : EnvConfig{});
+    env.reset(7);
+    for (int k = 0; k < (mode == ActionMode::kTick ? 20 : 5); ++k)
+      env.step({mode == ActionMode::kTick ? 0.2 : 1.12842});
+    const std::string blob = env.get_state();
+    std::mt19937_64 rng(99);
+    int accepted = 0;
+    for (int trial = 0; trial < 3000; ++trial) {
+      std::string forged = blob;
+      const std::size_t at = 24 + rng() % (forged.size() - 32);  // past the header, before the sum
+      forged[at] = static_cast<char>(rng());
+      const std::uint64_t sum = env_detail::fnv1a(forged.data(), forged.size() - 8);
+      std::memcpy(&forged[forged.size() - 8], &sum, 8);
+      Environment victim = env;
+      try {
+        victim.set_state(forged);
+      } catch (const std::invalid_argument&) {
+        continue;
+      }
+      ++accepted;
+      for (int k = 0; k < 5 && victim.running(); ++k) {
+        try {
+          victim.step({mode == ActionMode::kTick ? 0.0 : 1.12842});
+        } catch (const std::exception&) {
+          break;  // refused, never undefined behaviour
+        }
+      }
+    }
+    EXPECT_GT(accepted, 100);  // most bytes are doubles: accepted values, however odd
+  }
 }
 
 TEST(EnvironmentTest, BadActionsChangeNothing) {
