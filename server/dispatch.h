@@ -24,7 +24,8 @@ struct Job {
   enum class Kind { kRequest, kCloseHandles };
   Kind kind = Kind::kRequest;
   std::uint64_t session = 0;
-  std::uint64_t new_handle = 0;  ///< CreateRequest: the id to give the new handle
+  std::uint64_t new_handle = 0;     ///< CreateRequest: the id to give the new handle
+  std::uint32_t reserved_envs = 0;  ///< CreateRequest: sub-environments counted against the limit
   v1::Request request;
   std::vector<std::uint64_t> handles;  ///< kCloseHandles
   std::string reply;                   ///< out: the serialized Response

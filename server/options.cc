@@ -53,6 +53,8 @@ void ServerOptions::validate() const {
     throw std::invalid_argument("--max-envs-per-session must be positive");
   }
   if (limits.max_batch_size == 0) throw std::invalid_argument("--max-batch must be positive");
+  if (limits.max_total_environments == 0)
+    throw std::invalid_argument("--max-total-envs must be positive");
   if (limits.max_message_bytes < 1024) {
     throw std::invalid_argument(
         "--max-message-bytes = " + std::to_string(limits.max_message_bytes) + ": must be >= 1024");
@@ -85,6 +87,7 @@ Options:
   --max-sessions N             concurrent sessions (default 32)
   --max-envs-per-session N     environment handles per session (default 8)
   --max-batch N                sub-environments per handle (default 4096)
+  --max-total-envs N           sub-environments over all sessions (default 65536)
   --max-message-bytes N        largest frame accepted; larger ones drop the peer (default 16 MiB)
   --idle-timeout SECONDS       close sessions idle this long (default 600)
   --max-sweep-points N         grid points per sweep request (default 100000)
@@ -127,6 +130,8 @@ CommandLine parse_command_line(const std::vector<std::string>& args) {
           static_cast<std::uint32_t>(parse_unsigned(a, value(), kU32));
     } else if (a == "--max-batch") {
       o.limits.max_batch_size = static_cast<std::uint32_t>(parse_unsigned(a, value(), kU32));
+    } else if (a == "--max-total-envs") {
+      o.limits.max_total_environments = parse_unsigned(a, value(), std::uint64_t{1} << 40);
     } else if (a == "--max-message-bytes") {
       o.limits.max_message_bytes = parse_unsigned(a, value(), std::uint64_t{1} << 31);
     } else if (a == "--idle-timeout") {

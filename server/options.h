@@ -7,8 +7,8 @@
 
 namespace wheelgait::server {
 
-/// Resource limits, announced in the handshake. The defaults bound what clients can make to
-/// 32 x 8 x 4096 sub-environments (about 3 GB at ~3 KB each).
+/// Resource limits, announced in the handshake. max_total_environments bounds the memory that
+/// clients can make the server hold (~3 KB a sub-environment).
 struct Limits {
   std::uint32_t max_sessions = 32;
   std::uint32_t max_environments_per_session = 8;
@@ -16,6 +16,7 @@ struct Limits {
   std::uint64_t max_message_bytes = 16u << 20;     ///< per frame (ZMQ_MAXMSGSIZE)
   std::uint32_t idle_timeout_ms = 10 * 60 * 1000;  ///< idle sessions are closed
   std::uint32_t max_sweep_points = 100000;         ///< grid points of one SweepRequest
+  std::uint64_t max_total_environments = 65536;    ///< sub-environments over all sessions
 };
 
 /// Everything the server is configured with.

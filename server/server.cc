@@ -250,6 +250,7 @@ void Server::on_request(const Route& route, const std::string& user, zmq::messag
     l->set_max_message_bytes(options_.limits.max_message_bytes);
     l->set_idle_timeout_ms(options_.limits.idle_timeout_ms);
     l->set_threads(static_cast<std::uint32_t>(options_.threads));
+    l->set_max_total_environments(options_.limits.max_total_environments);
     out->set_server_version("wheelgait-server 0.1.0");
     Log(LogLevel::kInfo) << "session " << hex(s->id) << " opened by '" << h.client_name()
                          << "' on worker " << s->worker;
@@ -319,6 +320,16 @@ void Server::on_request(const Route& route, const std::string& user, zmq::messag
                       " environment handles; close one first");
       return;
     }
+    const std::uint32_t n = q.create().num_envs();
+    if (total_envs_ + n > options_.limits.max_total_environments) {
+      reply_error(route, id, q.session(), seq, v1::STATUS_CODE_RESOURCE_EXHAUSTED,
+                  "the server holds " + std::to_string(total_envs_) + " sub-environments; " +
+                      std::to_string(n) + " more would exceed its limit of " +
+                      std::to_string(options_.limits.max_total_environments));
+      return;
+    }
+    total_envs_ += n;  // reserved now, released if the create fails
+    job->reserved_envs = n;
     job->new_handle = sessions_->next_handle();
   }
   job->session = s->id;
@@ -335,8 +346,18 @@ void Server::on_done(int /*worker*/, Job* raw) {
   Session* s = sessions_->find(job->session);
   if (!s) return;  // cannot happen: sessions with a request in flight do not expire
   const v1::Request& q = job->request;
-  if (job->ok && q.has_create()) sessions_->add_handle(s, job->new_handle);
-  if (job->ok && q.has_close()) sessions_->remove_handle(s, q.close().handle());
+  if (q.has_create()) {
+    if (job->ok) {
+      sessions_->add_handle(s, job->new_handle);
+      handle_envs_[job->new_handle] = job->reserved_envs;
+    } else {
+      total_envs_ -= job->reserved_envs;
+    }
+  }
+  if (job->ok && q.has_close()) {
+    sessions_->remove_handle(s, q.close().handle());
+    release_handle(q.close().handle());
+  }
   const Route route = s->in_flight_route;
   SessionTable::complete(s, std::move(job->reply), Clock::now());
   reply(route, s->cached_reply);
@@ -346,6 +367,7 @@ void Server::expire_sessions() {
   for (Session& s : sessions_->expire(Clock::now())) {
     Log(LogLevel::kInfo) << "session " << hex(s.id) << " expired with " << s.handles.size()
                          << " handles";
+    for (std::uint64_t h : s.handles) release_handle(h);
     if (!s.handles.empty()) {
       auto job = std::make_unique<Job>();
       job->kind = Job::Kind::kCloseHandles;
@@ -354,6 +376,13 @@ void Server::expire_sessions() {
     }
   }
   stats_.sessions = static_cast<long>(sessions_->size());
+}
+
+void Server::release_handle(std::uint64_t handle) {
+  const auto it = handle_envs_.find(handle);
+  if (it == handle_envs_.end()) return;
+  total_envs_ -= it->second;
+  handle_envs_.erase(it);
 }
 
 void Server::reply(const Route& route, const std::string& bytes) {

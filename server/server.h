@@ -7,6 +7,7 @@
 #include <memory>
 #include <string>
 #include <thread>
+#include <unordered_map>
 #include <vector>
 #include <zmq.hpp>
 
@@ -79,6 +80,10 @@ class Server {
   std::atomic<bool> running_{false};
   std::thread thread_;
   ServerStats stats_;
+  // Router thread only: sub-environments per live handle, and their sum (Limits).
+  std::unordered_map<std::uint64_t, std::uint32_t> handle_envs_;
+  std::uint64_t total_envs_ = 0;
+  void release_handle(std::uint64_t handle);
 };
 
 }  // namespace wheelgait::server

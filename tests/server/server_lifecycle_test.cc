@@ -55,6 +55,30 @@ TEST(ServerLifecycle, LimitsAreEnforced) {
   }
 }
 
+TEST(ServerLifecycle, TotalSubEnvironmentsAreCappedAndReleased) {
+  ServerOptions o = test_options();
+  o.limits.max_total_environments = 10;
+  auto server = start_server(o);
+  client::Client a(client_options(*server)), b(client_options(*server));
+  EXPECT_EQ(a.handshake().limits().max_total_environments(), 10u);
+  b.handshake();
+  const auto first = a.create(v1::EnvConfig(), 6);
+  try {
+    b.create(v1::EnvConfig(), 5);  // 6 + 5 > 10, whoever asks
+    ADD_FAILURE() << "the server went past its sub-environment limit";
+  } catch (const client::StatusError& e) {
+    EXPECT_EQ(e.code(), v1::STATUS_CODE_RESOURCE_EXHAUSTED);
+    EXPECT_NE(std::string(e.what()).find("limit of 10"), std::string::npos) << e.what();
+  }
+  b.create(v1::EnvConfig(), 4);  // exactly at the limit
+  try {
+    b.create(v1::EnvConfig(), 0);  // a failed create gives its reservation back
+  } catch (const client::StatusError&) {
+  }
+  a.close(first.handle());  // closing releases the six
+  EXPECT_EQ(b.create(v1::EnvConfig(), 6).num_envs(), 6u);
+}
+
 TEST(ServerLifecycle, IdleSessionsExpire) {
   ServerOptions o = test_options();
   o.limits.idle_timeout_ms = 300;
