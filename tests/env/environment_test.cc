@@ -1,4 +1,4 @@
-// Tests of the RL environment (env/src/environment.cc, env/src/env_state.cc).
+// Tests of the RL environment (env/src/environment.cc): modes, rewards, seeds, bounds.
 #include "wheelgait/environment.h"
 
 #include <gtest/gtest.h>
@@ -10,117 +10,12 @@
 #include <string>
 #include <vector>
 
-#include "../../env/src/env_internal.h"  // fnv1a, to forge checksums
+#include "env_test_util.h"
 
 namespace wheelgait {
 namespace {
 
-constexpr double kTableII_T_set = 1.12842;         // Table II as printed
-constexpr double kFixedPointT_set = 1.1284205476;  // SPEC.md test vector 2
-
-EnvConfig tick_config() {
-  EnvConfig c;
-  c.mode = ActionMode::kTick;
-  return c;
-}
-
-// A config with every source of randomness on.
-EnvConfig noisy_config(ActionMode mode) {
-  EnvConfig c;
-  c.mode = mode;
-  c.stride_action_alpha = mode == ActionMode::kStride;
-  c.start_noise.dtheta_minus = 0.05;
-  c.start_noise.dtheta = 0.02;
-  c.randomization.phi = Range{0.04, 0.06};
-  c.randomization.m_H = Range{0.9, 1.1};
-  c.randomization.a = Range{0.45, 0.55};
-  c.max_strides = 4;
-  return c;
-}
-
-// Seeded actions inside the spec: stride mode near the valid T_set window, tick mode a small
-// random residual.
-std::vector<double> random_action(const Environment& env, std::mt19937_64* gen) {
-  std::uniform_real_distribution<double> unit(0, 1);
-  if (env.config().mode == ActionMode::kTick)
-    return {env.config().u_max * 0.2 * (2 * unit(*gen) - 1)};
-  std::vector<double> a = {1.08 + 0.08 * unit(*gen)};
-  if (env.config().stride_action_alpha) a.push_back(0.48 + 0.04 * unit(*gen));
-  return a;
-}
-
-// Runs `steps` steps (resetting with no seed when an episode ends) and returns every observation,
-// reward and info field concatenated as doubles.
-std::vector<double> trajectory(Environment* env, std::uint64_t seed, int steps,
-                               std::uint64_t action_seed) {
-  std::mt19937_64 gen(action_seed);
-  std::vector<double> out = env->reset(seed);
-  for (int k = 0; k < steps; ++k) {
-    const StepResult r = env->step(random_action(*env, &gen));
-    out.insert(out.end(), r.observation.begin(), r.observation.end());
-    out.push_back(r.reward);
-    out.push_back(r.info.distance);
-    out.push_back(r.info.hip_work);
-    out.push_back(static_cast<double>(r.info.outcome));
-    if (r.info.episode_over()) {
-      const std::vector<double> o = env->reset();
-      out.insert(out.end(), o.begin(), o.end());
-    }
-  }
-  return out;
-}
-
-bool same_bytes(const std::vector<double>& a, const std::vector<double>& b) {
-  return a.size() == b.size() && std::memcmp(a.data(), b.data(), a.size() * sizeof(double)) == 0;
-}
-
-TEST(EnvConfigTest, ValidateNamesTheValue) {
-  EnvConfig c;
-  EXPECT_NO_THROW(c.validate());
-  auto message = [](EnvConfig bad) -> std::string {
-    try {
-      bad.validate();
-    } catch (const std::invalid_argument& e) {
-      return e.what();
-    }
-    return "";
-  };
-  EnvConfig c1 = c;
-  c1.dt = 0.5;
-  EXPECT_NE(message(c1).find("dt = 0.5"), std::string::npos) << message(c1);
-  EnvConfig c2 = c;
-  c2.u_max = 0;
-  EXPECT_NE(message(c2).find("u_max = 0"), std::string::npos);
-  EnvConfig c3 = c;
-  c3.alpha_bounds = {0.2, 3.5};
-  EXPECT_NE(message(c3).find("alpha_bounds.high = 3.5"), std::string::npos);
-  EnvConfig c4 = c;
-  c4.randomization.m_H = Range{-0.5, 1.0};
-  EXPECT_NE(message(c4).find("m_H = -0.5"), std::string::npos) << message(c4);
-  EnvConfig c5 = c;
-  c5.sim.record_interval = 0.01;
-  EXPECT_NE(message(c5).find("record_interval"), std::string::npos);
-  EnvConfig c6 = c;
-  c6.params.alpha = 4;
-  EXPECT_NE(message(c6).find("alpha = 4"), std::string::npos);
-  EXPECT_THROW(Environment{c1}, std::invalid_argument);
-}
-
-TEST(EnvironmentTest, SpecsDeclaredOnce) {
-  EnvConfig c;
-  c.stride_action_alpha = true;
-  const Environment stride(c);
-  EXPECT_EQ(stride.action_spec().names, (std::vector<std::string>{"T_set", "alpha"}));
-  EXPECT_EQ(stride.action_spec().low, (std::vector<double>{0.5, 0.2}));
-  EXPECT_EQ(stride.action_spec().high, (std::vector<double>{2.0, 1.2}));
-  EXPECT_EQ(stride.observation_spec().size(), 4u);
-  const Environment tick(tick_config());
-  EXPECT_EQ(tick.action_spec().names, (std::vector<std::string>{"u_residual"}));
-  EXPECT_EQ(tick.action_spec().low[0], -5.0);
-  EXPECT_EQ(tick.action_spec().high[0], 5.0);
-  EXPECT_EQ(tick.observation_spec().names.back(), "time_since_impact");
-  EXPECT_EQ(tick.observation_spec().high.back(), c.sim.t_max);
-}
+using namespace wheelgait::testing;
 
 // SPEC.md vector 1: the Eq. (20) start with θ̇⁻ = 1.5, α = 0.5.
 TEST(EnvironmentTest, ResetIsTheEq20Impact) {
@@ -273,120 +168,6 @@ TEST(EnvironmentTest, TickWithZeroResidualMatchesStride) {
   }
   EXPECT_EQ(impacts, 9);
   std::cout << "largest tick-vs-stride post-impact difference over 9 impacts: " << worst << "\n";
-}
-
-// Save at a random step, run on, restore, run again: the same bits (both modes, and into a
-// fresh environment with the same configuration).
-TEST(EnvironmentTest, SaveRestoreContinuesBitForBit) {
-  for (ActionMode mode : {ActionMode::kStride, ActionMode::kTick}) {
-    const EnvConfig c = noisy_config(mode);
-    Environment env(c);
-    std::mt19937_64 gen(3);
-    const int save_at = mode == ActionMode::kTick ? 137 : 2;
-    const int run_on = mode == ActionMode::kTick ? 300 : 8;
-    env.reset(99);
-    for (int k = 0; k < save_at; ++k) {
-      if (!env.step(random_action(env, &gen)).info.episode_over()) continue;
-      env.reset();
-    }
-    const std::string blob = env.get_state();
-    const std::uint64_t sum = env.state_checksum();
-    auto run = [&](Environment* e) {
-      std::mt19937_64 g(17);
-      std::vector<double> out;
-      for (int k = 0; k < run_on; ++k) {
-        const StepResult r = e->step(random_action(*e, &g));
-        out.insert(out.end(), r.observation.begin(), r.observation.end());
-        out.push_back(r.reward);
-        out.push_back(r.info.fz_min);
-        out.push_back(r.info.hip_work);
-        if (r.info.episode_over()) {
-          const std::vector<double> o = e->reset();  // continues the generator
-          out.insert(out.end(), o.begin(), o.end());
-        }
-      }
-      return out;
-    };
-    const std::vector<double> first = run(&env);
-    env.set_state(blob);
-    EXPECT_EQ(env.state_checksum(), sum);
-    EXPECT_EQ(env.get_state(), blob);
-    const std::vector<double> second = run(&env);
-    EXPECT_TRUE(same_bytes(first, second)) << to_string(mode);
-    Environment fresh(c);
-    fresh.set_state(blob);
-    EXPECT_TRUE(same_bytes(first, run(&fresh))) << to_string(mode);
-  }
-}
-
-TEST(EnvironmentTest, SetStateRejectsBadAndForeignBlobs) {
-  Environment env(tick_config());
-  env.reset(5);
-  for (int k = 0; k < 30; ++k) env.step({0.5});
-  const std::string blob = env.get_state();
-  const std::uint64_t sum = env.state_checksum();
-  auto rejected = [&](const std::string& b) {
-    try {
-      env.set_state(b);
-    } catch (const std::invalid_argument&) {
-      return env.state_checksum() == sum;  // and nothing changed
-    }
-    return false;
-  };
-  EXPECT_TRUE(rejected(""));
-  EXPECT_TRUE(rejected(blob.substr(0, blob.size() / 2)));
-  std::string flipped = blob;
-  flipped[blob.size() / 2] ^= 0x10;
-  EXPECT_TRUE(rejected(flipped));
-  std::string magic = blob;
-  magic[0] = 'X';
-  EXPECT_TRUE(rejected(magic));
-  EnvConfig other = tick_config();
-  other.dt = 0.005;
-  Environment foreign(other);
-  foreign.reset(5);
-  EXPECT_TRUE(rejected(foreign.get_state()));
-  Environment stride{EnvConfig{}};
-  stride.reset(5);
-  EXPECT_TRUE(rejected(stride.get_state()));
-  EXPECT_THROW(stride.set_state(blob), std::invalid_argument);
-  EXPECT_NO_THROW(env.set_state(blob));
-}
-
-// Forged blobs (a byte rewritten, the checksum recomputed, as anyone can) are either refused or
-// leave an environment that steps without crashing: a server takes blobs from clients.
-TEST(EnvironmentTest, ForgedBlobsNeverCrash) {
-  for (ActionMode mode : {ActionMode::kTick, ActionMode::kStride}) {
-    Environment env(mode == ActionMode::kTick ? tick_config() : EnvConfig{});
-    env.reset(7);
-    for (int k = 0; k < (mode == ActionMode::kTick ? 20 : 5); ++k)
-      env.step({mode == ActionMode::kTick ? 0.2 : 1.12842});
-    const std::string blob = env.get_state();
-    std::mt19937_64 rng(99);
-    int accepted = 0;
-    for (int trial = 0; trial < 3000; ++trial) {
-      std::string forged = blob;
-      const std::size_t at = 24 + rng() % (forged.size() - 32);  // past the header, before the sum
-      forged[at] = static_cast<char>(rng());
-      const std::uint64_t sum = env_detail::fnv1a(forged.data(), forged.size() - 8);
-      std::memcpy(&forged[forged.size() - 8], &sum, 8);
-      Environment victim = env;
-      try {
-        victim.set_state(forged);
-      } catch (const std::invalid_argument&) {
-        continue;
-      }
-      ++accepted;
-      for (int k = 0; k < 5 && victim.running(); ++k) {
-        try {
-          victim.step({mode == ActionMode::kTick ? 0.0 : 1.12842});
-        } catch (const std::exception&) {
-          break;  // refused, never undefined behaviour
-        }
-      }
-    }
-    EXPECT_GT(accepted, 100);  // most bytes are doubles: accepted values, however odd
-  }
 }
 
 TEST(EnvironmentTest, BadActionsChangeNothing) {

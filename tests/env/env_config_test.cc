@@ -1,0 +1,68 @@
+// Tests of the environment configuration and specs (env/src/env_config.cc).
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstring>
+#include <random>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "env_test_util.h"
+#include "wheelgait/environment.h"
+
+namespace wheelgait {
+namespace {
+
+using namespace wheelgait::testing;
+
+TEST(EnvConfigTest, ValidateNamesTheValue) {
+  EnvConfig c;
+  EXPECT_NO_THROW(c.validate());
+  auto message = [](EnvConfig bad) -> std::string {
+    try {
+      bad.validate();
+    } catch (const std::invalid_argument& e) {
+      return e.what();
+    }
+    return "";
+  };
+  EnvConfig c1 = c;
+  c1.dt = 0.5;
+  EXPECT_NE(message(c1).find("dt = 0.5"), std::string::npos) << message(c1);
+  EnvConfig c2 = c;
+  c2.u_max = 0;
+  EXPECT_NE(message(c2).find("u_max = 0"), std::string::npos);
+  EnvConfig c3 = c;
+  c3.alpha_bounds = {0.2, 3.5};
+  EXPECT_NE(message(c3).find("alpha_bounds.high = 3.5"), std::string::npos);
+  EnvConfig c4 = c;
+  c4.randomization.m_H = Range{-0.5, 1.0};
+  EXPECT_NE(message(c4).find("m_H = -0.5"), std::string::npos) << message(c4);
+  EnvConfig c5 = c;
+  c5.sim.record_interval = 0.01;
+  EXPECT_NE(message(c5).find("record_interval"), std::string::npos);
+  EnvConfig c6 = c;
+  c6.params.alpha = 4;
+  EXPECT_NE(message(c6).find("alpha = 4"), std::string::npos);
+  EXPECT_THROW(Environment{c1}, std::invalid_argument);
+}
+
+TEST(EnvironmentTest, SpecsDeclaredOnce) {
+  EnvConfig c;
+  c.stride_action_alpha = true;
+  const Environment stride(c);
+  EXPECT_EQ(stride.action_spec().names, (std::vector<std::string>{"T_set", "alpha"}));
+  EXPECT_EQ(stride.action_spec().low, (std::vector<double>{0.5, 0.2}));
+  EXPECT_EQ(stride.action_spec().high, (std::vector<double>{2.0, 1.2}));
+  EXPECT_EQ(stride.observation_spec().size(), 4u);
+  const Environment tick(tick_config());
+  EXPECT_EQ(tick.action_spec().names, (std::vector<std::string>{"u_residual"}));
+  EXPECT_EQ(tick.action_spec().low[0], -5.0);
+  EXPECT_EQ(tick.action_spec().high[0], 5.0);
+  EXPECT_EQ(tick.observation_spec().names.back(), "time_since_impact");
+  EXPECT_EQ(tick.observation_spec().high.back(), c.sim.t_max);
+}
+
+}  // namespace
+}  // namespace wheelgait

@@ -1,0 +1,135 @@
+// Tests of the environment state blobs (env/src/env_state.cc): save, restore, refuse.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstring>
+#include <random>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "../../env/src/env_internal.h"  // fnv1a, to forge checksums
+#include "env_test_util.h"
+#include "wheelgait/environment.h"
+
+namespace wheelgait {
+namespace {
+
+using namespace wheelgait::testing;
+
+// Save at a random step, run on, restore, run again: the same bits (both modes, and into a
+// fresh environment with the same configuration).
+TEST(EnvironmentTest, SaveRestoreContinuesBitForBit) {
+  for (ActionMode mode : {ActionMode::kStride, ActionMode::kTick}) {
+    const EnvConfig c = noisy_config(mode);
+    Environment env(c);
+    std::mt19937_64 gen(3);
+    const int save_at = mode == ActionMode::kTick ? 137 : 2;
+    const int run_on = mode == ActionMode::kTick ? 300 : 8;
+    env.reset(99);
+    for (int k = 0; k < save_at; ++k) {
+      if (!env.step(random_action(env, &gen)).info.episode_over()) continue;
+      env.reset();
+    }
+    const std::string blob = env.get_state();
+    const std::uint64_t sum = env.state_checksum();
+    auto run = [&](Environment* e) {
+      std::mt19937_64 g(17);
+      std::vector<double> out;
+      for (int k = 0; k < run_on; ++k) {
+        const StepResult r = e->step(random_action(*e, &g));
+        out.insert(out.end(), r.observation.begin(), r.observation.end());
+        out.push_back(r.reward);
+        out.push_back(r.info.fz_min);
+        out.push_back(r.info.hip_work);
+        if (r.info.episode_over()) {
+          const std::vector<double> o = e->reset();  // continues the generator
+          out.insert(out.end(), o.begin(), o.end());
+        }
+      }
+      return out;
+    };
+    const std::vector<double> first = run(&env);
+    env.set_state(blob);
+    EXPECT_EQ(env.state_checksum(), sum);
+    EXPECT_EQ(env.get_state(), blob);
+    const std::vector<double> second = run(&env);
+    EXPECT_TRUE(same_bytes(first, second)) << to_string(mode);
+    Environment fresh(c);
+    fresh.set_state(blob);
+    EXPECT_TRUE(same_bytes(first, run(&fresh))) << to_string(mode);
+  }
+}
+
+TEST(EnvironmentTest, SetStateRejectsBadAndForeignBlobs) {
+  Environment env(tick_config());
+  env.reset(5);
+  for (int k = 0; k < 30; ++k) env.step({0.5});
+  const std::string blob = env.get_state();
+  const std::uint64_t sum = env.state_checksum();
+  auto rejected = [&](const std::string& b) {
+    try {
+      env.set_state(b);
+    } catch (const std::invalid_argument&) {
+      return env.state_checksum() == sum;  // and nothing changed
+    }
+    return false;
+  };
+  EXPECT_TRUE(rejected(""));
+  EXPECT_TRUE(rejected(blob.substr(0, blob.size() / 2)));
+  std::string flipped = blob;
+  flipped[blob.size() / 2] ^= 0x10;
+  EXPECT_TRUE(rejected(flipped));
+  std::string magic = blob;
+  magic[0] = 'X';
+  EXPECT_TRUE(rejected(magic));
+  EnvConfig other = tick_config();
+  other.dt = 0.005;
+  Environment foreign(other);
+  foreign.reset(5);
+  EXPECT_TRUE(rejected(foreign.get_state()));
+  Environment stride{EnvConfig{}};
+  stride.reset(5);
+  EXPECT_TRUE(rejected(stride.get_state()));
+  EXPECT_THROW(stride.set_state(blob), std::invalid_argument);
+  EXPECT_NO_THROW(env.set_state(blob));
+}
+
+// Forged blobs (a byte rewritten, the checksum recomputed, as anyone can) are either refused or
+// leave an environment that steps without crashing: a server takes blobs from clients.
+TEST(EnvironmentTest, ForgedBlobsNeverCrash) {
+  for (ActionMode mode : {ActionMode::kTick, ActionMode::kStride}) {
+    Environment env(mode == ActionMode::kTick ? tick_config() : EnvConfig{});
+    env.reset(7);
+    for (int k = 0; k < (mode == ActionMode::kTick ? 20 : 5); ++k)
+      env.step({mode == ActionMode::kTick ? 0.2 : 1.12842});
+    const std::string blob = env.get_state();
+    std::mt19937_64 rng(99);
+    int accepted = 0;
+    for (int trial = 0; trial < 3000; ++trial) {
+      std::string forged = blob;
+      const std::size_t at = 24 + rng() % (forged.size() - 32);  // past the header, before the sum
+      forged[at] = static_cast<char>(rng());
+      const std::uint64_t sum = env_detail::fnv1a(forged.data(), forged.size() - 8);
+      std::memcpy(&forged[forged.size() - 8], &sum, 8);
+      Environment victim = env;
+      try {
+        victim.set_state(forged);
+      } catch (const std::invalid_argument&) {
+        continue;
+      }
+      ++accepted;
+      for (int k = 0; k < 5 && victim.running(); ++k) {
+        try {
+          victim.step({mode == ActionMode::kTick ? 0.0 : 1.12842});
+        } catch (const std::exception&) {
+          break;  // refused, never undefined behaviour
+        }
+      }
+    }
+    EXPECT_GT(accepted, 100);  // most bytes are doubles: accepted values, however odd
+  }
+}
+
+}  // namespace
+}  // namespace wheelgait
