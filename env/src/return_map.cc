@@ -10,19 +10,12 @@
 namespace wheelgait {
 namespace {
 
+using detail::check_period;
+using detail::check_T_set;
 using detail::invalid_value;
 using detail::require;
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
-
-void check_T_set(double T_set) {
-  if (!(std::isfinite(T_set) && T_set > 0))
-    throw invalid_value("T_set", T_set, "must be finite and > 0");
-}
-
-void check_period(int n) {
-  if (n < 1) throw invalid_value("period", n, "must be >= 1");
-}
 
 }  // namespace
 
