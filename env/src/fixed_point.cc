@@ -21,6 +21,35 @@ using detail::require;
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
+// The checks before a Newton iteration: converged, or out of iterations (then true).
+bool done_before_iteration(double norm, const NewtonOptions& options, NewtonReport* rep) {
+  if (norm <= options.tolerance) {
+    rep->status = NewtonStatus::kConverged;
+    rep->message = "residual within tolerance";
+    return true;
+  }
+  if (rep->iterations >= options.max_iterations) {
+    rep->status = NewtonStatus::kMaxIterations;
+    rep->message = "no convergence in " + std::to_string(options.max_iterations) + " iterations";
+    return true;
+  }
+  return false;
+}
+
+// Books one Newton iteration; false (and kNoDecrease) when no damped step was accepted.
+bool end_iteration(bool accepted, double norm, NewtonReport* rep) {
+  ++rep->iterations;
+  if (!accepted) {
+    rep->status = NewtonStatus::kNoDecrease;
+    std::ostringstream msg;
+    msg << "no damped step decreased the residual " << norm;
+    rep->message = msg.str();
+    return false;
+  }
+  rep->residual_history.push_back(norm);
+  return true;
+}
+
 std::string describe_failure(const MapResult& r, const char* where) {
   std::ostringstream msg;
   msg << "stride " << r.failed_stride << " " << where << " ended in " << to_string(r.outcome);
@@ -128,16 +157,7 @@ Orbit find_orbit(const ReturnMap& map, const SectionState& guess, double T_set, 
   double norm = F.lpNorm<Eigen::Infinity>();
   rep.residual_history.push_back(norm);
   for (;;) {
-    if (norm <= options.tolerance) {
-      rep.status = NewtonStatus::kConverged;
-      rep.message = "residual within tolerance";
-      break;
-    }
-    if (rep.iterations >= options.max_iterations) {
-      rep.status = NewtonStatus::kMaxIterations;
-      rep.message = "no convergence in " + std::to_string(options.max_iterations) + " iterations";
-      break;
-    }
+    if (done_before_iteration(norm, options, &rep)) break;
     Eigen::Matrix3d J;
     std::string why;
     if (!map_jacobian(map, x, T_set, period, options.fd_step, &J, &why)) {
@@ -173,15 +193,7 @@ Orbit find_orbit(const ReturnMap& map, const SectionState& guess, double T_set, 
         break;
       }
     }
-    ++rep.iterations;
-    if (!accepted) {
-      rep.status = NewtonStatus::kNoDecrease;
-      std::ostringstream msg;
-      msg << "no damped step decreased the residual " << norm;
-      rep.message = msg.str();
-      break;
-    }
-    rep.residual_history.push_back(norm);
+    if (!end_iteration(accepted, norm, &rep)) break;
   }
   rep.residual = norm;
   record_orbit(x, r, &orbit);
@@ -222,16 +234,7 @@ Orbit find_orbit_tset(const ReturnMap& map, double dtheta_minus, double T_set_gu
   double norm = std::abs(*gT);
   rep.residual_history.push_back(norm);
   for (;;) {
-    if (norm <= options.tolerance) {
-      rep.status = NewtonStatus::kConverged;
-      rep.message = "residual within tolerance";
-      break;
-    }
-    if (rep.iterations >= options.max_iterations) {
-      rep.status = NewtonStatus::kMaxIterations;
-      rep.message = "no convergence in " + std::to_string(options.max_iterations) + " iterations";
-      break;
-    }
+    if (done_before_iteration(norm, options, &rep)) break;
     const double h = options.fd_step;
     MapResult rp, rm;
     const std::optional<double> gp = T - h > 0 ? g(T + h, &rp) : std::nullopt;
@@ -262,15 +265,7 @@ Orbit find_orbit_tset(const ReturnMap& map, double dtheta_minus, double T_set_gu
         break;
       }
     }
-    ++rep.iterations;
-    if (!accepted) {
-      rep.status = NewtonStatus::kNoDecrease;
-      std::ostringstream msg;
-      msg << "no damped step decreased the residual " << norm;
-      rep.message = msg.str();
-      break;
-    }
-    rep.residual_history.push_back(norm);
+    if (!end_iteration(accepted, norm, &rep)) break;
   }
   rep.residual = norm;
   orbit.T_set = T;
