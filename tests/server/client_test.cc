@@ -12,14 +12,7 @@ namespace {
 
 using namespace std::chrono_literals;
 
-/// A loopback endpoint with a port that was free a moment ago.
-std::string free_endpoint() {
-  zmq::context_t ctx(1);
-  zmq::socket_t s(ctx, zmq::socket_type::router);
-  s.set(zmq::sockopt::linger, 0);
-  s.bind("tcp://127.0.0.1:*");
-  return s.get(zmq::sockopt::last_endpoint);
-}
+using testing::free_endpoint;
 
 TEST(Client, TimesOutWithoutServer) {
   client::ClientOptions o;

@@ -50,13 +50,7 @@ int run(const std::vector<std::string>& args) {
   return code;
 }
 
-std::string free_endpoint() {
-  zmq::context_t ctx(1);
-  zmq::socket_t s(ctx, zmq::socket_type::router);
-  s.set(zmq::sockopt::linger, 0);
-  s.bind("tcp://127.0.0.1:*");
-  return s.get(zmq::sockopt::last_endpoint);
-}
+using testing::free_endpoint;
 
 TEST(ServerMain, HelpAndBadOptions) {
   ASSERT_TRUE(std::filesystem::exists(kServer)) << kServer << ": build wheelgait-server first";

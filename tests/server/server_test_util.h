@@ -13,6 +13,15 @@
 
 namespace wheelgait::server::testing {
 
+/// A loopback endpoint with a port that was free a moment ago.
+inline std::string free_endpoint() {
+  zmq::context_t ctx(1);
+  zmq::socket_t s(ctx, zmq::socket_type::router);
+  s.set(zmq::sockopt::linger, 0);
+  s.bind("tcp://127.0.0.1:*");
+  return s.get(zmq::sockopt::last_endpoint);
+}
+
 /// Options of a test server: loopback, a free port, quiet logs.
 inline ServerOptions test_options(int threads = 2) {
   ServerOptions o;

@@ -38,7 +38,7 @@ def test_bad_actions_are_refused_and_change_nothing(endpoint):
             env.step(bad)
         assert error.value.code == "STATUS_CODE_INVALID_ARGUMENT"
     with pytest.raises(wheelgait.WheelgaitError):
-        env._client.step(env._batch.handle, [1.0, 1.1])  # wrong size
+        env._batch.client.step(env._batch.handle, [1.0, 1.1])  # wrong size
     assert env.get_state() == before
     obs, *_ = env.step([1.12842])
     assert np.all(np.isfinite(obs))

@@ -30,7 +30,12 @@ def _space(spec):
 
 
 class _Batch:
-    def __init__(self, client, num_envs, action_mode, autoreset_mode, config):
+    """One handle on the server; closes its client too if it opened it."""
+
+    def __init__(self, endpoint, client, client_options, num_envs, action_mode, autoreset_mode,
+                 config):
+        self._own_client = client is None
+        client = client or Client(endpoint, **client_options)
         self.client = client
         created = client.create(num_envs, action_mode, autoreset_mode, config)
         self.handle = created.handle
@@ -89,7 +94,11 @@ class _Batch:
                 infos)
 
     def close(self):
-        self.client.close_env(self.handle)
+        if self.client is not None:
+            self.client.close_env(self.handle)
+            if self._own_client:
+                self.client.close()
+            self.client = None
 
 
 class WheelGaitEnv(_EnvBase):
@@ -103,9 +112,7 @@ class WheelGaitEnv(_EnvBase):
 
     def __init__(self, endpoint="tcp://127.0.0.1:5555", action_mode="stride", config=None,
                  client=None, **client_options):
-        self._own_client = client is None
-        self._client = client or Client(endpoint, **client_options)
-        self._batch = _Batch(self._client, 1, action_mode, "disabled", config)
+        self._batch = _Batch(endpoint, client, client_options, 1, action_mode, "disabled", config)
         self.observation_space = self._batch.single_observation_space
         self.action_space = self._batch.single_action_space
         self.observation_names = self._batch.observation_names
@@ -122,17 +129,13 @@ class WheelGaitEnv(_EnvBase):
         return obs[0], float(reward[0]), bool(terminated[0]), bool(truncated[0]), info
 
     def get_state(self):
-        return self._client.get_state(self._batch.handle).states[0]
+        return self._batch.client.get_state(self._batch.handle).states[0]
 
     def set_state(self, blob):
-        self._client.set_state(self._batch.handle, [blob])
+        self._batch.client.set_state(self._batch.handle, [blob])
 
     def close(self):
-        if self._client is not None:
-            self._batch.close()
-            if self._own_client:
-                self._client.close()
-            self._client = None
+        self._batch.close()
 
 
 class WheelGaitVectorEnv:
@@ -140,9 +143,8 @@ class WheelGaitVectorEnv:
 
     def __init__(self, num_envs, endpoint="tcp://127.0.0.1:5555", action_mode="stride",
                  autoreset_mode="next_step", config=None, client=None, **client_options):
-        self._own_client = client is None
-        self._client = client or Client(endpoint, **client_options)
-        self._batch = _Batch(self._client, num_envs, action_mode, autoreset_mode, config)
+        self._batch = _Batch(endpoint, client, client_options, num_envs, action_mode,
+                             autoreset_mode, config)
         self.num_envs = self._batch.num_envs
         self.single_observation_space = self._batch.single_observation_space
         self.single_action_space = self._batch.single_action_space
@@ -155,8 +157,4 @@ class WheelGaitVectorEnv:
             self.num_envs, self._batch.act_dim))
 
     def close(self):
-        if self._client is not None:
-            self._batch.close()
-            if self._own_client:
-                self._client.close()
-            self._client = None
+        self._batch.close()
