@@ -15,9 +15,9 @@
 namespace wheelgait::cli {
 namespace {
 
-constexpr Outcome kOutcomes[] = {Outcome::kImpact, Outcome::kEarlyContact,  Outcome::kLiftOff,
-                                 Outcome::kFall,   Outcome::kScuff,         Outcome::kTimeout,
-                                 Outcome::kSlip,   Outcome::kNumericalError};
+constexpr Outcome kOutcomes[] = {Outcome::kImpact, Outcome::kEarlyContact,   Outcome::kLiftOff,
+                                 Outcome::kFall,   Outcome::kScuff,          Outcome::kTimeout,
+                                 Outcome::kSlip,   Outcome::kNumericalError, Outcome::kStepLimit};
 
 // A progress bar on stderr, redrawn when the percentage changes.
 class ProgressBar {

@@ -224,7 +224,7 @@ void deserialize(std::string_view blob, EnvData* d) {
   check_enum(p.controller, 2, "controller");
   p.validate();
   io_episode(in, *d);
-  check_enum(d->info.outcome, 8, "outcome");
+  check_enum(d->info.outcome, 9, "outcome");
   Walker::Data wd;
   r.raw(&wd.stepper, sizeof(Stepper));
   std::array<double, 6> a;
@@ -233,7 +233,7 @@ void deserialize(std::string_view blob, EnvData* d) {
   in(y_set), in(T_set);
   wd.trajectory = DesiredTrajectory::from_coefficients(a, y_set, T_set);
   io_walker_data(in, wd);
-  check_enum(wd.result.outcome, 8, "stride outcome");
+  check_enum(wd.result.outcome, 9, "stride outcome");
   if (!r.done()) throw std::invalid_argument("invalid environment state: trailing bytes");
   if (d->running && d->config.mode == ActionMode::kTick && wd.finished)
     throw std::invalid_argument("invalid environment state: a running tick episode has no stride");
@@ -250,7 +250,7 @@ std::uint64_t hash_config(const EnvConfig& c) {
   io_parameters(out, c.params);
   const SimulationOptions& s = c.sim;
   out(s.rtol), out(s.atol), out(s.h_max), out(s.t_max), out(s.early_contact), out(s.lift_off);
-  out(s.mu), out(s.record_interval);
+  out(s.mu), out(s.record_interval), out(s.max_steps);
   out(c.mode), out(c.stride_action_alpha), out(c.T_set_bounds.low), out(c.T_set_bounds.high);
   out(c.alpha_bounds.low), out(c.alpha_bounds.high), out(c.dt), out(c.u_max);
   out(c.dtheta_minus), out(c.start_noise.dtheta_minus), out(c.start_noise.dtheta);

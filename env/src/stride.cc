@@ -90,6 +90,8 @@ std::string_view to_string(Outcome outcome) {
       return "slip";
     case Outcome::kNumericalError:
       return "numerical_error";
+    case Outcome::kStepLimit:
+      return "step_limit";
   }
   return "unknown";
 }
@@ -117,11 +119,22 @@ void SimulationOptions::validate() const {
   if (!(std::isfinite(mu) && mu >= 0)) throw invalid_value("mu", mu, "must be finite and >= 0");
   if (!(std::isfinite(record_interval) && record_interval >= 0))
     throw invalid_value("record_interval", record_interval, "must be finite and >= 0");
+  require(max_steps >= 1 && max_steps <= 100000000, "max_steps", max_steps, "must be in [1, 1e8]");
 }
 
 // A located event within the last step.
 struct Walker::Event {
-  enum Kind { kNone, kContact, kTakeOffFailed, kFall, kLiftOff, kSlip, kTimeout, kNumerical };
+  enum Kind {
+    kNone,
+    kContact,
+    kTakeOffFailed,
+    kFall,
+    kLiftOff,
+    kSlip,
+    kTimeout,
+    kNumerical,
+    kStepLimit
+  };
   Kind kind = kNone;
   double t = std::numeric_limits<double>::infinity();
   bool state_guard = false;  // the guard is a function of the state alone (Newton refinement)
@@ -336,6 +349,12 @@ bool Walker::advance(double duration, double u_residual) {
       }
       continue;
     }
+    if (g.steps >= options_.max_steps) {
+      Event e;
+      e.offer(Event::kStepLimit, stepper.t(), false);
+      finish(e);
+      return true;
+    }
     if (g.steps > 0) {  // the segment about to be replaced stays readable for the extremes
       d_.prev_segment = stepper.segment();
       d_.prev_residual = segment_residual;
@@ -424,8 +443,9 @@ void Walker::finish(const Event& event) {
   StrideDiagnostics& g = d_.result.diagnostics;
   const double r = model_.r();
   d_.finished = true;
-  if (event.kind == Event::kNumerical) {
-    d_.result.outcome = Outcome::kNumericalError;
+  if (event.kind == Event::kNumerical || event.kind == Event::kStepLimit) {
+    d_.result.outcome =
+        event.kind == Event::kNumerical ? Outcome::kNumericalError : Outcome::kStepLimit;
     d_.result.end = stepper.y().head<4>();
     g.period = stepper.t();
     return;

@@ -225,6 +225,40 @@ TEST(Stride, EachOutcomeFromAConstructedCase) {
   EXPECT_EQ(first_stride(table_ii(), o).outcome, Outcome::kImpact);
 }
 
+TEST(Stride, StepCapEndsTheStrideWithStepLimit) {
+  SimulationOptions o;
+  o.max_steps = 10;
+  const StrideResult capped = first_stride(table_ii(), o);
+  EXPECT_EQ(capped.outcome, Outcome::kStepLimit);
+  EXPECT_EQ(to_string(capped.outcome), "step_limit");
+  EXPECT_EQ(capped.diagnostics.steps, 10);
+  EXPECT_GT(capped.diagnostics.period, 0);
+  EXPECT_LT(capped.diagnostics.period, 1.0);
+  EXPECT_FALSE(capped.walking());
+  // Tick by tick the cap counts the steps of the whole stride, not of one call.
+  Walker walker(Model(table_ii()), o);
+  walker.begin_stride(eq20_post(table_ii(), 1.5));
+  int calls = 0;
+  while (!walker.advance(0.01)) ++calls;
+  EXPECT_EQ(walker.result().outcome, Outcome::kStepLimit);
+  EXPECT_EQ(walker.result().diagnostics.steps, 10);
+  // The default is far above what legitimate strides take at the tightest tolerance: the
+  // Table II stride, and a 10 s time-out of the passive walker balanced on a level slope.
+  o = SimulationOptions{};
+  o.rtol = o.atol = 1e-14;
+  const StrideResult tight = first_stride(table_ii(), o);
+  EXPECT_EQ(tight.outcome, Outcome::kImpact);
+  EXPECT_LT(10 * tight.diagnostics.steps, o.max_steps);
+  Parameters passive = table_ii();
+  passive.controller = ControllerKind::kNone;
+  passive.phi = 0;
+  const StrideResult standing = simulate_stride(Model(passive), o, State(0.0, 0.0, 0.0, 0.0));
+  EXPECT_EQ(standing.outcome, Outcome::kTimeout) << to_string(standing.outcome);
+  EXPECT_LT(100 * standing.diagnostics.steps, o.max_steps);
+  o.max_steps = 0;
+  EXPECT_THROW(Walker(Model(table_ii()), o), std::invalid_argument);
+}
+
 TEST(Stride, ImpactTimeAgreesWithIndependentBisection) {
   const Parameters p = table_ii();
   const Model model(p);

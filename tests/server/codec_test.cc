@@ -125,6 +125,7 @@ TEST(Codec, EnumsRoundTrip) {
   EXPECT_EQ(codec::encode(Outcome::kImpact), v1::OUTCOME_IMPACT);
   EXPECT_EQ(codec::encode(Outcome::kLiftOff), v1::OUTCOME_LIFT_OFF);
   EXPECT_EQ(codec::encode(Outcome::kNumericalError), v1::OUTCOME_NUMERICAL_ERROR);
+  EXPECT_EQ(codec::encode(Outcome::kStepLimit), v1::OUTCOME_STEP_LIMIT);
 }
 
 TEST(Codec, AnalysisWorkIsBounded) {

@@ -15,14 +15,15 @@ namespace wheelgait {
 
 /// How a stride ended (SPEC.md, "Outcomes of a stride").
 enum class Outcome {
-  kImpact,         ///< the swing tip landed ahead; the next stride can start
-  kEarlyContact,   ///< landed before T_set under EarlyContactPolicy::kFail (a failure)
-  kLiftOff,        ///< Fz ≤ 0: the stance tip would leave the ground (condition i)
-  kFall,           ///< the hip reached the ground, r cos θ1 ≤ 0
-  kScuff,          ///< the rear leg cannot take off, or the swing tip hit the ground behind
-  kTimeout,        ///< no impact within SimulationOptions::t_max
-  kSlip,           ///< |Fx| > μ Fz with μ configured
-  kNumericalError  ///< non-finite state or step-size underflow (reported, never propagated)
+  kImpact,          ///< the swing tip landed ahead; the next stride can start
+  kEarlyContact,    ///< landed before T_set under EarlyContactPolicy::kFail (a failure)
+  kLiftOff,         ///< Fz ≤ 0: the stance tip would leave the ground (condition i)
+  kFall,            ///< the hip reached the ground, r cos θ1 ≤ 0
+  kScuff,           ///< the rear leg cannot take off, or the swing tip hit the ground behind
+  kTimeout,         ///< no impact within SimulationOptions::t_max
+  kSlip,            ///< |Fx| > μ Fz with μ configured
+  kNumericalError,  ///< non-finite state or step-size underflow (reported, never propagated)
+  kStepLimit        ///< SimulationOptions::max_steps integration steps without an end
 };
 std::string_view to_string(Outcome outcome);
 
@@ -43,8 +44,14 @@ struct SimulationOptions {
   LiftOffPolicy lift_off = LiftOffPolicy::kFail;
   double mu = 0;               ///< friction coefficient for the slip check; 0 disables it
   double record_interval = 0;  ///< trace sampling interval [s]; 0 records nothing
+  /// Accepted integration steps one stride may take before it ends with Outcome::kStepLimit:
+  /// a cap on the work of a stride. The default is about 15x the longest stride measured at
+  /// the tightest tolerance: SPEC.md vector 3's 2.26 s fall takes 6,822 DOPRI5 steps at
+  /// rtol = atol = 1e-14 (3,000 steps a second of stride: a whole 10 s t_max is 30,000).
+  long max_steps = 100000;
   /// Throws std::invalid_argument naming the offending value: tolerances outside [1e-14, 1),
-  /// h_max outside [1e-6, 1] s, t_max outside (0, 1000] s, μ < 0, a negative record interval.
+  /// h_max outside [1e-6, 1] s, t_max outside (0, 1000] s, μ < 0, a negative record interval,
+  /// max_steps outside [1, 1e8].
   void validate() const;
 };
 
