@@ -36,6 +36,8 @@ if(WHEELGAIT_BUILD_BENCHMARKS)
     endif()
     add_executable(${name} ${src})
     target_link_libraries(${name} PRIVATE wheelgait::env benchmark::benchmark wheelgait_warnings)
+    target_compile_definitions(${name} PRIVATE WHEELGAIT_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
+                               WHEELGAIT_BINARY_DIR="${CMAKE_BINARY_DIR}")
     if(TARGET wheelgait::server_lib)
       target_link_libraries(${name} PRIVATE wheelgait::server_lib wheelgait::client)
     endif()

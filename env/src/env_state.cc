@@ -15,12 +15,12 @@ namespace env_detail {
 namespace {
 
 constexpr char kMagic[8] = {'W', 'G', 'E', 'N', 'V', 'S', 'T', '\0'};
-constexpr std::uint32_t kVersion = 1;
+constexpr std::uint32_t kVersion = 2;
 
-// The stepper is plain data (doubles, Eigen fixed-size vectors of doubles, a long) with private
-// members: it is copied as bytes. The size check catches a layout change.
-using Stepper = DormandPrince5<5>;
-static_assert(sizeof(Stepper) == 44 * sizeof(double), "DormandPrince5<5> layout changed");
+// The steppers are plain data (doubles, Eigen fixed-size vectors of doubles, longs) with private
+// members: they are copied as bytes (Walker::set_data checks them).
+using Steppers = Walker::Steppers;
+static_assert(sizeof(Steppers) % sizeof(double) == 0, "Walker::Steppers has tail padding");
 static_assert(sizeof(long) == sizeof(double), "the blob assumes a 64-bit long");
 
 class Writer {
@@ -111,12 +111,6 @@ void io_extremum(IO& io, E& x) {
   io(x.t[0]), io(x.t[1]), io(x.f[0]), io(x.f[1]), io(x.n);
 }
 
-template <class IO, class S>
-void io_segment(IO& io, S& s) {
-  io(s.t0), io(s.h);
-  for (auto& v : s.rcont) io(v);
-}
-
 template <class IO, class R>
 void io_result(IO& io, R& r) {
   io(r.outcome), io(r.end), io(r.post);
@@ -149,9 +143,8 @@ void io_episode(IO& io, D& d) {
 template <class IO, class T>
 void io_walker_data(IO& io, T& w) {
   // The trajectory through its coefficients; the stepper as bytes (above).
-  io(w.stance_x), io(w.residual), io(w.prev_residual);
-  io_segment(io, w.prev_segment);
-  io(w.have_prev), io(w.armed), io(w.finished), io(w.sampled_start), io(w.next_record);
+  io(w.stance_x), io(w.residual), io(w.last_residual), io(w.prev_residual);
+  io(w.armed), io(w.finished), io(w.sampled_start), io(w.next_record);
   io_extremum(io, w.fz), io_extremum(io, w.u), io_extremum(io, w.ratio);
   io_result(io, w.result);
 }
@@ -179,7 +172,7 @@ std::string serialize(const EnvData& d) {
   io_parameters(out, d.params);
   io_episode(out, d);
   const Walker::Data& wd = d.walker.data();
-  w.raw(&wd.stepper, sizeof(Stepper));
+  w.raw(&wd.steppers, sizeof(Steppers));
   const auto& a = wd.trajectory.coefficients();
   for (double c : a) out(c);
   out(wd.trajectory.y_set()), out(wd.trajectory.T_set());
@@ -226,7 +219,7 @@ void deserialize(std::string_view blob, EnvData* d) {
   io_episode(in, *d);
   check_enum(d->info.outcome, 9, "outcome");
   Walker::Data wd;
-  r.raw(&wd.stepper, sizeof(Stepper));
+  r.raw(&wd.steppers, sizeof(Steppers));
   std::array<double, 6> a;
   double y_set, T_set;
   for (double& c : a) in(c);
@@ -250,7 +243,7 @@ std::uint64_t hash_config(const EnvConfig& c) {
   io_parameters(out, c.params);
   const SimulationOptions& s = c.sim;
   out(s.rtol), out(s.atol), out(s.h_max), out(s.t_max), out(s.early_contact), out(s.lift_off);
-  out(s.mu), out(s.record_interval), out(s.max_steps);
+  out(s.mu), out(s.record_interval), out(s.max_steps), out(s.path), out(s.stepper);
   out(c.mode), out(c.stride_action_alpha), out(c.T_set_bounds.low), out(c.T_set_bounds.high);
   out(c.alpha_bounds.low), out(c.alpha_bounds.high), out(c.dt), out(c.u_max);
   out(c.dtheta_minus), out(c.start_noise.dtheta_minus), out(c.start_noise.dtheta);

@@ -1,100 +1,87 @@
+// One stride: the stance integration on the full model (DOP853 or DOPRI5) or on the hybrid zero
+// dynamics, the switch between them, and the state at a located event. The guards and the
+// diagnostics are in stride_events.cc.
 #include "wheelgait/stride.h"
 
-#include <boost/math/tools/minima.hpp>
-#include <boost/math/tools/toms748_solve.hpp>
 #include <cmath>
 #include <sstream>
 #include <stdexcept>
 
 #include "invalid_value.h"
-#include "wheelgait/trig.h"
+#include "stride_events.h"
+#include "wheelgait/zero_dynamics.h"
 
 namespace wheelgait {
 namespace {
 
 using detail::invalid_value;
 using detail::require;
+using stride_detail::Geometry;
+using stride_detail::geometry;
+using stride_detail::kPi;
+using Vec3 = Eigen::Matrix<double, 3, 1>;
+using Vec5 = Walker::Vec5;
 
-constexpr double kPi = 3.14159265358979323846;
-// The swing tip counts as off the ground above this height [m] (arms the impact guard).
-constexpr double kArmHeight = 1e-9;
-
-// The stance right-hand side on [θ1, θ2, θ̇1, θ̇2, W], W = ∫ u ẏ dt, keeping its last evaluation.
-struct StanceRhs {
+// The full stance right-hand side on [θ1, θ2, θ̇1, θ̇2, W], W = ∫ u ẏ dt, keeping its last
+// evaluation.
+struct FullRhs {
   const Model* model;
   const DesiredTrajectory* trajectory;
   double u_residual;
   ClosedLoopEval last{};
 
-  Walker::Vec5 operator()(double t, const Walker::Vec5& x) {
+  Vec5 operator()(double t, const Vec5& x) {
     const State s = x.head<4>();
     last = ClosedLoop(*model, *trajectory, u_residual).evaluate(t, s);
-    Walker::Vec5 dx;
+    Vec5 dx;
     dx << last.ds, last.u * (s[2] - s[3]);
     return dx;
   }
 };
-
-// The guards' geometry at one state (SPEC.md conventions), from one sin_cos per angle.
-struct Geometry {
-  double z_s;    // swing-tip height above the slope [m]
-  double x_s;    // swing-tip X ahead of the stance tip [m]
-  double cos_1;  // cos θ1: the hip height over r
-  double sin_1, sin_2;
+struct FullLift {
+  Vec5 operator()(double, const Vec5& x) const { return x; }
 };
-Geometry geometry(double r, const State& s) {
-  Geometry g;
-  double c2;
-  sin_cos(s[0], &g.sin_1, &g.cos_1);
-  sin_cos(s[1], &g.sin_2, &c2);
-  g.z_s = r * (g.cos_1 - c2);
-  g.x_s = r * (g.sin_1 - g.sin_2);
-  return g;
-}
-double swing_height(double r, const State& s) { return geometry(r, s).z_s; }
-double swing_ahead(double r, const State& s) { return geometry(r, s).x_s; }
-double hip_height(const State& s) { return geometry(1.0, s).cos_1; }
-double swing_height_rate(double r, const State& s, const Vec4& ds) {
-  const Geometry g = geometry(r, s);
-  return r * (-g.sin_1 * ds[0] + g.sin_2 * ds[1]);
-}
 
-// Root of f on [a, b], f(a) and f(b) of opposite sign (or f(b) = 0), by TOMS 748.
-template <class F>
-double locate(F&& f, double a, double b, double fa, double fb) {
-  if (fb == 0) return b;
-  if (fa == 0 || (fa > 0) == (fb > 0)) return a;  // the condition held from the start
-  std::uintmax_t iterations = 100;
-  auto tol = [](double lo, double hi) { return std::abs(hi - lo) <= 1e-15 * (1 + std::abs(lo)); };
-  const auto r = boost::math::tools::toms748_solve(f, a, b, fa, fb, tol, iterations);
-  return 0.5 * (r.first + r.second);
+// The zero dynamics on [θ1, θ̇1, W] (zero_dynamics.h); on them ẏ = ẏ_d.
+struct ZeroRhs {
+  const Model* model;
+  const DesiredTrajectory* trajectory;
+  ClosedLoopEval last{};
+
+  Vec3 operator()(double t, const Vec3& z) {
+    const DesiredTrajectory::Point d = (*trajectory)(t);
+    last = zero_dynamics_evaluate(*model, d, z[0], z[1]);
+    return Vec3(z[1], last.ds[2], last.u * d.dy);
+  }
+};
+struct ZeroLift {
+  const DesiredTrajectory* trajectory;
+  Vec5 operator()(double t, const Vec3& z) const {
+    const State s = zero_dynamics_state((*trajectory)(t), z[0], z[1]);
+    Vec5 x;
+    x << s, z[2];
+    return x;
+  }
+};
+
+// The dense output of a stepper's last two steps at t, if they cover it.
+template <class Stepper, class MakeRhs, class Lift>
+bool dense_at(Stepper& st, const MakeRhs& make_rhs, double last_residual, double prev_residual,
+              const Lift& lift, double t, Vec5* out) {
+  if (st.has_last() && t >= st.last_t0()) {
+    auto rhs = make_rhs(last_residual);
+    *out = lift(t, st.dense(rhs)(t));
+    return true;
+  }
+  if (st.has_prev() && t >= st.prev_t0()) {
+    auto rhs = make_rhs(prev_residual);
+    *out = lift(t, st.dense_prev(rhs)(t));
+    return true;
+  }
+  return false;
 }
 
 }  // namespace
-
-std::string_view to_string(Outcome outcome) {
-  switch (outcome) {
-    case Outcome::kImpact:
-      return "impact";
-    case Outcome::kEarlyContact:
-      return "early_contact";
-    case Outcome::kLiftOff:
-      return "lift_off";
-    case Outcome::kFall:
-      return "fall";
-    case Outcome::kScuff:
-      return "scuff";
-    case Outcome::kTimeout:
-      return "timeout";
-    case Outcome::kSlip:
-      return "slip";
-    case Outcome::kNumericalError:
-      return "numerical_error";
-    case Outcome::kStepLimit:
-      return "step_limit";
-  }
-  return "unknown";
-}
 
 EarlyContactPolicy parse_early_contact_policy(std::string_view name) {
   if (name == "impact") return EarlyContactPolicy::kImpact;
@@ -110,6 +97,37 @@ LiftOffPolicy parse_lift_off_policy(std::string_view name) {
                               "' (expected fail|ignore)");
 }
 
+IntegrationPath parse_integration_path(std::string_view name) {
+  if (name == "auto") return IntegrationPath::kAuto;
+  if (name == "full") return IntegrationPath::kFull;
+  if (name == "zero_dynamics") return IntegrationPath::kZeroDynamics;
+  throw std::invalid_argument("unknown integration path '" + std::string(name) +
+                              "' (expected auto|full|zero_dynamics)");
+}
+
+StepperKind parse_stepper(std::string_view name) {
+  if (name == "dop853") return StepperKind::kDop853;
+  if (name == "dopri5") return StepperKind::kDopri5;
+  throw std::invalid_argument("unknown stepper '" + std::string(name) +
+                              "' (expected dop853|dopri5)");
+}
+
+std::string_view to_string(IntegrationPath path) {
+  switch (path) {
+    case IntegrationPath::kAuto:
+      return "auto";
+    case IntegrationPath::kFull:
+      return "full";
+    case IntegrationPath::kZeroDynamics:
+      return "zero_dynamics";
+  }
+  return "unknown";
+}
+
+std::string_view to_string(StepperKind stepper) {
+  return stepper == StepperKind::kDop853 ? "dop853" : "dopri5";
+}
+
 void SimulationOptions::validate() const {
   // The bounds also cap the work one stride can take (a server runs strides for remote users).
   require(rtol >= 1e-14 && rtol < 1, "rtol", rtol, "must be in [1e-14, 1)");
@@ -120,38 +138,23 @@ void SimulationOptions::validate() const {
   if (!(std::isfinite(record_interval) && record_interval >= 0))
     throw invalid_value("record_interval", record_interval, "must be finite and >= 0");
   require(max_steps >= 1 && max_steps <= 100000000, "max_steps", max_steps, "must be in [1, 1e8]");
+  const int path_value = static_cast<int>(path), stepper_value = static_cast<int>(stepper);
+  require(path_value >= 0 && path_value <= 2, "path", path_value,
+          "must be auto, full or zero_dynamics");
+  require(stepper_value >= 0 && stepper_value <= 1, "stepper", stepper_value,
+          "must be dop853 or dopri5");
 }
-
-// A located event within the last step.
-struct Walker::Event {
-  enum Kind {
-    kNone,
-    kContact,
-    kTakeOffFailed,
-    kFall,
-    kLiftOff,
-    kSlip,
-    kTimeout,
-    kNumerical,
-    kStepLimit
-  };
-  Kind kind = kNone;
-  double t = std::numeric_limits<double>::infinity();
-  bool state_guard = false;  // the guard is a function of the state alone (Newton refinement)
-  void offer(Kind k, double time, bool guard) {
-    if (time < t) *this = Event{k, time, guard};
-  }
-};
-
-struct Walker::Refined {
-  bool found = false;
-  double t = 0, f = 0;
-};
 
 Walker::Walker(const Model& model, const SimulationOptions& options)
     : model_(model), options_(options) {
   options_.validate();
-  d_.stepper = DormandPrince5<5>(options_.rtol, options_.atol, options_.h_max);
+  if (options_.path == IntegrationPath::kZeroDynamics &&
+      model_.parameters().controller != ControllerKind::kBaseline)
+    throw std::invalid_argument(
+        "invalid path 'zero_dynamics': the zero dynamics need the baseline controller");
+  d_.steppers.full = Dop853<5>(options_.rtol, options_.atol, options_.h_max);
+  d_.steppers.dopri5 = DormandPrince5<5>(options_.rtol, options_.atol, options_.h_max);
+  d_.steppers.zero = Dop853<3>(options_.rtol, options_.atol, options_.h_max);
 }
 
 void Walker::begin_stride(const State& post, double stance_x) {
@@ -172,28 +175,56 @@ void Walker::begin_stride(const State& post, double T_set, double alpha, double 
   Parameters p = model_.parameters();
   p.alpha = alpha;
   d_ = Data{};
-  d_.stepper = DormandPrince5<5>(options_.rtol, options_.atol, options_.h_max);
+  Steppers& st = d_.steppers;
+  st.full = Dop853<5>(options_.rtol, options_.atol, options_.h_max);
+  st.dopri5 = DormandPrince5<5>(options_.rtol, options_.atol, options_.h_max);
+  st.zero = Dop853<3>(options_.rtol, options_.atol, options_.h_max);
   d_.trajectory = DesiredTrajectory::plan(output(post), output_rate(post), p.y_set(), T_set);
   d_.stance_x = stance_x;
   d_.finished = false;
   d_.result.end = post;
-  StanceRhs rhs{&model_, &d_.trajectory, 0.0};
-  Vec5 x;
-  x << post, 0.0;
-  d_.stepper.reset(rhs, 0.0, x);
+  // y(0) = y_d(0) and ẏ(0) = ẏ_d(0) by Eq. (17): the stride starts on the zero dynamics.
+  const bool zero =
+      options_.path != IntegrationPath::kFull && p.controller == ControllerKind::kBaseline;
+  st.on_zero = zero ? 1 : 0;
+  if (zero) {
+    ZeroRhs rhs{&model_, &d_.trajectory};
+    st.zero.reset(rhs, 0.0, Vec3(post[0], post[2], 0.0));
+  } else {
+    FullRhs rhs{&model_, &d_.trajectory, 0.0};
+    Vec5 x;
+    x << post, 0.0;
+    if (options_.stepper == StepperKind::kDop853) {
+      st.full.reset(rhs, 0.0, x);
+    } else {
+      st.dopri5.reset(rhs, 0.0, x);
+    }
+  }
   trace_.clear();
 }
 
 void Walker::set_data(const Data& d) {
-  const DormandPrince5<5>& st = d.stepper;
+  const Steppers& st = d.steppers;
   auto fail = [](const char* what) {
     throw std::invalid_argument(std::string("invalid walker state: ") + what);
   };
-  if (st.rtol() != options_.rtol || st.atol() != options_.atol || st.h_max() != options_.h_max)
-    fail("integrator tolerances differ from this walker's options");
-  if (!(std::isfinite(st.t()) && st.t() >= 0 && st.y().allFinite() && st.f().allFinite() &&
-        std::isfinite(st.h_next()) && st.h_next() >= 0))
-    fail("non-finite or negative integrator state");
+  auto check = [&](const auto& s) {
+    if (s.rtol() != options_.rtol || s.atol() != options_.atol || s.h_max() != options_.h_max)
+      fail("integrator tolerances differ from this walker's options");
+    if (!s.consistent()) fail("inconsistent integrator bookkeeping");
+    if (!(std::isfinite(s.t()) && s.t() >= 0 && s.y().allFinite() && s.f().allFinite() &&
+          std::isfinite(s.h_next()) && s.h_next() >= 0))
+      fail("non-finite or negative integrator state");
+    if (s.has_prev() && !(s.has_last() && s.prev_t0() <= s.last_t0()))
+      fail("inconsistent previous step");
+  };
+  check(st.full);
+  check(st.dopri5);
+  check(st.zero);
+  if (st.on_zero != 0 && st.on_zero != 1) fail("bad path flag");
+  if (st.on_zero && (options_.path == IntegrationPath::kFull ||
+                     model_.parameters().controller != ControllerKind::kBaseline))
+    fail("on the zero dynamics where this walker's options forbid them");
   const DesiredTrajectory& tr = d.trajectory;
   for (double c : tr.coefficients())
     if (!std::isfinite(c)) fail("non-finite trajectory coefficient");
@@ -202,130 +233,109 @@ void Walker::set_data(const Data& d) {
   for (const Extremum* x : {&d.fz, &d.u, &d.ratio})
     if (x->n < 0 || x->n > 2) fail("bad extremum tracker");
   if (!(std::isfinite(d.stance_x) && std::isfinite(d.residual) && std::isfinite(d.prev_residual) &&
-        std::isfinite(d.next_record) && d.next_record >= 0))
+        std::isfinite(d.last_residual) && std::isfinite(d.next_record) && d.next_record >= 0))
     fail("non-finite walker fields");
-  if (d.have_prev && !(d.prev_segment.h > 0 && d.prev_segment.t1() <= st.segment().t0 + 1e-9))
-    fail("inconsistent previous segment");
+  if (st.on_zero && (d.residual != 0 || d.last_residual != 0 || d.prev_residual != 0))
+    fail("a residual torque on the zero dynamics");
   d_ = d;
 }
 
-Walker::Vec5 Walker::state_at(double t) const {
-  const DenseSegment<5>& cur = d_.stepper.segment();
-  if (d_.have_prev && t < cur.t0) return d_.prev_segment(t);
-  return cur(t);
+double Walker::phase_time() const {
+  const Steppers& st = d_.steppers;
+  if (st.on_zero) return st.zero.t();
+  return options_.stepper == StepperKind::kDop853 ? st.full.t() : st.dopri5.t();
 }
 
-ClosedLoopEval Walker::evaluate_at(double t, const State& s) {
-  ++d_.result.diagnostics.rhs_evaluations;
-  const bool in_prev = d_.have_prev && t < d_.stepper.segment().t0;
-  const double u_residual = in_prev ? d_.prev_residual : d_.residual;
-  return ClosedLoop(model_, d_.trajectory, u_residual).evaluate(t, s);
+Walker::Vec5 Walker::current() const {
+  const Steppers& st = d_.steppers;
+  if (st.on_zero) return ZeroLift{&d_.trajectory}(st.zero.t(), st.zero.y());
+  return options_.stepper == StepperKind::kDop853 ? st.full.y() : st.dopri5.y();
+}
+
+double Walker::last_step_t0() const {
+  const Steppers& st = d_.steppers;
+  constexpr double kNone = -std::numeric_limits<double>::infinity();
+  if (st.on_zero) return st.zero.has_prev() ? st.zero.last_t0() : kNone;
+  if (options_.stepper == StepperKind::kDop853)
+    return st.full.has_prev() ? st.full.last_t0() : kNone;
+  return st.dopri5.has_prev() ? st.dopri5.last_t0() : kNone;
+}
+
+void Walker::restart_trackers(double t, const ClosedLoopEval& e) {
+  if (!d_.sampled_start) return;
+  // u, Fx and Fz jump with the residual: extremes are located only within smooth stretches, so
+  // the trackers start again from the value just after the jump.
+  d_.fz = d_.u = d_.ratio = Extremum{};
+  Event unused;
+  sample(t, e, &unused);
+}
+
+Walker::Vec5 Walker::state_at(double t) {
+  Steppers& st = d_.steppers;
+  Vec5 x;
+  auto full_rhs = [this](double u) { return FullRhs{&model_, &d_.trajectory, u}; };
+  if (!st.on_zero) {
+    const bool found =
+        options_.stepper == StepperKind::kDop853
+            ? dense_at(st.full, full_rhs, d_.last_residual, d_.prev_residual, FullLift{}, t, &x)
+            : dense_at(st.dopri5, full_rhs, d_.last_residual, d_.prev_residual, FullLift{}, t, &x);
+    if (found) return x;
+  }
+  // On the zero dynamics, or before the first step after the switch to the full model.
+  auto zero_rhs = [this](double) { return ZeroRhs{&model_, &d_.trajectory}; };
+  const ZeroLift lift{&d_.trajectory};
+  if (dense_at(st.zero, zero_rhs, 0.0, 0.0, lift, t, &x)) return x;
+  return current();  // t at the start of the stride, before any step
 }
 
 ClosedLoopEval Walker::evaluate(double u_residual) const {
   return ClosedLoop(model_, d_.trajectory, u_residual).evaluate(phase_time(), state());
 }
 
-// Feeds one sample of quantity `which` (0: Fz, 1: u, 2: Fx/Fz). When the middle of the last
-// three samples is a strict local extremum, locates it on the dense output by Brent's method.
-Walker::Refined Walker::feed(Extremum* x, double t, double f, int which) {
-  Refined out;
-  if (x->n == 2) {
-    const double fa = x->f[0], fb = x->f[1];
-    const bool is_min = fb < fa && fb<f, is_max = fb> fa && fb > f;
-    if (is_min || is_max) {
-      const double sign = is_min ? 1.0 : -1.0;
-      auto q = [&](double tq) {
-        const State s = state_at(tq).head<4>();
-        const ClosedLoopEval e = evaluate_at(tq, s);
-        const double v = which == 0 ? e.lambda[1] : which == 1 ? e.u : e.lambda[0] / e.lambda[1];
-        return sign * v;
-      };
-      std::uintmax_t iterations = 60;
-      const auto r = boost::math::tools::brent_find_minima(q, x->t[0], t, 40, iterations);
-      out = {true, r.first, sign * r.second};
-      // The refined value can only improve on the sample.
-      if (sign * out.f > sign * fb) out = {true, x->t[1], fb};
-    }
-    x->t[0] = x->t[1];
-    x->f[0] = x->f[1];
-    x->t[1] = t;
-    x->f[1] = f;
-  } else {
-    x->t[x->n] = t;
-    x->f[x->n] = f;
-    ++x->n;
-  }
-  return out;
-}
-
-// Folds the sample at (t, e) into the diagnostics. Returns true and sets `lift_off` if a refined
-// minimum of Fz is ≤ 0 under LiftOffPolicy::kFail.
-bool Walker::sample(double t, const ClosedLoopEval& e, Event* lift_off) {
-  StrideDiagnostics& g = d_.result.diagnostics;
-  const double Fx = e.lambda[0], Fz = e.lambda[1];
-  const Extremum fz_before = d_.fz;
-  const Refined rf = feed(&d_.fz, t, Fz, 0);
-  if (options_.lift_off == LiftOffPolicy::kFail && rf.found && rf.f <= 0 && fz_before.f[0] > 0) {
-    // Fz dips to zero between samples: the root lies in [t_a, t_min], t_a the window's start.
-    auto fz = [&](double tq) { return evaluate_at(tq, state_at(tq).head<4>()).lambda[1]; };
-    const double ta = fz_before.t[0];
-    lift_off->offer(Event::kLiftOff, locate(fz, ta, rf.t, fz(ta), rf.f), false);
-    d_.fz = fz_before;
-    return true;
-  }
-  auto fz_point = [&](double tq, double v) {
-    if (v < g.fz_min) {
-      g.fz_min = v;
-      g.t_fz_min = tq;
-    }
-    g.fz_max = std::max(g.fz_max, v);
-  };
-  fz_point(t, Fz);
-  if (rf.found) fz_point(rf.t, rf.f);
-  g.u_max = std::max(g.u_max, std::abs(e.u));
-  g.fx_fz_max = std::max(g.fx_fz_max, std::abs(Fx / Fz));
-  const Refined ru = feed(&d_.u, t, e.u, 1);
-  if (ru.found) g.u_max = std::max(g.u_max, std::abs(ru.f));
-  const Refined rr = feed(&d_.ratio, t, Fx / Fz, 2);
-  if (rr.found) g.fx_fz_max = std::max(g.fx_fz_max, std::abs(rr.f));
-  return false;
-}
-
-void Walker::record_until(double t_end) {
-  if (options_.record_interval <= 0) return;
-  while (d_.next_record <= t_end) {
-    const double t = d_.next_record;
-    const State s = t == phase_time() ? state() : State(state_at(t).head<4>());
-    const ClosedLoopEval e = evaluate_at(t, s);
-    trace_.push_back(
-        {t, coordinates(s, d_.stance_x), velocities(s), e.u, e.lambda[0], e.lambda[1]});
-    d_.next_record = options_.record_interval * static_cast<double>(trace_.size());
-  }
-}
-
 bool Walker::advance(double duration, double u_residual) {
   if (d_.finished) throw std::logic_error("Walker::advance: the stride has ended; begin a new one");
   if (!std::isfinite(u_residual)) throw invalid_value("u_residual", u_residual, "must be finite");
   if (!(duration >= 0)) throw invalid_value("duration", duration, "must be >= 0");
-  StanceRhs rhs{&model_, &d_.trajectory, u_residual};
-  DormandPrince5<5>& stepper = d_.stepper;
+  Steppers& st = d_.steppers;
+  if (st.on_zero && u_residual != 0) {
+    if (options_.path == IntegrationPath::kZeroDynamics)
+      throw std::invalid_argument("invalid u_residual " + std::to_string(u_residual) +
+                                  ": the zero_dynamics path takes no residual torque");
+    // A residual torque leaves the zero dynamics: the full model from here to the impact.
+    const double t = st.zero.t();
+    const Vec5 x = current();
+    FullRhs rhs{&model_, &d_.trajectory, u_residual};
+    if (options_.stepper == StepperKind::kDop853) {
+      st.full.reset(rhs, t, x);
+    } else {
+      st.dopri5.reset(rhs, t, x);
+    }
+    ++d_.result.diagnostics.rhs_evaluations;
+    st.on_zero = 0;
+    d_.residual = u_residual;
+    restart_trackers(t, rhs.last);
+  }
+  if (st.on_zero) {
+    ZeroRhs rhs{&model_, &d_.trajectory};
+    return integrate(st.zero, rhs, ZeroLift{&d_.trajectory}, duration, 0.0);
+  }
+  FullRhs rhs{&model_, &d_.trajectory, u_residual};
+  if (options_.stepper == StepperKind::kDop853)
+    return integrate(st.full, rhs, FullLift{}, duration, u_residual);
+  return integrate(st.dopri5, rhs, FullLift{}, duration, u_residual);
+}
+
+template <class Stepper, class Rhs, class Lift>
+bool Walker::integrate(Stepper& stepper, Rhs& rhs, const Lift& lift, double duration,
+                       double u_residual) {
   StrideDiagnostics& g = d_.result.diagnostics;
-  double segment_residual = d_.residual;  // the residual the current segment was integrated with
   if (u_residual != d_.residual) {
     stepper.reset(rhs, stepper.t(), stepper.y(), stepper.h_next());  // f changed: FSAL is void
     ++g.rhs_evaluations;
     d_.residual = u_residual;
-    if (d_.sampled_start) {
-      // u, Fx and Fz jump with the residual: extremes are located only within smooth stretches,
-      // so the trackers start again from the value just after the jump.
-      d_.fz = d_.u = d_.ratio = Extremum{};
-      Event unused;
-      sample(stepper.t(), rhs.last, &unused);
-    }
+    restart_trackers(stepper.t(), rhs.last);
   }
   const double r = model_.r();
-  const bool wheel = model_.parameters().gait == Gait::kWheel;
   if (!d_.sampled_start) {
     Event unused;
     sample(0.0, evaluate_at(0.0, state()), &unused);
@@ -344,7 +354,7 @@ bool Walker::advance(double duration, double u_residual) {
       if (stepper.t() >= options_.t_max) {
         Event e;
         e.offer(Event::kTimeout, stepper.t(), false);
-        finish(e);
+        finish(stepper, rhs, lift, e);
         return true;
       }
       continue;
@@ -352,200 +362,104 @@ bool Walker::advance(double duration, double u_residual) {
     if (g.steps >= options_.max_steps) {
       Event e;
       e.offer(Event::kStepLimit, stepper.t(), false);
-      finish(e);
+      finish(stepper, rhs, lift, e);
       return true;
     }
-    if (g.steps > 0) {  // the segment about to be replaced stays readable for the extremes
-      d_.prev_segment = stepper.segment();
-      d_.prev_residual = segment_residual;
-      d_.have_prev = true;
-    }
-    segment_residual = u_residual;
+    if (stepper.has_last()) d_.prev_residual = d_.last_residual;
+    d_.last_residual = u_residual;
     const long evals0 = stepper.evaluations();
     const bool ok = stepper.step(rhs, t_end);
     g.rhs_evaluations += stepper.evaluations() - evals0;
     if (!ok) {
       Event e;
       e.offer(Event::kNumerical, stepper.t(), false);
-      finish(e);
+      finish(stepper, rhs, lift, e);
       return true;
     }
     ++g.steps;
-    const DenseSegment<5>& seg = stepper.segment();
-    const double t0 = seg.t0, t1 = stepper.t();
-    const State s1 = stepper.y().head<4>();
-    auto guard_at = [&](auto&& guard) {
-      return [&, guard](double t) { return guard(State(seg(t).head<4>())); };
-    };
-    Event event;
-    // Swing-tip contact (Eqs. 6-8 apply there).
-    const auto z_s = [r](const State& s) { return swing_height(r, s); };
+    const double t0 = stepper.last_t0(), t1 = stepper.t();
+    const State s1 = lift(t1, stepper.y()).template head<4>();
     const Geometry g0 = g_prev, g1 = geometry(r, s1);
     g_prev = g1;
-    const double z0 = g0.z_s, z1 = g1.z_s;
-    bool arm_now = false;
-    if (wheel) {
-      if (d_.armed && z1 <= 0) {
-        event.offer(Event::kContact, locate(guard_at(z_s), t0, t1, z0, z1), true);
-      } else if (!d_.armed && z1 < -kArmHeight) {
-        event.offer(Event::kTakeOffFailed, t0, false);  // the rear tip never left the ground
-      }
-      arm_now = z1 > kArmHeight;
-    } else {
-      // Normal gait: contacts while the swing leg is behind are ignored (foot scuffing at mid
-      // stance, the classic compass-gait assumption); armed once the legs have passed.
-      const bool apart = output(s1) > 0;  // y = θ1 - θ2 > 0: the swing leg is in front
-      if (d_.armed && apart && (z0 > 0) != (z1 > 0)) {
-        event.offer(Event::kContact, locate(guard_at(z_s), t0, t1, z0, z1), true);
-      }
-      if (!apart) d_.armed = false;
-      arm_now = apart && g1.x_s > 0;
-    }
-    // Fall: the hip reaches the ground.
-    if (g1.cos_1 <= 0) {
-      event.offer(Event::kFall, locate(guard_at(hip_height), t0, t1, g0.cos_1, g1.cos_1), true);
-    }
-    // Lift-off and slip, on the ground reaction at the step end (the cached f(t1, y1)).
-    const ClosedLoopEval& e1 = rhs.last;
-    auto lambda_at = [&](double t) { return evaluate_at(t, seg(t).head<4>()).lambda; };
-    if (options_.lift_off == LiftOffPolicy::kFail && e1.lambda[1] <= 0) {
-      auto fz = [&](double t) { return lambda_at(t)[1]; };
-      event.offer(Event::kLiftOff, locate(fz, t0, t1, fz(t0), e1.lambda[1]), false);
-    }
-    const double mu = options_.mu;
-    if (mu > 0 && mu * e1.lambda[1] - std::abs(e1.lambda[0]) < 0) {
-      auto slack = [&](double t) {
-        const Vec2 l = lambda_at(t);
-        return mu * l[1] - std::abs(l[0]);
-      };
-      event.offer(Event::kSlip, locate(slack, t0, t1, slack(t0), slack(t1)), false);
-    }
-    if (t1 >= options_.t_max) event.offer(Event::kTimeout, t1, false);
+    // The step's dense output, formed only if a guard needs it.
+    auto at = [&](double t) -> State { return lift(t, stepper.dense(rhs)(t)).template head<4>(); };
+    auto lambda_at = [&](double t) { return evaluate_at(t, at(t)).lambda; };
+    const ClosedLoopEval e1 = rhs.last;  // f(t1, y1): forming the dense output overwrites it
+    bool armed = d_.armed, arm_now = false;
+    Event event = stride_detail::detect(model_, options_, t0, t1, g0, g1, s1, e1, &armed, &arm_now,
+                                        at, lambda_at);
+    d_.armed = armed;
     if (event.kind == Event::kNone) {
       if (sample(t1, e1, &event)) {
-        finish(event);  // Fz dipped below zero between samples
+        finish(stepper, rhs, lift, event);  // Fz dipped below zero between samples
         return true;
       }
       record_until(t1);
       if (arm_now) d_.armed = true;
       continue;
     }
-    finish(event);
+    finish(stepper, rhs, lift, event);
     return true;
   }
   return false;
 }
 
-// Ends the stride at `event`: the accurate state there, the last diagnostics sample, the impact.
-void Walker::finish(const Event& event) {
-  StanceRhs rhs{&model_, &d_.trajectory, d_.residual};
-  DormandPrince5<5>& stepper = d_.stepper;
+// Ends the stride at `event`: the accurate state there, then conclude() (stride_events.cc).
+template <class Stepper, class Rhs, class Lift>
+void Walker::finish(Stepper& stepper, Rhs& rhs, const Lift& lift, const Event& event) {
   StrideDiagnostics& g = d_.result.diagnostics;
-  const double r = model_.r();
   d_.finished = true;
   if (event.kind == Event::kNumerical || event.kind == Event::kStepLimit) {
     d_.result.outcome =
         event.kind == Event::kNumerical ? Outcome::kNumericalError : Outcome::kStepLimit;
-    d_.result.end = stepper.y().head<4>();
-    g.period = stepper.t();
+    d_.result.end = state();
+    g.period = phase_time();
     return;
   }
-  const DenseSegment<5>& seg = stepper.segment();
   const long evals0 = stepper.evaluations();
   double t = event.t;
   Vec5 x;
-  if (t >= seg.t1()) {
-    x = stepper.y();
-    t = stepper.t();
-  } else if (t >= seg.t0) {
-    // Re-step from the segment start: 5th-order accurate, unlike the 4th-order dense output.
-    const Vec5 x0 = seg.rcont[0];
-    const Vec5 f0 = (seg.rcont[1] + seg.rcont[2]) / seg.h;
-    auto step_to = [&](double tq) { return stepper.step_from(rhs, x0, f0, seg.t0, tq - seg.t0); };
-    x = step_to(t);
-    if (event.state_guard) {
-      // Newton on the guard along the flow.
-      for (int i = 0; i < 3; ++i) {
-        const State s = x.head<4>();
-        const Vec4 ds = ClosedLoop(model_, d_.trajectory, d_.residual)(t, s);
-        double gv, dg;
-        if (event.kind == Event::kContact) {
-          gv = swing_height(r, s);
-          dg = swing_height_rate(r, s, ds);
-        } else {
-          const Geometry geo = geometry(r, s);
-          gv = geo.cos_1;
-          dg = -geo.sin_1 * ds[0];
+  if (!stepper.has_last() || t >= stepper.t()) {
+    x = current();
+    t = phase_time();
+  } else if (t >= stepper.last_t0()) {
+    x = lift(t, stepper.dense(rhs)(t));
+    if constexpr (std::is_same_v<Stepper, DormandPrince5<5>>) {
+      // DOPRI5's dense output is 4th order: re-step from the segment start (5th order), with
+      // Newton on a state guard along the flow.
+      const DenseSegment<5>& seg = stepper.segment();
+      const Vec5 x0 = seg.rcont[0];
+      const Vec5 f0 = (seg.rcont[1] + seg.rcont[2]) / seg.h;
+      auto step_to = [&](double tq) { return stepper.step_from(rhs, x0, f0, seg.t0, tq - seg.t0); };
+      x = step_to(t);
+      if (event.state_guard) {
+        const double r = model_.r();
+        for (int i = 0; i < 3; ++i) {
+          const State s = x.head<4>();
+          const Vec4 ds = ClosedLoop(model_, d_.trajectory, d_.residual)(t, s);
+          double gv, dg;
+          if (event.kind == Event::kContact) {
+            gv = stride_detail::swing_height(r, s);
+            dg = stride_detail::swing_height_rate(r, s, ds);
+          } else {
+            const Geometry geo = geometry(r, s);
+            gv = geo.cos_1;
+            dg = -geo.sin_1 * ds[0];
+          }
+          if (dg == 0) break;
+          const double dt = -gv / dg;
+          if (!(std::abs(dt) < seg.h) || dt == 0) break;
+          t = std::clamp(t + dt, seg.t0, seg.t1());
+          x = step_to(t);
         }
-        if (dg == 0) break;
-        const double dt = -gv / dg;
-        if (!(std::abs(dt) < seg.h) || dt == 0) break;
-        t = std::clamp(t + dt, seg.t0, seg.t1());
-        x = step_to(t);
       }
     }
   } else {
-    x = state_at(t);  // a lift-off located in the previous segment
+    x = state_at(t);  // a lift-off located in the previous step
   }
   g.rhs_evaluations += stepper.evaluations() - evals0;
-  const State s = x.head<4>();
-  d_.result.end = s;
-  g.period = t;
-  g.hip_work = x[4];
-  const ClosedLoopEval e = evaluate_at(t, s);
-  Event lift_off;
-  if (sample(t, e, &lift_off)) {
-    if (event.kind != Event::kLiftOff && lift_off.t < t) {
-      finish(lift_off);  // Fz dipped below zero before this event, between the last samples
-      return;
-    }
-    d_.fz = Extremum{};  // this is the lift-off: record its sample without the window
-    sample(t, e, &lift_off);
-  }
-  record_until(t);
-  if (!s.allFinite()) {
-    d_.result.outcome = Outcome::kNumericalError;
-    return;
-  }
-  switch (event.kind) {
-    case Event::kContact: {
-      if (model_.parameters().gait == Gait::kWheel && swing_ahead(r, s) <= 0) {
-        d_.result.outcome = Outcome::kScuff;  // the swing tip met the ground behind
-        return;
-      }
-      g.early_contact =
-          model_.parameters().controller == ControllerKind::kBaseline && t < d_.trajectory.T_set();
-      d_.result.impact = apply_impact(model_, s);
-      g.step_length = d_.result.impact.step_length;
-      d_.result.post = d_.result.impact.post;
-      if (!d_.result.impact.rear_leg_takes_off) {
-        d_.result.outcome = Outcome::kScuff;
-      } else if (g.early_contact && options_.early_contact == EarlyContactPolicy::kFail) {
-        d_.result.outcome = Outcome::kEarlyContact;
-      } else {
-        d_.result.outcome = Outcome::kImpact;
-      }
-      return;
-    }
-    case Event::kTakeOffFailed:
-      d_.result.outcome = Outcome::kScuff;
-      return;
-    case Event::kFall:
-      d_.result.outcome = Outcome::kFall;
-      return;
-    case Event::kLiftOff:
-      d_.result.outcome = Outcome::kLiftOff;
-      return;
-    case Event::kSlip:
-      d_.result.outcome = Outcome::kSlip;
-      return;
-    case Event::kTimeout:
-      d_.result.outcome = Outcome::kTimeout;
-      return;
-    default:
-      d_.result.outcome = Outcome::kNumericalError;
-      return;
-  }
+  Event earlier;
+  if (!conclude(event, t, x, &earlier)) finish(stepper, rhs, lift, earlier);
 }
 
 StrideResult simulate_stride(const Model& model, const SimulationOptions& options,

@@ -4,12 +4,42 @@
 #include <string>
 
 namespace wheelgait {
+namespace {
+
+// A wait spins this many pause instructions (a few µs), then yields the core this many times
+// (tens of µs when nothing else runs; at once to any other runnable thread), then blocks.
+constexpr int kSpin = 1000;
+constexpr int kYield = 200;
+
+inline void cpu_relax() {
+#if defined(__x86_64__) || defined(__i386__)
+  __builtin_ia32_pause();
+#endif
+}
+
+// Waits until done() holds, spinning, then yielding; returns false if it still does not.
+template <class Done>
+bool spin_wait(const Done& done) {
+  for (int i = 0; i < kSpin; ++i) {
+    if (done()) return true;
+    cpu_relax();
+  }
+  for (int i = 0; i < kYield; ++i) {
+    if (done()) return true;
+    std::this_thread::yield();
+  }
+  return done();
+}
+
+}  // namespace
 
 ThreadPool::ThreadPool(int threads) {
   if (threads < 1 || threads > 256)
     throw std::invalid_argument("invalid thread count " + std::to_string(threads) +
                                 ": must be in [1, 256]");
-  for (int i = 1; i < threads; ++i) workers_.emplace_back([this, i] { work(i); });
+  chunks_ = 4 * static_cast<std::size_t>(threads);
+  next_ = chunks_;
+  for (int i = 1; i < threads; ++i) workers_.emplace_back([this] { work(); });
 }
 
 ThreadPool::~ThreadPool() {
@@ -21,50 +51,45 @@ ThreadPool::~ThreadPool() {
   for (std::thread& t : workers_) t.join();
 }
 
-void ThreadPool::run_chunk(int index) {
-  const std::size_t k = static_cast<std::size_t>(threads());
-  const std::size_t i = static_cast<std::size_t>(index);
-  const std::size_t begin = n_ * i / k, end = n_ * (i + 1) / k;
-  if (begin == end) return;
-  try {
-    (*fn_)(begin, end);
-  } catch (...) {
-    std::lock_guard<std::mutex> lock(mutex_);
-    if (!error_) error_ = std::current_exception();
-  }
-}
-
-namespace {
-
-// Iterations of a spin-wait before blocking: about 50 µs.
-constexpr int kSpin = 20000;
-
-inline void cpu_relax() {
-#if defined(__x86_64__) || defined(__i386__)
-  __builtin_ia32_pause();
-#endif
-}
-
-}  // namespace
-
-void ThreadPool::work(int index) {
-  long seen = 0;
+void ThreadPool::run_chunks() {
   for (;;) {
-    for (int i = 0; i < kSpin && generation_.load(std::memory_order_acquire) == seen &&
-                    !stop_.load(std::memory_order_relaxed);
-         ++i)
-      cpu_relax();
-    {
-      std::unique_lock<std::mutex> lock(mutex_);
-      start_.wait(lock, [&] { return stop_ || generation_ != seen; });
-      if (stop_) return;
-      seen = generation_;
+    const std::size_t c = next_.fetch_add(1, std::memory_order_acq_rel);
+    if (c >= chunks_) return;
+    const std::size_t n = n_.load(std::memory_order_relaxed);
+    const std::size_t begin = n * c / chunks_, end = n * (c + 1) / chunks_;
+    if (begin < end) {
+      try {
+        (*fn_.load(std::memory_order_relaxed))(begin, end);
+      } catch (...) {
+        std::lock_guard<std::mutex> lock(mutex_);
+        if (!error_) error_ = std::current_exception();
+      }
     }
-    run_chunk(index);
-    if (pending_.fetch_sub(1, std::memory_order_acq_rel) == 1) {
+    // seq_cst on finished_ and waiting_ (a store-load pair on each side): either this thread
+    // sees the caller waiting or the caller sees every chunk finished.
+    if (finished_.fetch_add(1) + 1 == chunks_ && waiting_.load()) {
       std::lock_guard<std::mutex> lock(mutex_);
       done_.notify_one();
     }
+  }
+}
+
+void ThreadPool::work() {
+  long seen = 0;
+  for (;;) {
+    auto ready = [&] {
+      return stop_.load(std::memory_order_relaxed) ||
+             generation_.load(std::memory_order_acquire) != seen;
+    };
+    if (!spin_wait(ready)) {
+      std::unique_lock<std::mutex> lock(mutex_);
+      sleeping_.fetch_add(1, std::memory_order_acq_rel);
+      start_.wait(lock, ready);
+      sleeping_.fetch_sub(1, std::memory_order_acq_rel);
+    }
+    if (stop_) return;
+    seen = generation_.load(std::memory_order_acquire);
+    run_chunks();
   }
 }
 
@@ -75,20 +100,26 @@ void ThreadPool::parallel_for(std::size_t n,
     fn(0, n);
     return;
   }
+  error_ = nullptr;
+  fn_.store(&fn, std::memory_order_relaxed);
+  n_.store(n, std::memory_order_relaxed);
+  finished_.store(0, std::memory_order_relaxed);
+  next_.store(0, std::memory_order_release);  // from here on, chunks can be claimed
   {
+    // The lock orders the new generation against a worker about to sleep on start_.
     std::lock_guard<std::mutex> lock(mutex_);
-    fn_ = &fn;
-    n_ = n;
-    error_ = nullptr;
-    pending_.store(static_cast<int>(workers_.size()), std::memory_order_relaxed);
     generation_.fetch_add(1, std::memory_order_release);
   }
-  start_.notify_all();
-  run_chunk(0);
-  for (int i = 0; i < kSpin && pending_.load(std::memory_order_acquire) != 0; ++i) cpu_relax();
-  std::unique_lock<std::mutex> lock(mutex_);
-  done_.wait(lock, [&] { return pending_.load(std::memory_order_acquire) == 0; });
-  fn_ = nullptr;
+  if (sleeping_.load(std::memory_order_acquire) > 0) start_.notify_all();
+  run_chunks();
+  auto all_done = [&] { return finished_.load() == chunks_; };
+  if (!spin_wait(all_done)) {
+    std::unique_lock<std::mutex> lock(mutex_);
+    waiting_.store(true);
+    done_.wait(lock, all_done);
+    waiting_.store(false);
+  }
+  fn_.store(nullptr, std::memory_order_relaxed);
   if (error_) std::rethrow_exception(error_);
 }
 

@@ -1,5 +1,7 @@
-// Tests of one stride (stride.cc): SPEC.md test vectors 2, 3, 5 and 6, every outcome, and the
-// located impact time against an independent integration.
+// Tests of one stride (stride.cc, stride_events.cc): SPEC.md test vectors 2, 3, 5 and 6 on every
+// integration path (the full model on DOPRI5 and on DOP853, the zero dynamics), every outcome,
+// the located impact time against an independent integration, and the switch from the zero
+// dynamics to the full model when a residual torque is applied.
 #include "wheelgait/stride.h"
 
 #include <gtest/gtest.h>
@@ -28,6 +30,29 @@ StrideResult first_stride(const Parameters& p, const SimulationOptions& o = {}) 
   return simulate_stride(Model(p), o, eq20_post(p, 1.5));
 }
 
+// One integration path: the options every SPEC vector runs with.
+struct PathCase {
+  const char* name;
+  IntegrationPath path;
+  StepperKind stepper;
+};
+class StridePaths : public ::testing::TestWithParam<PathCase> {
+ protected:
+  SimulationOptions options() const {
+    SimulationOptions o;
+    o.path = GetParam().path;
+    o.stepper = GetParam().stepper;
+    return o;
+  }
+};
+INSTANTIATE_TEST_SUITE_P(
+    EveryPath, StridePaths,
+    ::testing::Values(PathCase{"dopri5", IntegrationPath::kFull, StepperKind::kDopri5},
+                      PathCase{"dop853", IntegrationPath::kFull, StepperKind::kDop853},
+                      PathCase{"zero_dynamics", IntegrationPath::kZeroDynamics,
+                               StepperKind::kDop853}),
+    [](const auto& p) { return std::string(p.param.name); });
+
 // Bisection on a predicate that is false below and true above the threshold.
 double threshold(double lo, double hi, double tol, const std::function<bool(double)>& above) {
   EXPECT_FALSE(above(lo));
@@ -39,9 +64,10 @@ double threshold(double lo, double hi, double tol, const std::function<bool(doub
   return 0.5 * (lo + hi);
 }
 
-TEST(Stride, Vector2FixedPointOfTableII) {
+TEST_P(StridePaths, Vector2FixedPointOfTableII) {
   // The T_set that returns θ̇⁻ = 1.5 to itself, by the secant method on the pre-impact rate.
-  auto residual = [](double T_set) { return first_stride(table_ii(T_set)).end[2] - 1.5; };
+  const SimulationOptions o = options();
+  auto residual = [&](double T_set) { return first_stride(table_ii(T_set), o).end[2] - 1.5; };
   double T0 = 1.128, T1 = 1.1285, f0 = residual(T0), f1 = residual(T1);
   for (int i = 0; i < 20 && std::abs(T1 - T0) > 1e-13; ++i) {
     const double T2 = T1 - f1 * (T1 - T0) / (f1 - f0);
@@ -51,7 +77,7 @@ TEST(Stride, Vector2FixedPointOfTableII) {
     f1 = residual(T1);
   }
   EXPECT_NEAR(T1, 1.1284205476, 1e-8);
-  const StrideResult r = first_stride(table_ii(T1));
+  const StrideResult r = first_stride(table_ii(T1), o);
   ASSERT_EQ(r.outcome, Outcome::kImpact);
   EXPECT_FALSE(r.diagnostics.early_contact);
   EXPECT_NEAR(r.post[2], 1.175851750, 1e-8);  // the post-impact state returns to itself
@@ -66,9 +92,9 @@ TEST(Stride, Vector2FixedPointOfTableII) {
   EXPECT_NEAR(g.step_length, 2 * std::sin(0.25), 1e-12);
 }
 
-TEST(Stride, Vector3RolloutFailsInStride10) {
+TEST_P(StridePaths, Vector3RolloutFailsInStride10) {
   for (LiftOffPolicy policy : {LiftOffPolicy::kFail, LiftOffPolicy::kIgnore}) {
-    SimulationOptions o;
+    SimulationOptions o = options();
     o.lift_off = policy;
     const Model model(table_ii());
     Walker walker(model, o);
@@ -103,8 +129,9 @@ TEST(Stride, Vector3RolloutFailsInStride10) {
   }
 }
 
-TEST(Stride, Vector5LiftOffAndEarlyContactThresholds) {
-  auto outcome = [](double T_set) { return first_stride(table_ii(T_set)); };
+TEST_P(StridePaths, Vector5LiftOffAndEarlyContactThresholds) {
+  const SimulationOptions o = options();
+  auto outcome = [&](double T_set) { return first_stride(table_ii(T_set), o); };
   const double lift_off =
       threshold(1.0, 1.1, 1e-5, [&](double T) { return outcome(T).outcome != Outcome::kLiftOff; });
   EXPECT_NEAR(lift_off, 1.0766, 1e-3);
@@ -119,12 +146,12 @@ TEST(Stride, Vector5LiftOffAndEarlyContactThresholds) {
   EXPECT_NEAR(early, 1.17028, 1e-3);
   EXPECT_EQ(outcome(1.15).outcome, Outcome::kImpact);
   EXPECT_EQ(outcome(1.2).outcome, Outcome::kImpact);  // flagged early contact, still an impact
-  SimulationOptions fail_early;
+  SimulationOptions fail_early = o;
   fail_early.early_contact = EarlyContactPolicy::kFail;
   EXPECT_EQ(first_stride(table_ii(1.2), fail_early).outcome, Outcome::kEarlyContact);
 
   // With the lift-off check off (the tip held as a pin): fall below, complete above.
-  SimulationOptions pin;
+  SimulationOptions pin = o;
   pin.lift_off = LiftOffPolicy::kIgnore;
   const double fall = threshold(0.95, 1.05, 1e-5, [&](double T) {
     return first_stride(table_ii(T), pin).outcome != Outcome::kFall;
@@ -135,12 +162,12 @@ TEST(Stride, Vector5LiftOffAndEarlyContactThresholds) {
   EXPECT_LT(pinned.diagnostics.fz_min, 0);  // reported, not failed
 }
 
-TEST(Stride, Vector6PeriodTwoGaitOfFig7) {
+TEST_P(StridePaths, Vector6PeriodTwoGaitOfFig7) {
   Parameters p;
   p.alpha = 0.55;
   p.T_set = 1.08752;
   const Model model(p);
-  Walker walker(model, SimulationOptions{});
+  Walker walker(model, options());
   State post = eq20_post(p, 1.76674);
   std::vector<StrideResult> strides;
   for (int k = 0; k < 120; ++k) {
@@ -295,13 +322,13 @@ TEST(Stride, ImpactTimeAgreesWithIndependentBisection) {
   EXPECT_NEAR(r.diagnostics.period, 0.5 * (lo + hi), 1e-10);
 }
 
-TEST(Stride, TickByTickEqualsOneGo) {
+TEST_P(StridePaths, TickByTickEqualsOneGo) {
   // Advancing in control ticks gives the same stride as one call, to the tolerance.
   const Parameters p = table_ii();
   const Model model(p);
   const State post = eq20_post(p, 1.5);
-  const StrideResult whole = simulate_stride(model, SimulationOptions{}, post);
-  Walker walker(model, SimulationOptions{});
+  const StrideResult whole = simulate_stride(model, options(), post);
+  Walker walker(model, options());
   walker.begin_stride(post);
   int ticks = 0;
   while (!walker.advance(0.01)) ++ticks;
@@ -326,10 +353,10 @@ TEST(Stride, ResidualTorqueChangesTheStride) {
   EXPECT_GT(std::abs(walker.result().end[2] - whole.end[2]), 1e-4);
 }
 
-TEST(Stride, HipWorkIsTheIntegralOfPower) {
+TEST_P(StridePaths, HipWorkIsTheIntegralOfPower) {
   // ∫ u ẏ dt against the trapezoid rule on a fine trace.
   const Parameters p = table_ii();
-  SimulationOptions o;
+  SimulationOptions o = options();
   o.record_interval = 1e-4;
   Walker walker(Model(p), o);
   walker.begin_stride(eq20_post(p, 1.5));
@@ -395,12 +422,12 @@ TEST(Stride, ForgedSnapshotsAreRejectedAndChangeNothing) {
   bad.fz.n = 100000000;  // would index past the tracker
   EXPECT_THROW(walker.set_data(bad), std::invalid_argument);
   bad = good;
-  bad.stepper = DormandPrince5<5>(1e-3, 1e-3, 0.5);  // other tolerances
+  bad.steppers.full = Dop853<5>(1e-3, 1e-3, 0.5);  // other tolerances
   EXPECT_THROW(walker.set_data(bad), std::invalid_argument);
   bad = good;
   bad.stance_x = NAN;
   EXPECT_THROW(walker.set_data(bad), std::invalid_argument);
-  EXPECT_EQ(walker.phase_time(), good.stepper.t());
+  EXPECT_EQ(walker.phase_time(), good.steppers.zero.t());
   EXPECT_NO_THROW(walker.set_data(good));
   EXPECT_TRUE(walker.advance(10.0));
   EXPECT_EQ(walker.result().outcome, Outcome::kImpact);
@@ -427,6 +454,97 @@ TEST(Stride, BadInputThrows) {
   o = SimulationOptions{};
   o.t_max = 1e9;
   EXPECT_THROW(Walker(model, o), std::invalid_argument);
+}
+
+TEST(Stride, ZeroDynamicsAndFullModelAgreeTo1e12) {
+  // The first strides of Table II and of the Fig. 7 gait (both strides of its period-2 orbit)
+  // on the two paths at the tightest tolerance: they integrate the same motion.
+  Parameters fig7;
+  fig7.alpha = 0.55;
+  fig7.T_set = 1.08752;
+  const struct {
+    Parameters p;
+    State post;
+  } cases[] = {{table_ii(), eq20_post(table_ii(), 1.5)},
+               {fig7, State(-0.2936758, 0.2936758, 1.3877550, 0.2264599)},
+               {fig7, State(-0.2813238, 0.2813238, 1.3753721, 0.3850894)}};
+  SimulationOptions full, zero;
+  full.rtol = full.atol = zero.rtol = zero.atol = 1e-14;
+  full.path = IntegrationPath::kFull;
+  zero.path = IntegrationPath::kZeroDynamics;
+  for (const auto& c : cases) {
+    const Model model(c.p);
+    const StrideResult a = simulate_stride(model, full, c.post);
+    const StrideResult b = simulate_stride(model, zero, c.post);
+    ASSERT_EQ(a.outcome, Outcome::kImpact);
+    ASSERT_EQ(b.outcome, Outcome::kImpact);
+    EXPECT_LT((a.post - b.post).cwiseAbs().maxCoeff(), 1e-12) << a.post.transpose();
+    EXPECT_LT((a.end - b.end).cwiseAbs().maxCoeff(), 1e-12);
+    EXPECT_NEAR(a.diagnostics.period, b.diagnostics.period, 1e-12);
+    EXPECT_NEAR(a.diagnostics.hip_work, b.diagnostics.hip_work, 1e-12);
+    EXPECT_NEAR(a.diagnostics.fz_min, b.diagnostics.fz_min, 1e-9);
+    EXPECT_NEAR(a.diagnostics.u_max, b.diagnostics.u_max, 1e-9);
+    EXPECT_EQ(a.diagnostics.early_contact, b.diagnostics.early_contact);
+    EXPECT_LT(b.diagnostics.rhs_evaluations, a.diagnostics.rhs_evaluations / 2);
+  }
+}
+
+TEST(Stride, AResidualTorqueLeavesTheZeroDynamics) {
+  // Under the auto path a residual torque switches the walker to the full model for the rest
+  // of the stride: the stride equals the full model's with the same torques, and not the
+  // zero dynamics' (which cannot take the torque).
+  const Parameters p = table_ii();
+  const Model model(p);
+  const State post = eq20_post(p, 1.5);
+  auto schedule = [&](const SimulationOptions& o, bool* left) {
+    Walker w(model, o);
+    w.begin_stride(post);
+    w.advance(0.3, 0.0);
+    const bool before = w.on_zero_dynamics();
+    w.advance(0.1, 0.5);
+    *left = before && !w.on_zero_dynamics();
+    w.advance(kInf, 0.0);  // the error is no longer zero: the full model to the end
+    EXPECT_FALSE(w.on_zero_dynamics());
+    return w.result();
+  };
+  SimulationOptions automatic, full;
+  full.path = IntegrationPath::kFull;
+  bool left = false, unused;
+  const StrideResult a = schedule(automatic, &left);
+  const StrideResult f = schedule(full, &unused);
+  EXPECT_TRUE(left);
+  ASSERT_EQ(a.outcome, f.outcome);
+  EXPECT_LT((a.post - f.post).cwiseAbs().maxCoeff(), 1e-8);
+  EXPECT_NEAR(a.diagnostics.period, f.diagnostics.period, 1e-9);
+  const StrideResult unpushed = simulate_stride(model, automatic, post);
+  EXPECT_GT((a.post - unpushed.post).cwiseAbs().maxCoeff(), 1e-4);
+  // Forced onto the zero dynamics, a residual torque is an error, never silently dropped.
+  SimulationOptions zero;
+  zero.path = IntegrationPath::kZeroDynamics;
+  Walker w(model, zero);
+  w.begin_stride(post);
+  EXPECT_TRUE(w.on_zero_dynamics());
+  EXPECT_THROW(w.advance(0.1, 0.5), std::invalid_argument);
+  EXPECT_NO_THROW(w.advance(0.1, 0.0));
+  Parameters passive = p;
+  passive.controller = ControllerKind::kNone;
+  EXPECT_THROW(Walker(Model(passive), zero), std::invalid_argument);
+  Walker passive_auto(Model(passive), automatic);
+  passive_auto.begin_stride(post);
+  EXPECT_FALSE(passive_auto.on_zero_dynamics());  // no zero dynamics without the controller
+}
+
+TEST(Stride, ParsesPathsAndSteppers) {
+  EXPECT_EQ(parse_integration_path("auto"), IntegrationPath::kAuto);
+  EXPECT_EQ(parse_integration_path("full"), IntegrationPath::kFull);
+  EXPECT_EQ(parse_integration_path("zero_dynamics"), IntegrationPath::kZeroDynamics);
+  EXPECT_THROW(parse_integration_path("zero"), std::invalid_argument);
+  EXPECT_EQ(parse_stepper("dop853"), StepperKind::kDop853);
+  EXPECT_EQ(parse_stepper("dopri5"), StepperKind::kDopri5);
+  EXPECT_THROW(parse_stepper("rk4"), std::invalid_argument);
+  for (IntegrationPath path :
+       {IntegrationPath::kAuto, IntegrationPath::kFull, IntegrationPath::kZeroDynamics})
+    EXPECT_EQ(parse_integration_path(to_string(path)), path);
 }
 
 }  // namespace

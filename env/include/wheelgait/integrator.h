@@ -98,8 +98,11 @@ class DormandPrince5 {
       fac = std::clamp(fac / 0.9, 0.1, 5.0);
       if (e <= 1.0) {
         facold_pow_ = rough_pow(std::max(e, 1e-4), 0.04);
-        segment_.t0 = t_;
-        segment_.h = h;
+        cur_ = 1 - cur_;
+        have_prev_ = have_last_;
+        have_last_ = 1;
+        seg_[cur_].t0 = t_;
+        seg_[cur_].h = h;
         dense(h, y_new, k);
         t_ = last ? t_end : t_ + h;
         y_ = y_new;
@@ -141,8 +144,28 @@ class DormandPrince5 {
   const Vector& y() const { return y_; }
   const Vector& f() const { return k1_; }  ///< f(t, y) at the current point
   double h_next() const { return h_; }
-  const DenseSegment<N>& segment() const { return segment_; }
+  const DenseSegment<N>& segment() const { return seg_[cur_]; }  ///< of the last step
   long evaluations() const { return evaluations_; }
+  /// The interface shared with Dop853: the dense output of the last accepted step and of the
+  /// one before it (formed as each step is taken; `rhs` is unused).
+  template <class Rhs>
+  const DenseSegment<N>& dense(Rhs&) const {
+    return seg_[cur_];
+  }
+  template <class Rhs>
+  const DenseSegment<N>& dense_prev(Rhs&) const {
+    return seg_[1 - cur_];
+  }
+  bool has_last() const { return have_last_ != 0; }
+  bool has_prev() const { return have_prev_ != 0; }
+  double last_t0() const { return seg_[cur_].t0; }
+  double last_t1() const { return seg_[cur_].t1(); }
+  double prev_t0() const { return seg_[1 - cur_].t0; }
+  /// The bookkeeping a restored copy must satisfy (indices and flags in range).
+  bool consistent() const {
+    return (cur_ == 0 || cur_ == 1) && (have_last_ == 0 || have_last_ == 1) &&
+           (have_prev_ == 0 || have_prev_ == 1) && evaluations_ >= 0;
+  }
 
  private:
   template <class Rhs>
@@ -182,7 +205,7 @@ class DormandPrince5 {
     constexpr double d1 = -12715105075.0 / 11282082432, d3 = 87487479700.0 / 32700410799,
                      d4 = -10690763975.0 / 1880347072, d5 = 701980252875.0 / 199316789632,
                      d6 = -1453857185.0 / 822651844, d7 = 69997945.0 / 29380423;
-    auto& rc = segment_.rcont;
+    auto& rc = seg_[cur_].rcont;
     const Vector ydiff = y_new - y_;
     const Vector bspl = h * k[0] - ydiff;
     rc[0] = y_;
@@ -216,7 +239,8 @@ class DormandPrince5 {
   static constexpr double kFacoldPow = 0.69183097091893631;  // (1e-4)^0.04
   double t_ = 0, h_ = 0, facold_pow_ = kFacoldPow;
   Vector y_ = Vector::Zero(), k1_ = Vector::Zero();
-  DenseSegment<N> segment_;
+  DenseSegment<N> seg_[2];  // the last step's and the one before (alternating)
+  long cur_ = 0, have_last_ = 0, have_prev_ = 0;
   long evaluations_ = 0;
 };
 

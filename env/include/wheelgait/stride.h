@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "wheelgait/controller.h"
+#include "wheelgait/dop853.h"
 #include "wheelgait/impact.h"
 #include "wheelgait/integrator.h"
 
@@ -34,10 +35,25 @@ enum class LiftOffPolicy { kFail, kIgnore };
 EarlyContactPolicy parse_early_contact_policy(std::string_view name);  ///< "impact" | "fail"
 LiftOffPolicy parse_lift_off_policy(std::string_view name);            ///< "fail" | "ignore"
 
+/// Which equations the stance phase integrates. `kFull` is the 4-state closed loop (Eqs. 5,
+/// 12-15), the reference. `kZeroDynamics` is the 2-state hybrid zero dynamics
+/// (zero_dynamics.h), exact for the baseline controller without residual torque; it throws
+/// where that does not hold. `kAuto` (the default) takes the zero dynamics while they hold and
+/// switches to the full model for the rest of the stride the moment a residual torque is
+/// applied (and uses the full model throughout without the baseline controller).
+enum class IntegrationPath { kAuto, kFull, kZeroDynamics };
+/// The stepper of the full model: DOP853 (default) or DOPRI5. The zero dynamics use DOP853.
+enum class StepperKind { kDop853, kDopri5 };
+IntegrationPath parse_integration_path(
+    std::string_view name);                        ///< "auto" | "full" | "zero_dynamics"
+StepperKind parse_stepper(std::string_view name);  ///< "dop853" | "dopri5"
+std::string_view to_string(IntegrationPath path);
+std::string_view to_string(StepperKind stepper);
+
 /// Integration and event options.
 struct SimulationOptions {
-  double rtol = 1e-10;  ///< relative tolerance of DOPRI5
-  double atol = 1e-10;  ///< absolute tolerance of DOPRI5
+  double rtol = 1e-10;  ///< relative tolerance of the stepper
+  double atol = 1e-10;  ///< absolute tolerance of the stepper
   double h_max = 0.05;  ///< largest step [s]
   double t_max = 10.0;  ///< stride time after which the stride times out [s]
   EarlyContactPolicy early_contact = EarlyContactPolicy::kImpact;
@@ -49,9 +65,11 @@ struct SimulationOptions {
   /// the tightest tolerance: SPEC.md vector 3's 2.26 s fall takes 6,822 DOPRI5 steps at
   /// rtol = atol = 1e-14 (3,000 steps a second of stride: a whole 10 s t_max is 30,000).
   long max_steps = 100000;
+  IntegrationPath path = IntegrationPath::kAuto;
+  StepperKind stepper = StepperKind::kDop853;
   /// Throws std::invalid_argument naming the offending value: tolerances outside [1e-14, 1),
   /// h_max outside [1e-6, 1] s, t_max outside (0, 1000] s, μ < 0, a negative record interval,
-  /// max_steps outside [1, 1e8].
+  /// max_steps outside [1, 1e8], an unknown path or stepper.
   void validate() const;
 };
 
@@ -111,9 +129,11 @@ class Walker {
 
   bool finished() const { return d_.finished; }
   const StrideResult& result() const { return d_.result; }  ///< valid once finished()
-  double phase_time() const { return d_.stepper.t(); }
-  State state() const { return d_.stepper.y().head<4>(); }
-  double hip_work() const { return d_.stepper.y()[4]; }
+  double phase_time() const;
+  State state() const { return current().head<4>(); }
+  double hip_work() const { return current()[4]; }
+  /// True while the stride is integrated on the zero dynamics.
+  bool on_zero_dynamics() const { return d_.steppers.on_zero != 0; }
   double stance_x() const { return d_.stance_x; }
   const DesiredTrajectory& trajectory() const { return d_.trajectory; }
   const Model& model() const { return model_; }
@@ -129,15 +149,22 @@ class Walker {
     double t[2] = {0, 0}, f[2] = {0, 0};  ///< the last two samples
     int n = 0;                            ///< samples seen (capped at 2)
   };
+  /// The steppers, plain data (copied as bytes by a state blob): the full model's (one of the
+  /// two is used, by SimulationOptions::stepper) and the zero dynamics' on [θ1, θ̇1, W].
+  struct Steppers {
+    Dop853<5> full;
+    DormandPrince5<5> dopri5;
+    Dop853<3> zero;
+    long on_zero = 0;  ///< the stride is on the zero dynamics
+  };
   struct Data {
-    DormandPrince5<5> stepper;
+    Steppers steppers;
     DesiredTrajectory trajectory;
     double stance_x = 0;
-    double residual = 0;       ///< residual torque of the current segment
-    double prev_residual = 0;  ///< residual torque of `prev_segment`
-    DenseSegment<5> prev_segment{};
-    bool have_prev = false;
-    bool armed = false;  ///< the impact guard is armed (the swing tip has left the ground)
+    double residual = 0;       ///< residual torque of the steps to come
+    double last_residual = 0;  ///< residual torque of the last accepted step
+    double prev_residual = 0;  ///< residual torque of the step before it
+    bool armed = false;        ///< the impact guard is armed (the swing tip has left the ground)
     bool finished = true;
     bool sampled_start = false;  ///< the t = 0 diagnostics sample was taken
     double next_record = 0;
@@ -145,19 +172,29 @@ class Walker {
     StrideResult result;
   };
   const Data& data() const { return d_; }
+  /// An event located within a step (defined in the library's stride_events.h).
+  struct Event;
   /// Restores a snapshot after checking that it is one this walker could have made (its options,
   /// finite values, consistent flags); throws std::invalid_argument otherwise, changing nothing.
   void set_data(const Data& d);
 
  private:
-  struct Event;
   struct Refined;
-  Vec5 state_at(double t) const;
+  Vec5 current() const;
+  Vec5 state_at(double t);
+  double last_step_t0() const;
+  void restart_trackers(
+      double t,
+      const ClosedLoopEval& e);  ///< start of the active stepper's last step, -∞ without one before
   ClosedLoopEval evaluate_at(double t, const State& s);
   Refined feed(Extremum* x, double t, double f, int which);
   bool sample(double t, const ClosedLoopEval& e, Event* lift_off);
   void record_until(double t_end);
-  void finish(const Event& event);
+  template <class Stepper, class Rhs, class Lift>
+  bool integrate(Stepper& stepper, Rhs& rhs, const Lift& lift, double duration, double u_residual);
+  template <class Stepper, class Rhs, class Lift>
+  void finish(Stepper& stepper, Rhs& rhs, const Lift& lift, const Event& event);
+  bool conclude(const Event& event, double t, const Vec5& x, Event* earlier);
 
   Model model_;
   SimulationOptions options_;

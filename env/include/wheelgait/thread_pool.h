@@ -13,13 +13,15 @@
 namespace wheelgait {
 
 /// Runs `parallel_for` loops on `threads` threads (the caller is one of them). Each loop splits
-/// [0, n) into `threads` contiguous chunks, so which thread computes an index never changes a
-/// result that depends on the index alone. Not reentrant: one loop at a time per pool.
-/// Workers spin briefly (about 50 µs) for the next loop before they sleep, so back-to-back loops
-/// (a vectorized environment's steps) do not pay a futex wake-up each.
+/// [0, n) into a fixed number of contiguous chunks (4 per thread) that the threads claim one at
+/// a time, so which thread computes an index never changes a result that depends on the index
+/// alone. A thread that is not running (the other core is busy) leaves its chunks to the
+/// others: the caller never waits for a worker that has not started, so 2 threads are not
+/// slower than 1 on a loaded machine. Workers wait for the next loop spinning briefly, then
+/// yielding the core, then sleeping (about 50 µs in all). Not reentrant: one loop at a time.
 class ThreadPool {
  public:
-  /// threads ≥ 1; throws std::invalid_argument otherwise.
+  /// threads in [1, 256]; throws std::invalid_argument otherwise.
   explicit ThreadPool(int threads = 2);
   ~ThreadPool();
   ThreadPool(const ThreadPool&) = delete;
@@ -32,16 +34,20 @@ class ThreadPool {
   void parallel_for(std::size_t n, const std::function<void(std::size_t, std::size_t)>& fn);
 
  private:
-  void work(int index);
-  void run_chunk(int index);
+  void work();
+  void run_chunks();
 
   std::vector<std::thread> workers_;
+  std::size_t chunks_ = 1;  // constant: a stale claim can never fall inside a new loop
   std::mutex mutex_;
   std::condition_variable start_, done_;
-  const std::function<void(std::size_t, std::size_t)>* fn_ = nullptr;
-  std::size_t n_ = 0;
+  std::atomic<const std::function<void(std::size_t, std::size_t)>*> fn_{nullptr};
+  std::atomic<std::size_t> n_{0};
+  std::atomic<std::size_t> next_{0};      // next chunk to claim
+  std::atomic<std::size_t> finished_{0};  // chunks finished in this loop
   std::atomic<long> generation_{0};
-  std::atomic<int> pending_{0};
+  std::atomic<int> sleeping_{0};      // workers blocked on start_
+  std::atomic<bool> waiting_{false};  // the caller is blocked on done_
   std::atomic<bool> stop_{false};
   std::exception_ptr error_;
 };

@@ -1,0 +1,29 @@
+// The hybrid zero dynamics of the baseline controller (Westervelt, Grizzle et al.): with no
+// residual torque the output error of Eqs. (12)-(15) obeys ë + k_d ė + k_p e = 0 from
+// e(0) = ė(0) = 0 (Eq. 17 plans y_d from the actual y⁺, ẏ⁺), so y ≡ y_d(t) over the whole stride
+// and the stance phase is a 2-state ODE in θ1.
+#pragma once
+
+#include "wheelgait/controller.h"
+
+namespace wheelgait {
+
+/// The stance state on the zero dynamics: y = θ1 - θ2 = y_d(t) (Eq. 12), so θ2 = θ1 - y_d and
+/// θ̇2 = θ̇1 - ẏ_d.
+inline State zero_dynamics_state(const DesiredTrajectory::Point& d, double theta1, double dtheta1) {
+  return State(theta1, theta1 - d.y, dtheta1, dtheta1 - d.dy);
+}
+
+/// One evaluation of the zero dynamics at phase time t, on θ1, θ̇1 (and the desired output d =
+/// y_d(t) and its derivatives). The θ rows of Eq. (1) with the tip pinned are
+///   M33 θ̈1 + M34 θ̈2 + h3 =  u,
+///   M34 θ̈1 + M44 θ̈2 + h4 = -u   (S_θ = [1, -1], Eq. 2);
+/// their sum has no u: (M33 + M34) θ̈1 + (M34 + M44) θ̈2 + h3 + h4 = 0, and θ̈2 = θ̈1 - ÿ_d gives
+///   θ̈1 = ((M34 + M44) ÿ_d - h3 - h4) / (M33 + 2 M34 + M44).
+/// The first row gives u (the baseline torque of Eq. 14 with v = ÿ_d), and λ = [Fx, Fz] follows
+/// from the (x, z) rows as in Eq. (4). Returns ds = [θ̇1, θ̇2, θ̈1, θ̈2], u and λ, the same
+/// quantities ClosedLoop::evaluate gives at zero_dynamics_state(d, θ1, θ̇1).
+ClosedLoopEval zero_dynamics_evaluate(const Model& model, const DesiredTrajectory::Point& d,
+                                      double theta1, double dtheta1);
+
+}  // namespace wheelgait
