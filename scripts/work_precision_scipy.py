@@ -8,7 +8,7 @@ parameters, the Eq. 20 start, the number of strides) the reference post-impact s
 stride 1 and stride n. For every tolerance 1e-4 ... 1e-12 this integrates the same equations
 (the full closed loop of Eqs. 4-5 and 12-17, the impact of Eqs. 6-11) with
 scipy.integrate.solve_ivp(method="DOP853"), locating the impact as a directional event, and
-prints one line per case and tolerance: the post-impact errors and the time per stride.
+prints one line per case and tolerance: the post-impact errors and the CPU time per stride.
 """
 import json
 import math
@@ -122,12 +122,12 @@ def main(argv):
         for k in range(4, 13):
             tol = 10.0**-k
             s = start
-            t = time.perf_counter()
+            t = time.process_time()
             for i in range(n):
                 s = model.stride(s, tol)
                 if i == 0:
                     e1 = np.max(np.abs(s - ref1))
-            us = (time.perf_counter() - t) / n * 1e6
+            us = (time.process_time() - t) / n * 1e6
             en = np.max(np.abs(s - refn))
             print("%-8s %-12s %7.0e %12.3e %12.3e %14.1f" % ("scipy853", case["name"], tol, e1, en,
                                                            us), flush=True)

@@ -8,10 +8,11 @@
 //
 //   build/bin/work_precision_bench [--quick]
 //
-// Times are medians over repeats on one thread; "err" is the max-norm of the post-impact state
+// Times are medians over repeats of this thread's CPU time (one core; on a shared machine the
+// wall time would measure the other processes); "err" is the max-norm of the post-impact state
 // difference [rad, rad/s].
 #include <algorithm>
-#include <chrono>
+#include <ctime>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -77,12 +78,19 @@ std::vector<State> walk(const Case& c, const SimulationOptions& o, int n, double
   return out;
 }
 
+// This thread's CPU time [s]: on a shared machine the wall time measures the other processes.
+double cpu_seconds() {
+  timespec ts;
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+}
+
 double seconds_of(const std::function<void()>& f, int repeats) {
   std::vector<double> t;
   for (int i = 0; i < repeats; ++i) {
-    const auto t0 = std::chrono::steady_clock::now();
+    const double t0 = cpu_seconds();
     f();
-    t.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+    t.push_back(cpu_seconds() - t0);
   }
   std::sort(t.begin(), t.end());
   return t[t.size() / 2];

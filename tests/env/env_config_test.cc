@@ -64,5 +64,25 @@ TEST(EnvironmentTest, SpecsDeclaredOnce) {
   EXPECT_EQ(tick.observation_spec().high.back(), c.sim.t_max);
 }
 
+// The default tolerance keeps the reference's stride of failure (SPEC.md vector 3, `wheelgait
+// rollout`): the Table II episode with the fixed T_set ends in stride 10 with the lift-off, in
+// stride mode and in tick mode with a zero residual (at 1e-6 it ended in stride 11).
+TEST(EnvConfigTest, DefaultToleranceFailsInStride10LikeTheReference) {
+  for (ActionMode mode : {ActionMode::kStride, ActionMode::kTick}) {
+    EnvConfig c;
+    c.mode = mode;
+    c.params.T_set = kTableII_T_set;
+    c.max_strides = 0;
+    Environment env(c);
+    env.reset(0);
+    StepResult r;
+    const std::vector<double> action = {mode == ActionMode::kStride ? kTableII_T_set : 0.0};
+    for (int k = 0; k < 100000 && !r.info.episode_over(); ++k) r = env.step(action);
+    EXPECT_TRUE(r.terminated);
+    EXPECT_EQ(r.info.outcome, Outcome::kLiftOff);
+    EXPECT_EQ(r.info.strides, 9) << "impacts before the failing stride";
+  }
+}
+
 }  // namespace
 }  // namespace wheelgait

@@ -76,9 +76,9 @@ struct StartNoise {
   double dtheta = 0;        ///< added to each pre-impact angular velocity independently [rad/s]
 };
 
-/// The environment's default integration options: SimulationOptions with rtol = atol = 1e-6 and
-/// record_interval = 0. A learner needs speed more than the 1e-10 of the analysis: at 1e-6 a
-/// post-impact state is within ~1e-7 of the converged one and a tick of 0.01 s costs about 1 µs.
+/// The environment's default integration options: SimulationOptions with rtol = atol = 1e-8 and
+/// record_interval = 0, where the stride of failure is the reference's (work_precision_bench): a
+/// post-impact state is within ~1e-11 of the converged one and a tick of 0.01 s costs under 1 µs.
 /// Tighten EnvConfig::sim.rtol / atol for reference work: tick and stride mode agree to 1e-7 over
 /// ten strides of the unstable Table II gait (×3.8 a stride) only from about 1e-11.
 SimulationOptions default_env_simulation_options();
