@@ -5,7 +5,7 @@
 //
 // items_per_second counts environment steps (ticks or strides) summed over the batch. Episodes
 // end (the Table II gait is unstable and fails in stride 10) and are reset inside the loop, so
-// reset cost is included. "tol" is the integrator tolerance (rtol = atol): 1e-6 is the env's
+// reset cost is included. "tol" is the integrator tolerance (rtol = atol): 1e-8 is the env's
 // default, 1e-11 the reference setting at which tick and stride mode agree to 1e-7.
 #include <benchmark/benchmark.h>
 
@@ -38,7 +38,7 @@ std::vector<double> residuals(std::size_t n, bool random) {
   return out;
 }
 
-// args: dt [µs], tol exponent (-11 or -6), random residual (0/1).
+// args: dt [µs], tol exponent (-11 or -8), random residual (0/1).
 void BM_TickSingle(benchmark::State& state) {
   const double dt = state.range(0) * 1e-6, tol = std::pow(10.0, state.range(1));
   Environment env(config(ActionMode::kTick, dt, tol));
@@ -61,10 +61,10 @@ BENCHMARK(BM_TickSingle)
     ->Args({10000, -11, 1})
     ->Args({1000, -11, 0})
     ->Args({1000, -11, 1})
-    ->Args({10000, -6, 0})
-    ->Args({10000, -6, 1})
-    ->Args({1000, -6, 0})
-    ->Args({1000, -6, 1});
+    ->Args({10000, -8, 0})
+    ->Args({10000, -8, 1})
+    ->Args({1000, -8, 0})
+    ->Args({1000, -8, 1});
 
 // args: tol exponent.
 void BM_StrideSingle(benchmark::State& state) {
@@ -81,7 +81,7 @@ void BM_StrideSingle(benchmark::State& state) {
   }
   state.SetItemsProcessed(state.iterations());
 }
-BENCHMARK(BM_StrideSingle)->ArgNames({"tol_exp"})->Arg(-11)->Arg(-6);
+BENCHMARK(BM_StrideSingle)->ArgNames({"tol_exp"})->Arg(-11)->Arg(-8);
 
 // args: batch, threads, dt [µs] (0: stride mode), tol exponent.
 void BM_Batch(benchmark::State& state) {
@@ -108,7 +108,7 @@ void BM_Batch(benchmark::State& state) {
 
 void batch_args(benchmark::internal::Benchmark* b) {
   b->ArgNames({"batch", "threads", "dt_us", "tol_exp"});
-  for (int tol : {-11, -6}) {
+  for (int tol : {-11, -8}) {
     for (int dt : {10000, 1000, 0}) {
       for (int n : {1, 4, 16, 64, 256, 1024, 4096}) {
         if (dt == 0 && n > 1024 && tol == -11) continue;  // > 2 s an iteration; see 1024
