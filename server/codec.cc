@@ -1,6 +1,8 @@
 #include "codec.h"
 
+#include <algorithm>
 #include <cmath>
+#include <limits>
 
 namespace wheelgait::server::codec {
 namespace {
@@ -126,6 +128,7 @@ v1::AutoresetMode encode(AutoresetMode mode) {
 }
 
 v1::Outcome encode(Outcome outcome) {
+  // wheelgait::Outcome + 1; OUTCOME_NONE (0) is for infos in which no stride ended.
   return static_cast<v1::Outcome>(static_cast<int>(outcome) + 1);
 }
 
@@ -167,35 +170,146 @@ EnvConfig decode(const v1::EnvConfig& m, v1::ActionMode mode) {
   return c;
 }
 
-void encode(const Spec& spec, v1::Spec* out) {
+void encode(const Spec& spec, const std::string& name, v1::Spec* out) {
   for (const auto& n : spec.names) out->add_names(n);
   out->mutable_lower()->Add(spec.low.begin(), spec.low.end());
   out->mutable_upper()->Add(spec.high.begin(), spec.high.end());
+  out->set_dtype(v1::DTYPE_FLOAT64);
+  out->add_shape(static_cast<std::uint32_t>(spec.size()));
+  out->set_name(name);
 }
 
-void encode(const std::vector<StepInfo>& infos, bool full, v1::Info* out) {
+void encode_reward_spec(v1::Spec* out) {
+  out->add_names("reward");
+  out->add_lower(-std::numeric_limits<double>::infinity());
+  out->add_upper(std::numeric_limits<double>::infinity());
+  out->set_dtype(v1::DTYPE_FLOAT64);  // shape [] : a scalar
+  out->set_name("reward");
+}
+
+namespace {
+
+v1::Range* set_range(const Range& r, v1::Range* out) {
+  out->set_low(r.low);
+  out->set_high(r.high);
+  return out;
+}
+
+}  // namespace
+
+void encode(const EnvConfig& c, v1::EnvConfig* out) {
+  v1::Parameters* p = out->mutable_parameters();
+  p->set_m_h(c.params.m_H);
+  p->set_m_l(c.params.m_L);
+  p->set_a(c.params.a);
+  p->set_b(c.params.b);
+  p->set_g(c.params.g);
+  p->set_phi(c.params.phi);
+  p->set_k_p(c.params.k_p);
+  p->set_k_d(c.params.k_d);
+  p->set_alpha(c.params.alpha);
+  p->set_t_set(c.params.T_set);
+  p->set_gait(c.params.gait == Gait::kWheel ? v1::GAIT_WHEEL : v1::GAIT_NORMAL);
+  p->set_controller(c.params.controller == ControllerKind::kBaseline ? v1::CONTROLLER_KIND_BASELINE
+                                                                     : v1::CONTROLLER_KIND_NONE);
+  v1::SimulationOptions* s = out->mutable_simulation();
+  s->set_rtol(c.sim.rtol);
+  s->set_atol(c.sim.atol);
+  s->set_h_max(c.sim.h_max);
+  s->set_t_max(c.sim.t_max);
+  s->set_early_contact(c.sim.early_contact == EarlyContactPolicy::kImpact
+                           ? v1::EARLY_CONTACT_POLICY_IMPACT
+                           : v1::EARLY_CONTACT_POLICY_FAIL);
+  s->set_lift_off(c.sim.lift_off == LiftOffPolicy::kFail ? v1::LIFT_OFF_POLICY_FAIL
+                                                         : v1::LIFT_OFF_POLICY_IGNORE);
+  s->set_mu(c.sim.mu);
+  out->set_stride_action_alpha(c.stride_action_alpha);
+  set_range(c.T_set_bounds, out->mutable_t_set_bounds());
+  set_range(c.alpha_bounds, out->mutable_alpha_bounds());
+  out->set_dt(c.dt);
+  out->set_u_max(c.u_max);
+  out->set_dtheta_minus(c.dtheta_minus);
+  out->mutable_start_noise()->set_dtheta_minus(c.start_noise.dtheta_minus);
+  out->mutable_start_noise()->set_dtheta(c.start_noise.dtheta);
+  out->set_max_strides(c.max_strides);
+  out->set_max_seconds(c.max_seconds);
+  out->set_max_rate(c.max_rate);
+  v1::RewardWeights* w = out->mutable_reward();
+  w->set_survival(c.reward.survival);
+  w->set_velocity_change(c.reward.velocity_change);
+  w->set_progress(c.reward.progress);
+  w->set_torque(c.reward.torque);
+  w->set_stride(c.reward.stride);
+  w->set_failure(c.reward.failure);
+  v1::DomainRandomization* r = out->mutable_randomization();
+  const DomainRandomization& dr = c.randomization;
+  if (dr.phi) set_range(*dr.phi, r->mutable_phi());
+  if (dr.m_H) set_range(*dr.m_H, r->mutable_m_h());
+  if (dr.m_L) set_range(*dr.m_L, r->mutable_m_l());
+  if (dr.a) set_range(*dr.a, r->mutable_a());
+  if (dr.b) set_range(*dr.b, r->mutable_b());
+}
+
+void encode(const std::vector<StepInfo>& infos, bool full, v1::Info* out,
+            const VectorEnvironment* episodes) {
   const int n = static_cast<int>(infos.size());
+  for (auto* f : {out->mutable_flags(), out->mutable_episode_length()}) f->Reserve(n);
   out->mutable_outcome()->Reserve(n);
-  out->mutable_flags()->Reserve(n);
   out->mutable_strides()->Reserve(n);
+  out->mutable_episode_return()->Reserve(n);
+  out->mutable_episode_time()->Reserve(n);
   for (const StepInfo& i : infos) {
-    out->add_outcome(encode(i.outcome));
+    out->add_outcome(i.stride_ended ? encode(i.outcome) : v1::OUTCOME_NONE);
     out->add_flags((i.stride_ended ? 1u : 0u) | (i.early_contact ? 2u : 0u) |
-                   (i.out_of_bounds ? 4u : 0u));
+                   (i.out_of_bounds ? 4u : 0u) | (i.reset ? 8u : 0u));
     out->add_strides(i.strides);
+    out->add_episode_return(i.episode_return);
+    out->add_episode_length(static_cast<std::uint32_t>(i.episode_length));
+    out->add_episode_time(i.episode_time);
+  }
+  if (episodes) {
+    out->mutable_episode_parameters()->Reserve(5 * n);
+    for (int k = 0; k < n; ++k) {
+      const Parameters& p = episodes->env(static_cast<std::size_t>(k)).episode_parameters();
+      for (double v : {p.phi, p.m_H, p.m_L, p.a, p.b}) out->add_episode_parameters(v);
+    }
   }
   if (!full) return;
   for (auto* f : {out->mutable_stride_time(), out->mutable_fz_min(), out->mutable_hip_work(),
-                  out->mutable_distance(), out->mutable_time()}) {
+                  out->mutable_distance(), out->mutable_time(), out->mutable_u(), out->mutable_fx(),
+                  out->mutable_fz(), out->mutable_stride_end_time()}) {
     f->Reserve(n);
   }
+  out->mutable_post_impact()->Reserve(4 * n);
   for (const StepInfo& i : infos) {
     out->add_stride_time(i.stride_time);
     out->add_fz_min(i.fz_min);
     out->add_hip_work(i.hip_work);
     out->add_distance(i.distance);
     out->add_time(i.time);
+    out->add_u(i.u);
+    out->add_fx(i.fx);
+    out->add_fz(i.fz);
+    out->mutable_post_impact()->Add(i.post_impact.begin(), i.post_impact.end());
+    out->add_stride_end_time(i.stride_end_time);
   }
+}
+
+std::vector<std::optional<std::uint64_t>> decode_seeds(const v1::ResetRequest& m, std::size_t n) {
+  std::vector<std::optional<std::uint64_t>> seeds;
+  if (m.seeds_size() == 1) {
+    for (std::size_t i = 0; i < n; ++i) seeds.emplace_back(m.seeds(0) + i);  // Gymnasium: s + i
+  } else {
+    for (std::uint64_t s : m.seeds()) seeds.emplace_back(s);
+  }
+  return seeds;
+}
+
+int decode_ticks(const v1::StepRequest& m) {
+  // Bounded by the environment: a step never spans more than one stride end.
+  if (m.ticks() > static_cast<std::uint32_t>(std::numeric_limits<int>::max()))
+    invalid("ticks = " + std::to_string(m.ticks()) + ": too large");
+  return m.ticks() == 0 ? 1 : static_cast<int>(m.ticks());
 }
 
 ResetArgs decode(const v1::ResetRequest& m, std::size_t n) {
@@ -205,12 +319,12 @@ ResetArgs decode(const v1::ResetRequest& m, std::size_t n) {
               std::to_string(n * per) + " (num_envs = " + std::to_string(n) + ")");
     }
   };
-  check("seeds", m.seeds_size(), 1);
+  if (m.seeds_size() != 1) check("seeds", m.seeds_size(), 1);  // one seed expands to s + i
   check("mask", m.mask_size(), 1);
   check("dtheta_minus", m.dtheta_minus_size(), 1);
   check("post_impact", m.post_impact_size(), 4);
   ResetArgs a;
-  for (std::uint64_t s : m.seeds()) a.seeds.emplace_back(s);
+  a.seeds = decode_seeds(m, n);
   for (bool b : m.mask()) a.mask.push_back(b ? 1 : 0);
   if (m.dtheta_minus_size() || m.post_impact_size()) {
     a.options.resize(n);
@@ -234,13 +348,17 @@ void check_action_count(const v1::StepRequest& m, std::size_t num_envs, std::siz
   }
 }
 
-void encode_reset(const VectorStepResult& r, bool full_info, v1::ResetResponse* out) {
+void encode_reset(const VectorStepResult& r, bool full_info, v1::ResetResponse* out,
+                  const VectorEnvironment* env) {
   out->mutable_observation()->Add(r.observations.begin(), r.observations.end());
-  encode(r.infos, full_info, out->mutable_info());
+  encode(r.infos, full_info, out->mutable_info(), env);
   for (std::uint8_t b : r.autoreset) out->add_reset(b != 0);
+  for (std::uint8_t b : r.terminated) out->add_terminated(b != 0);
+  for (std::uint8_t b : r.truncated) out->add_truncated(b != 0);
 }
 
-void encode_step(const VectorStepResult& r, bool same_step, bool full_info, v1::StepResponse* out) {
+void encode_step(const VectorStepResult& r, bool same_step, bool full_info, v1::StepResponse* out,
+                 const VectorEnvironment* env) {
   out->mutable_observation()->Add(r.observations.begin(), r.observations.end());
   out->mutable_reward()->Add(r.rewards.begin(), r.rewards.end());
   const std::size_t n = r.rewards.size();
@@ -252,7 +370,11 @@ void encode_step(const VectorStepResult& r, bool same_step, bool full_info, v1::
     out->add_truncated(r.truncated[i] != 0);
     out->add_autoreset(r.autoreset[i] != 0);
   }
-  encode(r.infos, full_info, out->mutable_info());
+  out->mutable_ticks()->Reserve(static_cast<int>(n));
+  for (const StepInfo& i : r.infos) out->add_ticks(static_cast<std::uint32_t>(i.ticks));
+  const bool any_reset =
+      std::any_of(r.autoreset.begin(), r.autoreset.end(), [](std::uint8_t b) { return b != 0; });
+  encode(r.infos, full_info, out->mutable_info(), any_reset ? env : nullptr);
   if (same_step) {
     out->mutable_final_observation()->Add(r.final_observations.begin(), r.final_observations.end());
     encode(r.final_infos, full_info, out->mutable_final_info());

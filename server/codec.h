@@ -26,10 +26,21 @@ AutoresetMode decode(v1::AutoresetMode mode);
 v1::ActionMode encode(ActionMode mode);
 v1::AutoresetMode encode(AutoresetMode mode);
 v1::Outcome encode(Outcome outcome);
-void encode(const Spec& spec, v1::Spec* out);
+/// A float64 array spec of shape [size] named `name` ("observation", "action").
+void encode(const Spec& spec, const std::string& name, v1::Spec* out);
+/// The reward spec: a float64 scalar, unbounded.
+void encode_reward_spec(v1::Spec* out);
+/// The configuration in force, every field set (randomization ranges only where set).
+void encode(const EnvConfig& config, v1::EnvConfig* out);
+/// The seeds of a ResetRequest for `n` sub-environments: empty, one (expanded to s + i), or n.
+std::vector<std::optional<std::uint64_t>> decode_seeds(const v1::ResetRequest& m, std::size_t n);
+/// The tick count of a StepRequest (0 means 1).
+int decode_ticks(const v1::StepRequest& m);
 
-/// The info columns of every sub-environment; the doubles only when `full`.
-void encode(const std::vector<StepInfo>& infos, bool full, v1::Info* out);
+/// The info columns of every sub-environment; the doubles only when `full`. With `episodes`,
+/// also each sub-environment's episode parameters (Info.episode_parameters).
+void encode(const std::vector<StepInfo>& infos, bool full, v1::Info* out,
+            const VectorEnvironment* episodes = nullptr);
 
 /// A decoded ResetRequest for a batch of `n` sub-environments.
 struct ResetArgs {
@@ -43,8 +54,12 @@ ResetArgs decode(const v1::ResetRequest& m, std::size_t n);
 void check_action_count(const v1::StepRequest& m, std::size_t num_envs, std::size_t action_size);
 
 /// Fills a reset or step reply from the batch's result buffers.
-void encode_reset(const VectorStepResult& r, bool full_info, v1::ResetResponse* out);
-void encode_step(const VectorStepResult& r, bool same_step, bool full_info, v1::StepResponse* out);
+/// `env` (optional) supplies the episode parameters of reset replies and of step replies in which
+/// a sub-environment was reset.
+void encode_reset(const VectorStepResult& r, bool full_info, v1::ResetResponse* out,
+                  const VectorEnvironment* env = nullptr);
+void encode_step(const VectorStepResult& r, bool same_step, bool full_info, v1::StepResponse* out,
+                 const VectorEnvironment* env = nullptr);
 
 /// Analysis.
 NewtonOptions decode(const v1::NewtonOptions& m);

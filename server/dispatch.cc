@@ -97,7 +97,7 @@ void Dispatcher::serve(const v1::Request& q, std::uint64_t new_handle, v1::Respo
         sweep(q.sweep(), r->mutable_sweep());
         break;
       default:
-        throw StatusError(v1::STATUS_CODE_UNKNOWN_MESSAGE, "unknown or missing request payload");
+        throw StatusError(v1::STATUS_CODE_UNIMPLEMENTED, "unknown or missing request payload");
     }
   } catch (const StatusError& e) {
     set_error(r, e.code(), e.what());
@@ -118,10 +118,14 @@ void Dispatcher::serve(const v1::Request& q, std::uint64_t new_handle, v1::Respo
 }
 
 void Dispatcher::create(const v1::CreateRequest& m, std::uint64_t handle, v1::CreateResponse* out) {
-  if (m.num_envs() < 1 || m.num_envs() > options_.limits.max_batch_size) {
-    throw StatusError(v1::STATUS_CODE_INVALID_ARGUMENT,
-                      "num_envs = " + std::to_string(m.num_envs()) + ": must be in [1, " +
-                          std::to_string(options_.limits.max_batch_size) + "]");
+  if (m.num_envs() < 1) {
+    throw StatusError(v1::STATUS_CODE_INVALID_ARGUMENT, "num_envs = 0: must be >= 1");
+  }
+  if (m.num_envs() > options_.limits.max_batch_size) {  // a limit, like every other one
+    throw StatusError(v1::STATUS_CODE_RESOURCE_EXHAUSTED,
+                      "num_envs = " + std::to_string(m.num_envs()) +
+                          " exceeds the server's max_batch_size of " +
+                          std::to_string(options_.limits.max_batch_size));
   }
   const EnvConfig config = codec::decode(m.config(), m.action_mode());
   const AutoresetMode autoreset = codec::decode(m.autoreset_mode());
@@ -131,8 +135,11 @@ void Dispatcher::create(const v1::CreateRequest& m, std::uint64_t handle, v1::Cr
   entry->env = std::make_unique<VectorEnvironment>(config, m.num_envs(), autoreset, threads);
   out->set_handle(handle);
   out->set_num_envs(m.num_envs());
-  codec::encode(entry->env->observation_spec(), out->mutable_observation_spec());
-  codec::encode(entry->env->action_spec(), out->mutable_action_spec());
+  codec::encode(entry->env->observation_spec(), "observation", out->mutable_observation_spec());
+  codec::encode(entry->env->action_spec(), "action", out->mutable_action_spec());
+  codec::encode_reward_spec(out->mutable_reward_spec());
+  out->set_discount(1.0);
+  codec::encode(config, out->mutable_config());
   out->set_action_mode(codec::encode(config.mode));
   out->set_autoreset_mode(codec::encode(autoreset));
   switch (m.info_detail()) {
@@ -155,15 +162,16 @@ void Dispatcher::reset(const v1::ResetRequest& m, v1::ResetResponse* out) {
   Entry& e = find(m.handle());
   const codec::ResetArgs args = codec::decode(m, e.env->num_envs());
   e.env->reset(args.seeds, args.options, args.mask, &e.buffer);
-  codec::encode_reset(e.buffer, e.full_info, out);
+  codec::encode_reset(e.buffer, e.full_info, out, e.env.get());
 }
 
 void Dispatcher::step(const v1::StepRequest& m, v1::StepResponse* out) {
   Entry& e = find(m.handle());
   codec::check_action_count(m, e.env->num_envs(), e.env->action_size());
-  e.env->step(m.actions().data(), static_cast<std::size_t>(m.actions_size()), &e.buffer);
+  e.env->step(m.actions().data(), static_cast<std::size_t>(m.actions_size()), &e.buffer,
+              codec::decode_ticks(m));
   codec::encode_step(e.buffer, e.env->autoreset_mode() == AutoresetMode::kSameStep, e.full_info,
-                     out);
+                     out, e.env.get());
 }
 
 void Dispatcher::get_state(const v1::GetStateRequest& m, v1::GetStateResponse* out) {

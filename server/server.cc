@@ -1,7 +1,10 @@
 #include "server.h"
 
+#include <unistd.h>
+
 #include <cerrno>
 #include <chrono>
+#include <iterator>
 #include <sstream>
 #include <stdexcept>
 
@@ -17,8 +20,9 @@ namespace wheelgait::server {
 namespace {
 
 constexpr std::uint32_t kProtocolVersion = 1;
-constexpr int kPollMs = 50;     // bounds the stop latency
-constexpr int kMaxBurst = 256;  // messages read per poll round before serving workers
+constexpr std::uint32_t kProtocolMinor = 1;  // protocol 1.1
+constexpr int kPollMs = 50;                  // bounds the stop latency
+constexpr int kMaxBurst = 256;               // messages read per poll round before serving workers
 constexpr auto kExpiryPeriod = std::chrono::milliseconds(500);
 
 std::string hex(std::uint64_t v) {
@@ -58,6 +62,17 @@ bool names_handle(const v1::Request& q) {
   }
 }
 
+/// ZMQ_MAXMSGSIZE: frames up to twice the limit reach the server, which answers them with
+/// RESOURCE_EXHAUSTED; larger ones make ZeroMQ drop the connection (no hook to reply).
+std::int64_t hard_max_message_bytes(std::uint64_t limit) {
+  return limit > static_cast<std::uint64_t>(INT64_MAX / 2) ? INT64_MAX
+                                                           : static_cast<std::int64_t>(2 * limit);
+}
+
+std::string version_text(std::uint32_t version, std::uint32_t minor) {
+  return std::to_string(version) + "." + std::to_string(minor);
+}
+
 }  // namespace
 
 Server::Server(ServerOptions options) : options_(std::move(options)), context_(1) {
@@ -79,7 +94,7 @@ void Server::start() {
   auto router = std::make_unique<zmq::socket_t>(context_, zmq::socket_type::router);
   router->set(zmq::sockopt::linger, 0);
   router->set(zmq::sockopt::router_mandatory, 1);
-  router->set(zmq::sockopt::maxmsgsize, static_cast<int64_t>(options_.limits.max_message_bytes));
+  router->set(zmq::sockopt::maxmsgsize, hard_max_message_bytes(options_.limits.max_message_bytes));
   router->set(zmq::sockopt::sndhwm, 1000);
   router->set(zmq::sockopt::rcvhwm, 1000);
   router->set(zmq::sockopt::heartbeat_ivl, 1000);
@@ -121,6 +136,12 @@ void Server::start() {
 void Server::stop() {
   stop_ = true;
   if (thread_.joinable()) thread_.join();
+  if (running_) {
+    // The router socket is closed: remove the socket files of ipc endpoints (not abstract ones).
+    for (const std::string& e : endpoints_) {
+      if (e.rfind("ipc://", 0) == 0 && e.size() > 6 && e[6] != '@') ::unlink(e.c_str() + 6);
+    }
+  }
   running_ = false;
 }
 
@@ -183,9 +204,16 @@ void Server::on_message(std::vector<zmq::message_t>& frames) {
   route.delimiter = frames.size() >= 2 && frames[1].size() == 0;
   const std::size_t body_index = route.delimiter ? 2 : 1;
   if (frames.size() != body_index + 1) {
-    reply_error(route, 0, 0, 0, v1::STATUS_CODE_MALFORMED,
-                "expected one body frame (optionally after an empty delimiter), got " +
+    reply_error(route, 0, 0, 0, v1::STATUS_CODE_INVALID_ARGUMENT,
+                "malformed: expected one body frame (optionally after an empty delimiter), got " +
                     std::to_string(frames.size() - 1) + " frames");
+    return;
+  }
+  if (frames[body_index].size() > options_.limits.max_message_bytes) {
+    reply_error(route, 0, 0, 0, v1::STATUS_CODE_RESOURCE_EXHAUSTED,
+                "a request of " + std::to_string(frames[body_index].size()) +
+                    " bytes exceeds the server's max_message_bytes of " +
+                    std::to_string(options_.limits.max_message_bytes));
     return;
   }
   std::string user;
@@ -204,9 +232,9 @@ void Server::on_request(const Route& route, const std::string& user, zmq::messag
   v1::Request& q = job->request;
   if (body.size() > static_cast<std::size_t>(INT32_MAX) ||
       !q.ParseFromArray(body.data(), static_cast<int>(body.size()))) {
-    reply_error(
-        route, 0, 0, 0, v1::STATUS_CODE_MALFORMED,
-        "could not parse " + std::to_string(body.size()) + " bytes as a wheelgait.v1.Request");
+    reply_error(route, 0, 0, 0, v1::STATUS_CODE_INVALID_ARGUMENT,
+                "malformed: could not parse " + std::to_string(body.size()) +
+                    " bytes as a wheelgait.v1.Request");
     return;
   }
   const auto id = q.request_id();
@@ -217,52 +245,26 @@ void Server::on_request(const Route& route, const std::string& user, zmq::messag
     return;
   }
   const auto now = Clock::now();
+  const std::string bytes(static_cast<const char*>(body.data()), body.size());
   if (q.has_handshake()) {
-    const v1::HandshakeRequest& h = q.handshake();
-    if (h.protocol_version() != kProtocolVersion) {
-      reply_error(route, id, 0, seq, v1::STATUS_CODE_FAILED_PRECONDITION,
-                  "protocol version " + std::to_string(h.protocol_version()) +
-                      " is not supported; this server speaks version 1");
-      return;
-    }
-    Session* s = sessions_->open(user, h.client_name(), next_worker_, now);
-    if (!s) {
-      reply_error(route, id, 0, seq, v1::STATUS_CODE_RESOURCE_EXHAUSTED,
-                  "the server has its maximum of " + std::to_string(options_.limits.max_sessions) +
-                      " sessions open");
-      return;
-    }
-    next_worker_ = (next_worker_ + 1) % static_cast<int>(workers_.size());
-    stats_.sessions = static_cast<long>(sessions_->size());
-    v1::Response r;
-    r.set_request_id(id);
-    r.set_session(s->id);
-    r.set_sequence(seq);
-    v1::HandshakeResponse* out = r.mutable_handshake();
-    out->set_protocol_version(kProtocolVersion);
-    out->set_session(s->id);
-    for (const auto& c : Dispatcher::capabilities()) out->add_capabilities(c);
-    if (options_.curve()) out->add_capabilities("curve");
-    v1::ServerLimits* l = out->mutable_limits();
-    l->set_max_sessions(options_.limits.max_sessions);
-    l->set_max_environments_per_session(options_.limits.max_environments_per_session);
-    l->set_max_batch_size(options_.limits.max_batch_size);
-    l->set_max_message_bytes(options_.limits.max_message_bytes);
-    l->set_idle_timeout_ms(options_.limits.idle_timeout_ms);
-    l->set_threads(static_cast<std::uint32_t>(options_.threads));
-    l->set_max_total_environments(options_.limits.max_total_environments);
-    out->set_server_version("wheelgait-server 0.1.0");
-    Log(LogLevel::kInfo) << "session " << hex(s->id) << " opened by '" << h.client_name()
-                         << "' on worker " << s->worker;
-    reply(route, r.SerializeAsString());
+    on_handshake(route, user, bytes, q);
     return;
   }
   Session* s = sessions_->find(q.session());
   if (!s) {
+    const auto ended = ended_.find(q.session());
+    if (ended != ended_.end() && ended->second.owner_key == user &&
+        ended->second.request_bytes == bytes) {
+      ++stats_.replays;  // a retry of the EndSessionRequest
+      reply(route, ended->second.reply);
+      return;
+    }
     reply_error(route, id, q.session(), seq, v1::STATUS_CODE_NOT_FOUND,
                 "unknown session " + hex(q.session()) +
-                    ": handshake first (idle sessions expire after " +
-                    std::to_string(options_.limits.idle_timeout_ms / 1000) + " s)");
+                    (ended != ended_.end()
+                         ? ": it was ended"
+                         : ": handshake first (idle sessions expire after " +
+                               std::to_string(options_.limits.idle_timeout_ms / 1000) + " s)"));
     return;
   }
   if (s->owner_key != user) {
@@ -270,13 +272,34 @@ void Server::on_request(const Route& route, const std::string& user, zmq::messag
                 "session " + hex(q.session()) + " belongs to another client key");
     return;
   }
+  if (seq == 0) {
+    reply_error(route, id, q.session(), seq, v1::STATUS_CODE_INVALID_ARGUMENT,
+                "sequence 0 is reserved for the handshake: a session's requests are numbered "
+                "from 1");
+    return;
+  }
   switch (SessionTable::classify(*s, seq)) {
     case SequenceDecision::kReplay:
+      if (s->request_bytes != bytes) {
+        reply_error(route, id, q.session(), seq, v1::STATUS_CODE_ABORTED,
+                    "sequence " + std::to_string(seq) +
+                        " was used by a different request (only a byte-identical retry gets the "
+                        "cached reply); the next sequence must be above " +
+                        std::to_string(s->last_sequence));
+        return;
+      }
       ++stats_.replays;
       s->last_seen = now;
       reply(route, s->cached_reply);
       return;
     case SequenceDecision::kInFlight:
+      if (s->request_bytes != bytes) {
+        reply_error(route, id, q.session(), seq, v1::STATUS_CODE_ABORTED,
+                    "sequence " + std::to_string(seq) +
+                        " is in flight with a different request; one request per session at a "
+                        "time");
+        return;
+      }
       s->in_flight_route = route;  // the reply goes to the latest retry
       return;
     case SequenceDecision::kBusy:
@@ -286,15 +309,24 @@ void Server::on_request(const Route& route, const std::string& user, zmq::messag
       return;
     case SequenceDecision::kStale:
       reply_error(route, id, q.session(), seq, v1::STATUS_CODE_ABORTED,
-                  "stale sequence " + std::to_string(seq) + ": the last completed is " +
+                  "sequence " + std::to_string(seq) + " was already used: the last used is " +
                       std::to_string(s->last_sequence));
       return;
     case SequenceDecision::kNew:
       break;
   }
+  // The sequence is accepted: from here every reply is cached.
   if (q.payload_case() == v1::Request::PAYLOAD_NOT_SET) {
-    reply_error(route, id, q.session(), seq, v1::STATUS_CODE_UNKNOWN_MESSAGE,
-                "unknown or missing request payload (this server speaks wheelgait.v1)");
+    const bool unknown = !q.GetReflection()->GetUnknownFields(q).empty();
+    refuse_accepted(route, s->id, bytes, q,
+                    unknown ? v1::STATUS_CODE_UNIMPLEMENTED : v1::STATUS_CODE_INVALID_ARGUMENT,
+                    unknown ? "unknown request payload (this server speaks wheelgait.v1, protocol "
+                              "1.1)"
+                            : "malformed: the request has no payload");
+    return;
+  }
+  if (q.has_end_session()) {
+    end_session(route, s->id, bytes, q);
     return;
   }
   if (names_handle(q)) {
@@ -303,29 +335,29 @@ void Server::on_request(const Route& route, const std::string& user, zmq::messag
       case HandleAccess::kOwned:
         break;
       case HandleAccess::kNotFound:
-        reply_error(route, id, q.session(), seq, v1::STATUS_CODE_NOT_FOUND,
-                    "unknown handle " + std::to_string(h));
+        refuse_accepted(route, s->id, bytes, q, v1::STATUS_CODE_NOT_FOUND,
+                        "unknown handle " + std::to_string(h));
         return;
       case HandleAccess::kOtherSession:
-        reply_error(route, id, q.session(), seq, v1::STATUS_CODE_PERMISSION_DENIED,
-                    "handle " + std::to_string(h) + " belongs to another session");
+        refuse_accepted(route, s->id, bytes, q, v1::STATUS_CODE_PERMISSION_DENIED,
+                        "handle " + std::to_string(h) + " belongs to another session");
         return;
     }
   }
   if (q.has_create()) {
     if (s->handles.size() >= options_.limits.max_environments_per_session) {
-      reply_error(route, id, q.session(), seq, v1::STATUS_CODE_RESOURCE_EXHAUSTED,
-                  "the session already has its maximum of " +
-                      std::to_string(options_.limits.max_environments_per_session) +
-                      " environment handles; close one first");
+      refuse_accepted(route, s->id, bytes, q, v1::STATUS_CODE_RESOURCE_EXHAUSTED,
+                      "the session already has its maximum of " +
+                          std::to_string(options_.limits.max_environments_per_session) +
+                          " environment handles; close one first");
       return;
     }
     const std::uint32_t n = q.create().num_envs();
     if (total_envs_ + n > options_.limits.max_total_environments) {
-      reply_error(route, id, q.session(), seq, v1::STATUS_CODE_RESOURCE_EXHAUSTED,
-                  "the server holds " + std::to_string(total_envs_) + " sub-environments; " +
-                      std::to_string(n) + " more would exceed its limit of " +
-                      std::to_string(options_.limits.max_total_environments));
+      refuse_accepted(route, s->id, bytes, q, v1::STATUS_CODE_RESOURCE_EXHAUSTED,
+                      "the server holds " + std::to_string(total_envs_) + " sub-environments; " +
+                          std::to_string(n) + " more would exceed its limit of " +
+                          std::to_string(options_.limits.max_total_environments));
       return;
     }
     total_envs_ += n;  // reserved now, released if the create fails
@@ -334,7 +366,132 @@ void Server::on_request(const Route& route, const std::string& user, zmq::messag
   }
   job->session = s->id;
   SessionTable::begin(s, seq, route, now);
+  s->request_bytes = bytes;
   workers_[static_cast<std::size_t>(s->worker)]->submit(job.release());
+}
+
+void Server::on_handshake(const Route& route, const std::string& user, const std::string& bytes,
+                          const v1::Request& q) {
+  (void)bytes;
+  const auto id = q.request_id();
+  const auto seq = q.sequence();
+  const v1::HandshakeRequest& h = q.handshake();
+  if (h.protocol_version() != kProtocolVersion || h.protocol_minor() != kProtocolMinor) {
+    reply_error(route, id, 0, seq, v1::STATUS_CODE_FAILED_PRECONDITION,
+                "protocol " + version_text(h.protocol_version(), h.protocol_minor()) +
+                    " is not supported; this server speaks " +
+                    version_text(kProtocolVersion, kProtocolMinor) +
+                    " (HandshakeRequest.protocol_version = 1, protocol_minor = 1)");
+    return;
+  }
+  const auto now = Clock::now();
+  Session* s = nullptr;
+  if (h.nonce() != 0) {  // idempotent: the same nonce returns the session it opened
+    const auto it = nonces_.find({user, h.nonce()});
+    if (it != nonces_.end()) s = sessions_->find(it->second);
+    if (s) s->last_seen = now;
+  }
+  const bool opened = s == nullptr;
+  if (!s) {
+    s = sessions_->open(user, h.client_name(), next_worker_, now);
+    if (!s) {
+      reply_error(route, id, 0, seq, v1::STATUS_CODE_RESOURCE_EXHAUSTED,
+                  "the server has its maximum of " + std::to_string(options_.limits.max_sessions) +
+                      " sessions open");
+      return;
+    }
+    next_worker_ = (next_worker_ + 1) % static_cast<int>(workers_.size());
+    stats_.sessions = static_cast<long>(sessions_->size());
+    s->nonce = h.nonce();
+    if (h.nonce() != 0) nonces_[{user, h.nonce()}] = s->id;
+  }
+  v1::Response r;
+  r.set_request_id(id);
+  r.set_session(s->id);
+  r.set_sequence(seq);
+  v1::HandshakeResponse* out = r.mutable_handshake();
+  out->set_protocol_version(kProtocolVersion);
+  out->set_protocol_minor(kProtocolMinor);
+  out->set_session(s->id);
+  for (const auto& c : Dispatcher::capabilities()) out->add_capabilities(c);
+  if (options_.curve()) out->add_capabilities("curve");
+  v1::ServerLimits* l = out->mutable_limits();
+  l->set_max_sessions(options_.limits.max_sessions);
+  l->set_max_environments_per_session(options_.limits.max_environments_per_session);
+  l->set_max_batch_size(options_.limits.max_batch_size);
+  l->set_max_message_bytes(options_.limits.max_message_bytes);
+  l->set_idle_timeout_ms(options_.limits.idle_timeout_ms);
+  l->set_threads(static_cast<std::uint32_t>(options_.threads));
+  l->set_max_total_environments(options_.limits.max_total_environments);
+  l->set_hard_max_message_bytes(
+      static_cast<std::uint64_t>(hard_max_message_bytes(options_.limits.max_message_bytes)));
+  out->set_server_version("wheelgait-server 0.2.0 (protocol 1.1)");
+  Log(LogLevel::kInfo) << "session " << hex(s->id) << (opened ? " opened" : " resumed") << " by '"
+                       << h.client_name() << "' on worker " << s->worker;
+  reply(route, r.SerializeAsString());
+}
+
+void Server::refuse_accepted(const Route& route, std::uint64_t session, const std::string& bytes,
+                             const v1::Request& q, int code, const std::string& message) {
+  ++stats_.errors;
+  Log(LogLevel::kDebug) << "request " << q.request_id() << " refused: " << message;
+  Session* s = sessions_->find(session);
+  v1::Response r;
+  r.set_request_id(q.request_id());
+  r.set_session(q.session());
+  r.set_sequence(q.sequence());
+  set_error(&r, static_cast<v1::StatusCode>(code), message);
+  const auto now = Clock::now();
+  SessionTable::begin(s, q.sequence(), route, now);
+  s->request_bytes = bytes;
+  SessionTable::complete(s, r.SerializeAsString(), now);
+  reply(route, s->cached_reply);
+}
+
+void Server::end_session(const Route& route, std::uint64_t id, const std::string& bytes,
+                         const v1::Request& q) {
+  Session s = sessions_->close(id);
+  std::uint64_t released = 0;
+  for (std::uint64_t h : s.handles) {
+    const auto it = handle_envs_.find(h);
+    if (it != handle_envs_.end()) released += it->second;
+    release_handle(h);
+  }
+  if (!s.handles.empty()) {
+    auto job = std::make_unique<Job>();
+    job->kind = Job::Kind::kCloseHandles;
+    job->handles.assign(s.handles.begin(), s.handles.end());
+    workers_[static_cast<std::size_t>(s.worker)]->submit(job.release());
+  }
+  forget_session(id, s.nonce, s.owner_key);
+  stats_.sessions = static_cast<long>(sessions_->size());
+  v1::Response r;
+  r.set_request_id(q.request_id());
+  r.set_session(q.session());
+  r.set_sequence(q.sequence());
+  r.mutable_end_session()->set_handles_closed(static_cast<std::uint32_t>(s.handles.size()));
+  r.mutable_end_session()->set_environments_released(released);
+  Ended& e = ended_[id];
+  e.owner_key = s.owner_key;
+  e.request_bytes = bytes;
+  e.reply = r.SerializeAsString();
+  e.at = Clock::now();
+  // Bounded: at most max_sessions ended sessions are remembered (the oldest go first).
+  while (ended_.size() > options_.limits.max_sessions) {
+    auto oldest = ended_.begin();
+    for (auto it = ended_.begin(); it != ended_.end(); ++it) {
+      if (it->second.at < oldest->second.at) oldest = it;
+    }
+    ended_.erase(oldest);
+  }
+  Log(LogLevel::kInfo) << "session " << hex(id) << " ended with " << s.handles.size() << " handles";
+  reply(route, e.reply);
+}
+
+void Server::forget_session(std::uint64_t id, std::uint64_t nonce, const std::string& owner_key) {
+  if (nonce == 0) return;
+  const auto it = nonces_.find({owner_key, nonce});
+  if (it != nonces_.end() && it->second == id) nonces_.erase(it);
 }
 
 void Server::on_done(int /*worker*/, Job* raw) {
@@ -364,7 +521,14 @@ void Server::on_done(int /*worker*/, Job* raw) {
 }
 
 void Server::expire_sessions() {
-  for (Session& s : sessions_->expire(Clock::now())) {
+  const auto now = Clock::now();
+  for (auto it = ended_.begin(); it != ended_.end();) {
+    it = now - it->second.at > std::chrono::milliseconds(options_.limits.idle_timeout_ms)
+             ? ended_.erase(it)
+             : std::next(it);
+  }
+  for (Session& s : sessions_->expire(now)) {
+    forget_session(s.id, s.nonce, s.owner_key);
     Log(LogLevel::kInfo) << "session " << hex(s.id) << " expired with " << s.handles.size()
                          << " handles";
     for (std::uint64_t h : s.handles) release_handle(h);

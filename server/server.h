@@ -3,7 +3,9 @@
 #pragma once
 
 #include <atomic>
+#include <chrono>
 #include <cstdint>
+#include <map>
 #include <memory>
 #include <string>
 #include <thread>
@@ -20,6 +22,11 @@ class ZapHandler;
 class SessionTable;
 struct Job;
 struct Route;
+}  // namespace wheelgait::server
+namespace wheelgait::v1 {
+class Request;
+}  // namespace wheelgait::v1
+namespace wheelgait::server {
 
 /// Counters for logs and tests (updated by the router thread, read from anywhere).
 struct ServerStats {
@@ -84,6 +91,22 @@ class Server {
   std::unordered_map<std::uint64_t, std::uint32_t> handle_envs_;
   std::uint64_t total_envs_ = 0;
   void release_handle(std::uint64_t handle);
+
+  // Protocol 1.1, router thread only: idempotent handshakes and ended sessions.
+  struct Ended {  ///< an ended session: answers byte-identical retries of its EndSessionRequest
+    std::string owner_key, request_bytes, reply;
+    std::chrono::steady_clock::time_point at;
+  };
+  std::map<std::pair<std::string, std::uint64_t>, std::uint64_t> nonces_;  ///< (key, nonce) -> id
+  std::unordered_map<std::uint64_t, Ended> ended_;
+  void on_handshake(const Route& route, const std::string& user, const std::string& bytes,
+                    const wheelgait::v1::Request& q);
+  void end_session(const Route& route, std::uint64_t id, const std::string& bytes,
+                   const wheelgait::v1::Request& q);
+  /// A refusal after the session accepted the sequence: cached like any reply.
+  void refuse_accepted(const Route& route, std::uint64_t session, const std::string& bytes,
+                       const wheelgait::v1::Request& q, int code, const std::string& message);
+  void forget_session(std::uint64_t id, std::uint64_t nonce, const std::string& owner_key);
 };
 
 }  // namespace wheelgait::server

@@ -35,6 +35,10 @@ struct Session {
   std::uint64_t in_flight_sequence = 0;
   Route in_flight_route;  ///< the latest route of the in-flight request (retries update it)
   std::set<std::uint64_t> handles;
+  // Protocol 1.1 (server.cc): the bytes of the in-flight or last completed request (the cache
+  // answers only a byte-identical retry), and the handshake nonce that opened the session.
+  std::string request_bytes;
+  std::uint64_t nonce = 0;
 };
 
 /// What to do with a request's sequence number.

@@ -63,6 +63,7 @@ struct EnvData {
   Parameters params;  ///< of the current episode (after randomization)
   Walker walker;      ///< tick mode: the stride in progress; stride mode: the last stride
   Rng rng;
+  bool seeded = false;  ///< the generator was seeded (by a seed, or from entropy once)
   bool has_episode = false;
   bool running = false;
   State post = State::Zero();  ///< stride mode: the post-impact state the next stride starts at
@@ -71,6 +72,8 @@ struct EnvData {
   double hip_x = 0;            ///< hip X now [m]
   std::int64_t ticks = 0;      ///< tick mode: ticks taken in the episode
   double time = 0;             ///< episode time [s]
+  double episode_return = 0;   ///< sum of the episode's rewards so far
+  std::int64_t episode_length = 0;  ///< actions applied in the episode (strides or ticks)
   std::array<double, 5> obs{};
   StepInfo info;
 

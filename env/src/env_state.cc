@@ -15,7 +15,8 @@ namespace env_detail {
 namespace {
 
 constexpr char kMagic[8] = {'W', 'G', 'E', 'N', 'V', 'S', 'T', '\0'};
-constexpr std::uint32_t kVersion = 1;
+// 2: the generator's seeded flag, the episode statistics and the 1.1 info fields.
+constexpr std::uint32_t kVersion = 2;
 
 // The stepper is plain data (doubles, Eigen fixed-size vectors of doubles, a long) with private
 // members: it is copied as bytes. The size check catches a layout change.
@@ -134,12 +135,15 @@ void io_info(IO& io, I& i) {
   for (auto& v : i.post_impact) io(v);
   io(i.fz_min), io(i.hip_work), io(i.distance), io(i.time);
   io(i.terminated), io(i.truncated);
+  io(i.reset), io(i.stride_end_time), io(i.u), io(i.fx), io(i.fz), io(i.ticks);
+  io(i.episode_return), io(i.episode_length), io(i.episode_time);
 }
 
 // The episode fields other than the walker's data and parameters.
 template <class IO, class D>
 void io_episode(IO& io, D& d) {
   for (auto& w : d.rng.s) io(w);
+  io(d.seeded), io(d.episode_return), io(d.episode_length);
   io(d.has_episode), io(d.running), io(d.post), io(d.stance_x), io(d.hip_x0), io(d.hip_x);
   io(d.ticks), io(d.time);
   for (auto& v : d.obs) io(v);

@@ -1,8 +1,10 @@
 // The environment: reset, the two step modes, rewards, info (environment.h).
 #include "wheelgait/environment.h"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
+#include <random>
 #include <sstream>
 #include <stdexcept>
 
@@ -40,6 +42,24 @@ struct Environment::Impl : EnvData {
   void step_stride(const double* action, double* reward);
   void step_tick(double u, double* reward);
   void finish_step(double* reward);
+  void fresh_info() {
+    const int strides = info.strides;
+    info = StepInfo{};
+    info.strides = strides;
+  }
+  /// u, Fx, Fz of the tick-mode walker at the end of a step with residual `u`.
+  void record_loads(double u) {
+    ClosedLoopEval e;
+    if (walker.finished()) {  // a failure: at the failure
+      const StrideResult& r = walker.result();
+      e = ClosedLoop(walker.model(), walker.trajectory(), u).evaluate(r.diagnostics.period, r.end);
+    } else {
+      e = walker.evaluate(u);
+    }
+    info.u = e.u;
+    info.fx = e.lambda[0];
+    info.fz = e.lambda[1];
+  }
 };
 
 // Stride mode: one whole stride under the baseline controller with T_set (and α) from the action.
@@ -58,6 +78,7 @@ void Environment::Impl::step_stride(const double* action, double* reward) {
   info.fz_min = g.fz_min;
   info.hip_work = g.hip_work;
   time += g.period;
+  info.stride_end_time = time;
   if (r.walking()) {
     ++info.strides;
     post = r.post;
@@ -102,6 +123,7 @@ void Environment::Impl::step_tick(double u, double* reward) {
     info.early_contact = info.early_contact || g.early_contact;
     info.stride_time = g.period;
     remaining -= g.period - t0;
+    info.stride_end_time = time + (config.dt - remaining);
     if (!r.walking()) {
       failed = true;
       write_observation(r.end, g.period);
@@ -124,6 +146,7 @@ void Environment::Impl::step_tick(double u, double* reward) {
   info.fz_min = fz_min;
   info.hip_work = work;
   info.terminated = failed;
+  record_loads(u);
   const RewardWeights& w = config.reward;
   *reward = w.progress * (hip_x - x_start) - w.torque * u * u * config.dt + w.stride * completed -
             (failed ? w.failure : 0.0);
@@ -144,6 +167,14 @@ void Environment::Impl::finish_step(double* reward) {
     info.truncated = strides_done || time_done;
   }
   running = !info.episode_over();
+  ++info.ticks;
+  episode_return += *reward;
+  ++episode_length;
+  if (!running) {
+    info.episode_return = episode_return;
+    info.episode_length = static_cast<int>(episode_length);
+    info.episode_time = time;
+  }
 }
 
 Environment::Environment(const EnvConfig& config) : impl_(std::make_unique<Impl>(config)) {}
@@ -196,7 +227,14 @@ void Environment::reset_into(std::optional<std::uint64_t> seed, const ResetOptio
                              double* observation, StepInfo* info) {
   validate_reset_options(options);
   Impl& d = *impl_;
-  if (seed) d.rng.seed(*seed);
+  if (seed) {
+    d.rng.seed(*seed);
+    d.seeded = true;
+  } else if (!d.seeded) {  // Gymnasium: an environment never seeded draws OS entropy once
+    std::random_device entropy;
+    d.rng.seed((static_cast<std::uint64_t>(entropy()) << 32) ^ entropy());
+    d.seeded = true;
+  }
   const EnvConfig& c = d.config;
   Parameters p = c.params;
   auto draw = [&d](const std::optional<Range>& r, double* v) {
@@ -232,9 +270,15 @@ void Environment::reset_into(std::optional<std::uint64_t> seed, const ResetOptio
   d.stance_x = 0;
   d.ticks = 0;
   d.time = 0;
+  d.episode_return = 0;
+  d.episode_length = 0;
   d.info = StepInfo{};
+  d.info.reset = true;
   d.info.fz_min = kInf;
-  if (c.mode == ActionMode::kTick) d.walker.begin_stride(post, p.T_set, p.alpha, 0.0);
+  if (c.mode == ActionMode::kTick) {
+    d.walker.begin_stride(post, p.T_set, p.alpha, 0.0);
+    d.record_loads(0.0);
+  }
   d.write_observation(post, 0);
   d.hip_x0 = d.hip_x = hip_position(d.walker, 0.0, post);
   if (!d.observation_spec.contains(d.obs.data())) {
@@ -263,41 +307,71 @@ void Environment::validate_action(const double* action, std::size_t size) const 
   }
 }
 
-StepResult Environment::step(const std::vector<double>& action) {
+void Environment::validate_ticks(int max_ticks) const {
+  if (impl_->config.mode == ActionMode::kStride ? max_ticks != 1 : max_ticks < 1) {
+    throw std::invalid_argument("invalid ticks = " + std::to_string(max_ticks) +
+                                (impl_->config.mode == ActionMode::kStride
+                                     ? ": stride mode takes one stride per step (ticks 0 or 1)"
+                                     : ": must be >= 1"));
+  }
+}
+
+StepResult Environment::step(const std::vector<double>& action, int max_ticks) {
   StepResult r;
   r.observation.resize(impl_->observation_spec.size());
-  step_into(action.data(), action.size(), r.observation.data(), &r.reward, &r.info);
+  step_into(action.data(), action.size(), r.observation.data(), &r.reward, &r.info, max_ticks);
   r.terminated = r.info.terminated;
   r.truncated = r.info.truncated;
   return r;
 }
 
 void Environment::step_into(const double* action, std::size_t size, double* observation,
-                            double* reward, StepInfo* info) {
+                            double* reward, StepInfo* info, int max_ticks) {
   validate_action(action, size);
-  step_unchecked(action, observation, reward, info);
+  validate_ticks(max_ticks);
+  step_unchecked(action, observation, reward, info, max_ticks);
 }
 
 void Environment::step_unchecked(const double* action, double* observation, double* reward,
-                                 StepInfo* info) {
+                                 StepInfo* info, int max_ticks) {
   Impl& d = *impl_;
   if (!d.running) {
     throw std::logic_error(d.has_episode ? "Environment::step: the episode is over; reset first"
                                          : "Environment::step: call reset() first");
   }
-  const int strides = d.info.strides;
-  d.info = StepInfo{};
-  d.info.strides = strides;
   double r = 0;
   if (d.config.mode == ActionMode::kStride) {
+    d.fresh_info();
     d.step_stride(action, &r);
+    d.finish_step(&r);
+    if (info) *info = d.info;
   } else {
-    d.step_tick(action[0], &r);
+    // Tick by tick, each exactly as a single-tick step; the sums start from the first tick's
+    // values (not from 0, which would turn a -0.0 into +0.0).
+    double work = 0, fz_min = kInf;
+    for (int k = 1;; ++k) {
+      d.fresh_info();
+      double rk = 0;
+      d.step_tick(action[0], &rk);
+      d.finish_step(&rk);
+      r = k == 1 ? rk : r + rk;
+      work = k == 1 ? d.info.hip_work : work + d.info.hip_work;
+      fz_min = std::min(fz_min, d.info.fz_min);
+      if (d.info.stride_ended || d.info.episode_over() || k >= max_ticks) {
+        // The environment keeps the last tick's info (last_info(), the state), exactly as after
+        // single ticks; the caller gets the step's.
+        if (info) {
+          *info = d.info;
+          info->hip_work = work;
+          info->fz_min = fz_min;
+          info->ticks = k;
+        }
+        break;
+      }
+    }
   }
-  d.finish_step(&r);
   if (observation) this->observation(observation);
   if (reward) *reward = r;
-  if (info) *info = d.info;
 }
 
 std::string Environment::get_state() const { return env_detail::serialize(*impl_); }

@@ -146,8 +146,10 @@ void VectorEnvironment::reset(const std::vector<std::optional<std::uint64_t>>& s
   });
 }
 
-void VectorEnvironment::step(const double* actions, std::size_t size, VectorStepResult* out) {
+void VectorEnvironment::step(const double* actions, std::size_t size, VectorStepResult* out,
+                             int max_ticks) {
   const std::size_t n = envs_.size(), a = action_size(), o = observation_size();
+  envs_.front().validate_ticks(max_ticks);
   if (size != n * a)
     throw std::invalid_argument("invalid actions of size " + std::to_string(size) + ": expected " +
                                 std::to_string(n) + " x " + std::to_string(a));
@@ -180,7 +182,7 @@ void VectorEnvironment::step(const double* actions, std::size_t size, VectorStep
         out->autoreset[i] = 1;
         continue;
       }
-      e.step_unchecked(actions + i * a, obs, &out->rewards[i], &info);
+      e.step_unchecked(actions + i * a, obs, &out->rewards[i], &info, max_ticks);
       out->terminated[i] = info.terminated;
       out->truncated[i] = info.truncated;
       out->autoreset[i] = 0;

@@ -1,7 +1,8 @@
 // Benchmark of the server: round-trip latency (p50, p99) of a step from the C++ client at batch
 // 1, 64 and 1024, and environment steps per second through the server against in-process
 // stepping of the same VectorEnvironment (the server steps batches >= 64 on 2 threads; the
-// in-process baseline uses the same thread count).
+// in-process baseline uses the same thread count); in tick mode with single- and multi-tick
+// steps (protocol 1.1), with the round trips a stride takes.
 #include <benchmark/benchmark.h>
 #include <unistd.h>
 
@@ -179,6 +180,60 @@ BENCHMARK(BM_ServerVsInProcess)
     ->UseRealTime()
     ->MinTime(2.0);
 
+/// Protocol 1.1, tick mode: env ticks per second through the server against in-process stepping
+/// of the same VectorEnvironment, interleaved request by request, with single-tick steps
+/// (ticks = 1) or multi-tick steps held until the stride ends (ticks = 100000: a step ends at the
+/// first stride end). Also the round trips a stride takes. Args: batch, ticks.
+void BM_TickServerVsInProcess(benchmark::State& state) {
+  const auto n = static_cast<std::uint32_t>(state.range(0));
+  const auto ticks = static_cast<std::uint32_t>(state.range(1));
+  client::ClientOptions o;
+  o.endpoint = shared_server().endpoint();
+  o.timeout = std::chrono::milliseconds(120000);
+  client::Client c(o);
+  c.handshake();
+  const auto env = c.create(v1::EnvConfig(), n, v1::ACTION_MODE_TICK);
+  std::vector<std::uint64_t> seeds(n);
+  std::vector<std::optional<std::uint64_t>> local_seeds(n);
+  for (std::uint32_t i = 0; i < n; ++i) seeds[i] = *(local_seeds[i] = i + 1);
+  c.reset(env.handle(), seeds);
+  EnvConfig config;
+  config.mode = ActionMode::kTick;
+  VectorEnvironment local(config, n, AutoresetMode::kNextStep, n >= 64 ? kThreads : 1);
+  VectorStepResult out;
+  local.reset(local_seeds, {}, {}, &out);
+  const std::vector<double> actions(n, 0.0);
+  double server_s = 0, local_s = 0, server_ticks = 0, local_ticks = 0, strides = 0;
+  long requests = 0;
+  for (auto _ : state) {
+    auto t0 = std::chrono::steady_clock::now();
+    local.step(actions.data(), actions.size(), &out, static_cast<int>(ticks));
+    auto t1 = std::chrono::steady_clock::now();
+    const auto& r = c.step(env.handle(), actions, ticks);
+    auto t2 = std::chrono::steady_clock::now();
+    for (const StepInfo& i : out.infos) local_ticks += i.ticks;
+    for (int i = 0; i < r.ticks_size(); ++i) {
+      server_ticks += r.ticks(i);
+      strides += (r.info().flags(i) & 1u) != 0;
+    }
+    ++requests;
+    local_s += std::chrono::duration<double>(t1 - t0).count();
+    server_s += std::chrono::duration<double>(t2 - t1).count();
+  }
+  c.close(env.handle());
+  state.counters["inproc_ticks_per_s"] = local_ticks / local_s;
+  state.counters["server_ticks_per_s"] = server_ticks / server_s;
+  state.counters["server_over_inproc"] = (server_ticks / server_s) / (local_ticks / local_s);
+  // Round trips of one sub-environment per stride end (a batch request counts once per env).
+  state.counters["round_trips_per_stride"] =
+      strides > 0 ? static_cast<double>(requests) * n / strides : 0.0;
+}
+BENCHMARK(BM_TickServerVsInProcess)
+    ->ArgNames({"batch", "ticks"})
+    ->ArgsProduct({{1, 16, 256, 1024}, {1, 100000}})
+    ->UseRealTime()
+    ->MinTime(2.0);
+
 /// The transport floor: a bare ZeroMQ DEALER -> ROUTER echo on loopback TCP with a 150-byte
 /// message (the size of a batch-1 step), no protobuf, no worker hop.
 void BM_ZmqEchoFloor(benchmark::State& state) {
@@ -218,7 +273,7 @@ void BM_ZmqEchoFloor(benchmark::State& state) {
 }
 BENCHMARK(BM_ZmqEchoFloor)->UseRealTime()->MinTime(1.0);
 
-/// A request the router thread answers itself (no payload: UNKNOWN_MESSAGE): transport, parse and
+/// A request the router thread answers itself (no payload: INVALID_ARGUMENT): transport, parse and
 /// session lookup without the worker hop.
 void BM_ServerRouterOnly(benchmark::State& state) {
   client::ClientOptions o;

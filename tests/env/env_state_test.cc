@@ -131,5 +131,41 @@ TEST(EnvironmentTest, ForgedBlobsNeverCrash) {
   }
 }
 
+// The episode statistics and the seeded flag are part of the state (blob version 2).
+TEST(EnvironmentTest, EpisodeStatisticsSurviveSaveRestore) {
+  EnvConfig c;
+  c.max_strides = 5;
+  Environment env(c);
+  env.reset(8);
+  env.step({kTableII_T_set});
+  env.step({kTableII_T_set});
+  const std::string blob = env.get_state();
+  StepResult end;
+  while (!end.info.episode_over()) end = env.step({kTableII_T_set});
+  ASSERT_TRUE(end.truncated);
+  ASSERT_EQ(end.info.episode_length, 5);
+  Environment fresh(c);
+  fresh.set_state(blob);
+  StepResult again;
+  while (!again.info.episode_over()) again = fresh.step({kTableII_T_set});
+  EXPECT_EQ(again.info.episode_length, 5);
+  EXPECT_EQ(again.info.episode_return, end.info.episode_return);
+  EXPECT_EQ(again.info.episode_time, end.info.episode_time);
+  // A restored environment that was seeded is not reseeded from entropy at its next reset.
+  EXPECT_TRUE(same_bytes(env.reset(), fresh.reset()));
+  // A version 1 blob is refused, naming the version.
+  std::string old = blob;
+  const std::uint32_t v1 = 1;
+  std::memcpy(&old[8], &v1, sizeof v1);
+  const std::uint64_t resealed = env_detail::fnv1a(old.data(), old.size() - 8);
+  std::memcpy(&old[old.size() - 8], &resealed, sizeof resealed);
+  try {
+    fresh.set_state(old);
+    ADD_FAILURE() << "a version 1 blob was accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("version"), std::string::npos) << e.what();
+  }
+}
+
 }  // namespace
 }  // namespace wheelgait

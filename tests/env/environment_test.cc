@@ -278,5 +278,135 @@ TEST(EnvironmentTest, TickObservationAndReward) {
   EXPECT_TRUE(std::isfinite(total_work));
 }
 
+// Protocol 1.1: k ticks in one step equal k single ticks bit for bit, and stop at a stride end.
+TEST(EnvironmentTest, MultiTickStepEqualsSingleTicksBitForBit) {
+  EnvConfig c = noisy_config(ActionMode::kTick);
+  c.max_strides = 3;
+  Environment multi(c), single(c);
+  multi.reset(21);
+  single.reset(21);
+  int requests = 0, strides = 0;
+  for (bool over = false; !over; ++requests) {
+    ASSERT_LT(requests, 100);
+    const StepResult m = multi.step({0.4}, 40);
+    ASSERT_GE(m.info.ticks, 1);
+    ASSERT_LE(m.info.ticks, 40);
+    StepResult s;
+    double reward = 0, work = 0;
+    for (int k = 1; k <= m.info.ticks; ++k) {
+      s = single.step({0.4});
+      EXPECT_EQ(s.info.ticks, 1);
+      reward = k == 1 ? s.reward : reward + s.reward;
+      work = k == 1 ? s.info.hip_work : work + s.info.hip_work;
+      if (k < m.info.ticks) {
+        ASSERT_FALSE(s.info.stride_ended || s.info.episode_over());
+      }
+    }
+    EXPECT_TRUE(m.info.ticks == 40 || m.info.stride_ended || m.info.episode_over());
+    EXPECT_TRUE(same_bytes(m.observation, s.observation));
+    EXPECT_EQ(std::memcmp(&m.reward, &reward, sizeof reward), 0);
+    EXPECT_EQ(m.info.hip_work, work);
+    EXPECT_EQ(m.info.time, s.info.time);
+    EXPECT_EQ(m.info.u, s.info.u);
+    EXPECT_EQ(m.info.fz, s.info.fz);
+    EXPECT_EQ(m.info.post_impact, s.info.post_impact);
+    EXPECT_EQ(m.info.stride_end_time, s.info.stride_end_time);
+    EXPECT_EQ(m.info.episode_return, s.info.episode_return);
+    EXPECT_EQ(m.info.episode_length, s.info.episode_length);
+    EXPECT_EQ(m.terminated, s.terminated);
+    EXPECT_EQ(m.truncated, s.truncated);
+    ASSERT_EQ(multi.get_state(), single.get_state());
+    strides += m.info.stride_ended;
+    over = m.info.episode_over();
+  }
+  EXPECT_GE(strides, 1);
+  Environment stride(EnvConfig{});
+  stride.reset(1);
+  EXPECT_THROW(stride.step({kTableII_T_set}, 2), std::invalid_argument);
+  EXPECT_THROW(multi.validate_ticks(0), std::invalid_argument);
+}
+
+// Gymnasium: an environment never seeded draws OS entropy at its first unseeded reset; after
+// that, and after a seed, resets continue the generator reproducibly.
+TEST(EnvironmentTest, UnseededResetsDrawEntropy) {
+  const EnvConfig c = noisy_config(ActionMode::kStride);
+  Environment a(c), b(c);
+  const std::vector<double> oa = a.reset(), ob = b.reset();
+  EXPECT_FALSE(same_bytes(oa, ob));
+  EXPECT_NE(a.episode_parameters().phi, b.episode_parameters().phi);
+  // Seeded: reproducible, also the unseeded resets after it.
+  EXPECT_TRUE(same_bytes(a.reset(5), b.reset(5)));
+  EXPECT_TRUE(same_bytes(a.reset(), b.reset()));
+  // A copy of a never-seeded environment is seeded on its own first reset.
+  Environment fresh(c);
+  Environment copy = fresh;
+  EXPECT_FALSE(same_bytes(fresh.reset(), copy.reset()));
+}
+
+// A reset's info is a reset's: no stride ended; the loads are those of the start; the
+// statistics of an episode are set on the step that ends it.
+TEST(EnvironmentTest, ResetInfoLoadsAndEpisodeStatistics) {
+  EnvConfig c = tick_config();
+  c.max_strides = 2;
+  Environment env(c);
+  env.reset(4);
+  const StepInfo& r = env.last_info();
+  EXPECT_TRUE(r.reset);
+  EXPECT_FALSE(r.stride_ended);
+  EXPECT_EQ(r.ticks, 0);
+  // The loads at the start equal an independent walker's at the same state, zero residual.
+  Walker w(Model(env.episode_parameters()), c.sim);
+  const std::vector<double> o = env.observation();
+  w.begin_stride(State(o[0], o[1], o[2], o[3]), c.params.T_set, c.params.alpha, 0.0);
+  const ClosedLoopEval e0 = w.evaluate(0.0);
+  EXPECT_EQ(r.u, e0.u);
+  EXPECT_EQ(r.fx, e0.lambda[0]);
+  EXPECT_EQ(r.fz, e0.lambda[1]);
+  const double weight = (c.params.m_H + 2 * c.params.m_L) * c.params.g;
+  EXPECT_GT(r.fz, 0.1 * weight);
+  EXPECT_LT(r.fz, 3 * weight);
+  // ... and after one tick with a residual.
+  w.advance(c.dt, 0.5);
+  const StepResult t = env.step({0.5});
+  const ClosedLoopEval e1 = w.evaluate(0.5);
+  EXPECT_EQ(t.info.u, e1.u);
+  EXPECT_EQ(t.info.fz, e1.lambda[1]);
+  EXPECT_FALSE(t.info.reset);
+  EXPECT_EQ(t.info.episode_length, 0);
+  double sum = t.reward;
+  int ticks = 1;
+  StepResult last = t;
+  while (!last.info.episode_over()) {
+    last = env.step({0.0}, 1000);
+    sum += last.reward;
+    ticks += last.info.ticks;
+    if (!last.info.episode_over()) {
+      EXPECT_EQ(last.info.episode_return, 0.0);
+    }
+  }
+  EXPECT_TRUE(last.truncated);
+  EXPECT_EQ(last.info.episode_length, ticks);
+  EXPECT_NEAR(last.info.episode_return, sum, 1e-12 * (1 + std::abs(sum)));
+  EXPECT_EQ(last.info.episode_time, last.info.time);
+  EXPECT_NEAR(last.info.episode_time, ticks * c.dt, 1e-9);
+  // The impact inside the last tick: its episode time lies in that tick.
+  EXPECT_TRUE(last.info.stride_ended);
+  EXPECT_LE(last.info.stride_end_time, last.info.time);
+  EXPECT_GT(last.info.stride_end_time, last.info.time - c.dt);
+}
+
+// A start outside the declared bounds is reported terminated, not refused.
+TEST(EnvironmentTest, AStartThatIsAlreadyOverIsTerminated) {
+  Environment env(EnvConfig{});
+  ResetOptions o;
+  o.post_impact = State(-0.25, 0.25, 60.0, 0.5);  // |θ̇1| > max_rate = 50
+  env.reset(std::uint64_t{1}, o);
+  EXPECT_TRUE(env.last_info().terminated);
+  EXPECT_TRUE(env.last_info().out_of_bounds);
+  EXPECT_TRUE(env.last_info().reset);
+  EXPECT_FALSE(env.running());
+  EXPECT_THROW(env.step({kTableII_T_set}), std::logic_error);
+}
+
 }  // namespace
 }  // namespace wheelgait

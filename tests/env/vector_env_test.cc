@@ -245,5 +245,40 @@ TEST(VectorEnvTest, PerEnvConfigsAndState) {
   EXPECT_THROW(parse_autoreset_mode("sometimes"), std::invalid_argument);
 }
 
+// Protocol 1.1: a batch's multi-tick step equals each environment stepped alone; reset results
+// carry terminated per sub-environment.
+TEST(VectorEnvTest, MultiTickBatchAndTerminatedResets) {
+  EnvConfig c;
+  c.mode = ActionMode::kTick;
+  VectorEnvironment venv(c, 3, AutoresetMode::kNextStep, 2);
+  VectorStepResult r;
+  venv.reset(std::uint64_t{30}, &r);
+  std::vector<Environment> refs(3, Environment(c));
+  for (std::size_t i = 0; i < 3; ++i) refs[i].reset(30 + i);
+  const std::vector<double> actions = {0.0, 0.2, -0.2};
+  for (int t = 0; t < 8; ++t) {
+    venv.step(actions, &r, 30);
+    for (std::size_t i = 0; i < 3; ++i) {
+      if (r.autoreset[i]) {
+        EXPECT_EQ(r.infos[i].ticks, 0);
+        refs[i].reset();
+        continue;
+      }
+      const StepResult s = refs[i].step({actions[i]}, 30);
+      EXPECT_EQ(r.infos[i].ticks, s.info.ticks);
+      EXPECT_EQ(r.rewards[i], s.reward);
+      EXPECT_TRUE(
+          std::equal(s.observation.begin(), s.observation.end(), r.observations.begin() + 5 * i));
+      EXPECT_EQ(venv.get_state(i), refs[i].get_state());
+    }
+  }
+  EXPECT_THROW(venv.step(actions, &r, 0), std::invalid_argument);
+  std::vector<ResetOptions> opts(3);
+  opts[2].post_impact = State(-0.25, 0.25, 1.2, 99.0);  // |θ̇2| > max_rate
+  venv.reset({}, opts, {}, &r);
+  EXPECT_EQ(r.terminated, (std::vector<std::uint8_t>{0, 0, 1}));
+  EXPECT_TRUE(r.infos[2].out_of_bounds && r.infos[2].reset);
+}
+
 }  // namespace
 }  // namespace wheelgait

@@ -178,7 +178,7 @@ TEST(Codec, StepReplyLayout) {
   EXPECT_EQ(lean.info().time_size(), 0);
   EXPECT_EQ(lean.final_observation_size(), 0);
   v1::Spec spec;
-  codec::encode(env.action_spec(), &spec);
+  codec::encode(env.action_spec(), "action", &spec);
   EXPECT_EQ(spec.names(0), "T_set");
   EXPECT_EQ(spec.lower(0), env.action_spec().low[0]);
 }

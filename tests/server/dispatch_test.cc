@@ -51,7 +51,7 @@ TEST_F(DispatchTest, EchoesTheEnvelope) {
   EXPECT_EQ(r.request_id(), 9u);
   EXPECT_EQ(r.session(), 8u);
   EXPECT_EQ(r.sequence(), 7u);
-  EXPECT_EQ(r.error().code(), v1::STATUS_CODE_UNKNOWN_MESSAGE);
+  EXPECT_EQ(r.error().code(), v1::STATUS_CODE_UNIMPLEMENTED);
 }
 
 TEST_F(DispatchTest, StepBeforeResetIsFailedPrecondition) {

@@ -30,6 +30,10 @@ TEST(ServerLifecycle, ServesEveryBoundEndpoint) {
     c.reset(env.handle(), {1, 2});
     EXPECT_EQ(c.step(env.handle(), std::vector<double>{1.12842, 1.12842}).reward_size(), 2) << e;
   }
+  const std::string path = ipc.substr(6);
+  EXPECT_EQ(::access(path.c_str(), F_OK), 0);
+  server->stop();
+  EXPECT_NE(::access(path.c_str(), F_OK), 0) << path << " is left after stop()";
 }
 
 TEST(ServerLifecycle, LimitsAreEnforced) {

@@ -43,9 +43,10 @@ int main(int argc, char** argv) {
   try {
     client::Client c(options);
     const v1::HandshakeResponse& h = c.handshake();
-    std::printf("connected to %s: %s, protocol %u, %u workers, session %016llx\n",
+    std::printf("connected to %s: %s, protocol %u.%u, %u workers, session %016llx\n",
                 options.endpoint.c_str(), h.server_version().c_str(), h.protocol_version(),
-                h.limits().threads(), static_cast<unsigned long long>(h.session()));
+                h.protocol_minor(), h.limits().threads(),
+                static_cast<unsigned long long>(h.session()));
 
     // The T_set that returns θ̇⁻ = 1.5 to itself (Table II: 1.12842).
     v1::FixedPointRequest fp;

@@ -1,6 +1,7 @@
 #include "wheelgait/client/client.h"
 
 #include <cerrno>
+#include <random>
 #include <zmq.hpp>
 
 namespace wheelgait::client {
@@ -16,10 +17,36 @@ Client::Client(ClientOptions options)
   if (options_.timeout.count() <= 0 || options_.retries < 0) {
     throw std::invalid_argument("timeout must be positive and retries non-negative");
   }
+  std::random_device entropy;
+  while (nonce_ == 0) nonce_ = (static_cast<std::uint64_t>(entropy()) << 32) ^ entropy();
   open_socket();
 }
 
-Client::~Client() = default;
+Client::~Client() {
+  if (session_ == 0) return;
+  try {
+    options_.timeout = options_.end_session_timeout;
+    options_.retries = 0;
+    end_session();
+  } catch (const std::exception&) {  // the server is gone or busy: it expires the session
+  }
+}
+
+const v1::CreateResponse* Client::created(std::uint64_t handle) const {
+  const auto it = created_.find(handle);
+  return it == created_.end() ? nullptr : &it->second;
+}
+
+v1::EndSessionResponse Client::end_session() {
+  if (session_ == 0) return {};
+  request_.Clear();
+  request_.mutable_end_session();
+  const v1::Response& r = call(&request_);
+  session_ = 0;
+  created_.clear();
+  if (r.has_error()) throw StatusError(r.error().code(), r.error().message());
+  return r.end_session();
+}
 
 void Client::open_socket() {
   socket_.reset();
@@ -90,12 +117,19 @@ const v1::Response& Client::call_ok(v1::Request* request) {
 const v1::HandshakeResponse& Client::handshake() {
   request_.Clear();
   request_.mutable_handshake()->set_protocol_version(1);
+  request_.mutable_handshake()->set_protocol_minor(1);
+  request_.mutable_handshake()->set_nonce(nonce_);
   request_.mutable_handshake()->set_client_name(options_.client_name);
-  session_ = 0;
-  const v1::Response& r = call_ok(&request_);
-  handshake_ = r.handshake();
+  const std::uint64_t before = session_;
+  session_ = 0;  // a handshake names no session
+  try {
+    handshake_ = call_ok(&request_).handshake();
+  } catch (...) {
+    session_ = before;
+    throw;
+  }
+  if (handshake_.session() != before) next_sequence_ = 1;  // a new session numbers from 1
   session_ = handshake_.session();
-  next_sequence_ = 1;
   return handshake_;
 }
 
@@ -114,7 +148,9 @@ v1::CreateResponse Client::create(const v1::EnvConfig& config, std::uint32_t num
 v1::CreateResponse Client::create(const v1::CreateRequest& m) {
   request_.Clear();
   *request_.mutable_create() = m;
-  return call_ok(&request_).create();
+  const v1::CreateResponse& r = call_ok(&request_).create();
+  created_[r.handle()] = r;
+  return r;
 }
 
 v1::ResetResponse Client::reset(std::uint64_t handle, const std::vector<std::uint64_t>& seeds) {
@@ -130,11 +166,12 @@ v1::ResetResponse Client::reset(const v1::ResetRequest& m) {
   return call_ok(&request_).reset();
 }
 
-const v1::StepResponse& Client::step(std::uint64_t handle, const double* actions,
-                                     std::size_t size) {
+const v1::StepResponse& Client::step(std::uint64_t handle, const double* actions, std::size_t size,
+                                     std::uint32_t ticks) {
   request_.Clear();
   v1::StepRequest* s = request_.mutable_step();
   s->set_handle(handle);
+  if (ticks > 1) s->set_ticks(ticks);
   s->mutable_actions()->Add(actions, actions + size);
   return call_ok(&request_).step();
 }
@@ -157,6 +194,7 @@ void Client::close(std::uint64_t handle) {
   request_.Clear();
   request_.mutable_close()->set_handle(handle);
   call_ok(&request_);
+  created_.erase(handle);
 }
 
 v1::FixedPointResponse Client::fixed_point(const v1::FixedPointRequest& m) {

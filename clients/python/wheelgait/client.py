@@ -4,6 +4,7 @@ Each request carries (session, sequence); a retry repeats the sequence, and the 
 repeated sequence from its reply cache, so a retried step steps once.
 """
 import itertools
+import secrets
 
 import numpy as np
 import zmq
@@ -12,6 +13,7 @@ from ._proto import pb
 from .errors import ServerUnavailable, WheelgaitError
 
 PROTOCOL_VERSION = 1
+PROTOCOL_MINOR = 1  # protocol 1.1
 
 
 class Client:
@@ -32,8 +34,9 @@ class Client:
         self.session = 0
         self._sequence = 0
         self._connect()
-        reply = self._call("handshake", pb.HandshakeRequest(protocol_version=PROTOCOL_VERSION,
-                                                             client_name=name))
+        reply = self._call("handshake", pb.HandshakeRequest(
+            protocol_version=PROTOCOL_VERSION, protocol_minor=PROTOCOL_MINOR,
+            nonce=secrets.randbits(64) | 1, client_name=name))
         self.session = reply.session
         self.capabilities = list(reply.capabilities)
         self.limits = reply.limits
@@ -119,6 +122,13 @@ class Client:
 
     def close(self):
         if self._socket is not None:
+            if self.session:
+                try:  # protocol 1.1: release the session's handles and limits now
+                    self.retries, self.timeout_ms = 0, min(self.timeout_ms, 1000)
+                    self._call("end_session", pb.EndSessionRequest())
+                except (WheelgaitError, ServerUnavailable):
+                    pass
+                self.session = 0
             self._socket.close(linger=0)
             self._socket = None
 

@@ -133,11 +133,13 @@ struct ResetOptions {
   std::optional<State> post_impact;
 };
 
-/// What happened in one step (or a reset, where the counters are zero).
+/// What happened in one step (or a reset, where the counters are zero and `reset` is set).
 struct StepInfo {
-  /// How the last stride that ended in this step ended; kImpact when no stride ended (tick mode
-  /// mid-stride) — check stride_ended. A failure outcome means terminated.
+  /// How the last stride that ended in this step ended. Meaningful only when stride_ended: it is
+  /// kImpact when no stride ended (tick mode mid-stride, and every reset), which the wire
+  /// protocol reports as OUTCOME_NONE. A failure outcome means terminated.
   Outcome outcome = Outcome::kImpact;
+  bool reset = false;          ///< this is the info of a reset (no stride ended)
   bool stride_ended = false;   ///< a stride ended in this step (always, in stride mode)
   bool early_contact = false;  ///< a stride that ended in this step landed before T_set
   /// The observation left its declared bounds (Spec::contains false): the episode is
@@ -146,9 +148,12 @@ struct StepInfo {
   int strides = 0;         ///< completed strides (valid impacts) in the episode so far
   double stride_time = 0;  ///< period of the last stride that ended in this step [s], else 0
   /// Post-impact state [θ1, θ2, θ̇1, θ̇2] of the last stride that ended in a valid impact in this
-  /// step (in tick mode the observation is the state at the end of the tick, later); zeros when
-  /// none did.
+  /// step, exact (from the located event, Eq. 9; in tick mode the observation is the state at
+  /// the end of the tick, later); zeros when none did.
   std::array<double, 4> post_impact{};
+  /// Episode time [s] at which the last stride that ended in this step ended (its impact or
+  /// failure); 0 when none did. Its phase time is stride_time.
+  double stride_end_time = 0;
   /// Minimum Fz [N] of the stride(s) this step touched, each since its own start (the walker
   /// tracks extremes per stride): stride mode: over the stride; tick mode: the current stride's
   /// minimum so far (and of any stride that ended in the tick). +inf when nothing was sampled.
@@ -158,6 +163,20 @@ struct StepInfo {
   double time = 0;          ///< episode time [s]
   bool terminated = false;  ///< the episode ended in a failure (or left the bounds)
   bool truncated = false;   ///< the episode hit max_strides or max_seconds
+  /// Tick mode: the hip torque u = baseline + residual [N·m] and the ground reaction Fx, Fz [N]
+  /// (Eq. 4) at the end of the step (of its last tick; after a failure, at the failure; after a
+  /// reset, at the start with zero residual). Stride mode: 0.
+  double u = 0, fx = 0, fz = 0;
+  /// Ticks taken in this step (tick mode, see Environment::step_unchecked); 1 in stride mode; 0
+  /// for a reset.
+  int ticks = 0;
+  /// Episode statistics (as Gymnasium's RecordEpisodeStatistics), set only on the step that ends
+  /// the episode (episode_over()), 0 otherwise: the sum of its rewards, the actions applied
+  /// (stride mode: strides stepped; tick mode: ticks, however many a step holds), its
+  /// simulated time [s].
+  double episode_return = 0;
+  int episode_length = 0;
+  double episode_time = 0;
   /// The episode is over (terminated or truncated): step() needs a reset() first.
   bool episode_over() const { return terminated || truncated; }
 };
@@ -180,7 +199,9 @@ struct StepResult {
 ///
 /// Randomness: one generator per environment (xoshiro256** seeded through splitmix64, both
 /// specified bit for bit, so results are portable). reset(seed) reseeds it; reset(nullopt)
-/// continues its stream. It draws only at reset (randomization, then start noise).
+/// continues its stream, and on an environment never seeded first seeds it from OS entropy
+/// (std::random_device), as Gymnasium does: unseeded environments start differently, seeded ones
+/// are reproducible bit for bit. It draws only at reset (randomization, then start noise).
 class Environment {
  public:
   /// Validates `config` (throws std::invalid_argument). The environment must be reset before
@@ -208,7 +229,9 @@ class Environment {
   std::vector<double> reset(std::optional<std::uint64_t> seed = std::nullopt,
                             const ResetOptions& options = {});
   /// Allocation-free reset: writes observation_spec().size() doubles to `observation` and the
-  /// reset info (zero counters) to `info` (may be null).
+  /// reset info (zero counters) to `info` (may be null). A start outside the declared
+  /// observation bounds (e.g. options.post_impact with a rate above max_rate) is not refused: the
+  /// info reports it terminated with out_of_bounds, and running() is false.
   void reset_into(std::optional<std::uint64_t> seed, const ResetOptions& options,
                   double* observation, StepInfo* info);
   /// Throws std::invalid_argument if reset() would reject `options` (both set, a non-finite
@@ -219,14 +242,26 @@ class Environment {
   /// finite and within its bounds. Does not change anything.
   void validate_action(const double* action, std::size_t size) const;
 
+  /// Throws std::invalid_argument unless `max_ticks` is valid for this mode: ≥ 1 in tick mode,
+  /// exactly 1 in stride mode.
+  void validate_ticks(int max_ticks) const;
+
   /// One step (see ActionMode). Validates the action first.
-  StepResult step(const std::vector<double>& action);
+  StepResult step(const std::vector<double>& action, int max_ticks = 1);
   /// Allocation-free step: writes observation_spec().size() doubles to `observation`; `reward`
   /// and `info` receive the rest (info carries terminated / truncated).
   void step_into(const double* action, std::size_t size, double* observation, double* reward,
-                 StepInfo* info);
-  /// As step_into, with the action already validated (for batches).
-  void step_unchecked(const double* action, double* observation, double* reward, StepInfo* info);
+                 StepInfo* info, int max_ticks = 1);
+  /// As step_into, with the action and max_ticks already validated (for batches).
+  ///
+  /// Multi-tick steps (tick mode, max_ticks = k > 1): the action is held for k ticks, or until
+  /// a stride ends (impact or failure) or the episode ends, whichever is first; the tick in which
+  /// the stride ends is completed. The result is the last tick's observation and info with
+  /// reward = r1 + r2 + ... (summed in order), hip_work summed, fz_min the least and `ticks` the
+  /// count: bit for bit what the same ticks taken one at a time give (and the same state after;
+  /// last_info() is the last tick's).
+  void step_unchecked(const double* action, double* observation, double* reward, StepInfo* info,
+                      int max_ticks = 1);
 
   /// True after reset() until the episode is over.
   bool running() const;

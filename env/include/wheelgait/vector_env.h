@@ -89,10 +89,12 @@ class VectorEnvironment {
   /// validated (size, finite, within bounds — also those of sub-environments that the next-step
   /// mode resets instead of stepping) before any sub-environment changes: std::invalid_argument
   /// naming the env index and value. std::logic_error if a sub-environment has no episode (never
-  /// reset) or, in disabled mode, its episode is over.
-  void step(const double* actions, std::size_t size, VectorStepResult* out);
-  void step(const std::vector<double>& actions, VectorStepResult* out) {
-    step(actions.data(), actions.size(), out);
+  /// reset) or, in disabled mode, its episode is over. `max_ticks` > 1 (tick mode) holds each
+  /// action for up to that many ticks (Environment::step_unchecked; invalid counts are
+  /// std::invalid_argument); infos[i].ticks is what env i took (0 where it was reset instead).
+  void step(const double* actions, std::size_t size, VectorStepResult* out, int max_ticks = 1);
+  void step(const std::vector<double>& actions, VectorStepResult* out, int max_ticks = 1) {
+    step(actions.data(), actions.size(), out, max_ticks);
   }
 
   /// Sub-environment i, read-only (its spec, config, current observation, last info).
