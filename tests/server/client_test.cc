@@ -69,5 +69,39 @@ TEST(Client, HalfConfiguredCurveIsRejected) {
   EXPECT_THROW(client::Client c(o), std::invalid_argument);
 }
 
+TEST(Client, HandshakeNonceAndEndSession) {
+  auto server = testing::start_server();
+  client::Client c(testing::client_options(*server));
+  EXPECT_NE(c.nonce(), 0u);
+  client::Client d(testing::client_options(*server));
+  EXPECT_NE(c.nonce(), d.nonce());
+  const auto session = c.handshake().session();
+  EXPECT_EQ(c.handshake().protocol_minor(), 1u);
+  EXPECT_EQ(c.session(), session);  // the same nonce: the same session
+  const auto env = c.create(v1::EnvConfig(), 2);
+  ASSERT_NE(c.created(env.handle()), nullptr);
+  EXPECT_EQ(c.created(env.handle())->num_envs(), 2u);
+  const auto ended = c.end_session();
+  EXPECT_EQ(ended.handles_closed(), 1u);
+  EXPECT_EQ(ended.environments_released(), 2u);
+  EXPECT_EQ(c.session(), 0u);
+  EXPECT_EQ(c.created(env.handle()), nullptr);
+  EXPECT_EQ(server->stats().sessions.load(), 0);
+  EXPECT_NE(c.handshake().session(), session);                   // a new session after the end
+  EXPECT_THROW(c.get_state(env.handle()), client::StatusError);  // the handle went with it
+}
+
+TEST(Client, DestructorDoesNotHangWithoutServer) {
+  auto server = testing::start_server();
+  auto co = testing::client_options(*server);
+  co.end_session_timeout = 200ms;
+  auto c = std::make_unique<client::Client>(co);
+  c->handshake();
+  server->stop();
+  const auto t0 = std::chrono::steady_clock::now();
+  c.reset();
+  EXPECT_LT(std::chrono::steady_clock::now() - t0, 1s);
+}
+
 }  // namespace
 }  // namespace wheelgait::server

@@ -8,6 +8,8 @@
 namespace wheelgait::server {
 namespace {
 
+std::uint64_t env_hash(const EnvConfig& c) { return Environment(c).config_hash(); }
+
 TEST(Codec, UnsetFieldsKeepDefaults) {
   const EnvConfig c = codec::decode(v1::EnvConfig(), v1::ACTION_MODE_UNSPECIFIED);
   const EnvConfig d;
@@ -181,6 +183,75 @@ TEST(Codec, StepReplyLayout) {
   codec::encode(env.action_spec(), "action", &spec);
   EXPECT_EQ(spec.names(0), "T_set");
   EXPECT_EQ(spec.lower(0), env.action_spec().low[0]);
+}
+
+// Protocol 1.1: the configuration in force goes back out with every field set, and decodes to
+// the same configuration.
+TEST(Codec, ConfigEchoRoundTrips) {
+  EnvConfig c;
+  c.mode = ActionMode::kTick;
+  c.params.m_H = 1.2;
+  c.params.gait = Gait::kNormal;
+  c.params.controller = ControllerKind::kNone;
+  c.sim.rtol = 1e-8;
+  c.sim.lift_off = LiftOffPolicy::kIgnore;
+  c.sim.early_contact = EarlyContactPolicy::kFail;
+  c.dt = 0.005;
+  c.start_noise.dtheta = 0.01;
+  c.max_seconds = 20;
+  c.reward.failure = 3;
+  c.randomization.m_L = Range{0.45, 0.55};
+  v1::EnvConfig m;
+  codec::encode(c, &m);
+  EXPECT_TRUE(m.parameters().has_k_d() && m.simulation().has_h_max() && m.has_max_rate());
+  EXPECT_TRUE(m.reward().has_progress() && m.start_noise().has_dtheta_minus());
+  EXPECT_EQ(m.parameters().gait(), v1::GAIT_NORMAL);
+  EXPECT_EQ(m.parameters().controller(), v1::CONTROLLER_KIND_NONE);
+  EXPECT_TRUE(m.randomization().has_m_l());
+  EXPECT_FALSE(m.randomization().has_phi());
+  const EnvConfig d = codec::decode(m, v1::ACTION_MODE_TICK);
+  EXPECT_EQ(env_hash(d), env_hash(c));
+  v1::EnvConfig again;
+  codec::encode(d, &again);
+  EXPECT_EQ(again.SerializeAsString(), m.SerializeAsString());
+}
+
+TEST(Codec, OneSeedExpandsToSeedPlusIndex) {
+  v1::ResetRequest m;
+  m.add_seeds(std::numeric_limits<std::uint64_t>::max());
+  const auto a = codec::decode(m, 3);
+  ASSERT_EQ(a.seeds.size(), 3u);
+  EXPECT_EQ(*a.seeds[0], std::numeric_limits<std::uint64_t>::max());
+  EXPECT_EQ(*a.seeds[1], 0u);  // mod 2^64
+  EXPECT_EQ(*a.seeds[2], 1u);
+  m.add_seeds(5);
+  EXPECT_THROW(codec::decode(m, 3), StatusError);  // two for three
+  EXPECT_TRUE(codec::decode(v1::ResetRequest(), 3).seeds.empty());
+}
+
+TEST(Codec, InfoOfAResetHasNoOutcomeAndCarriesTheEpisode) {
+  EnvConfig c;
+  c.randomization.phi = Range{0.04, 0.06};
+  VectorEnvironment env(c, 2, AutoresetMode::kNextStep, 1);
+  VectorStepResult out;
+  env.reset(std::uint64_t{9}, &out);
+  v1::ResetResponse r;
+  codec::encode_reset(out, true, &r, &env);
+  EXPECT_EQ(r.info().outcome(0), v1::OUTCOME_NONE);
+  EXPECT_EQ(r.info().flags(1), 8u);
+  ASSERT_EQ(r.info().episode_parameters_size(), 10);
+  EXPECT_EQ(r.info().episode_parameters(5), env.env(1).episode_parameters().phi);
+  EXPECT_EQ(r.info().episode_parameters(6), env.env(1).episode_parameters().m_H);
+  ASSERT_EQ(r.terminated_size(), 2);
+  EXPECT_EQ(r.info().post_impact_size(), 8);
+  // A step in which nothing was reset carries no parameters; an impact is IMPACT.
+  env.step({1.12842, 1.12842}, &out);
+  v1::StepResponse s;
+  codec::encode_step(out, false, true, &s, &env);
+  EXPECT_EQ(s.info().episode_parameters_size(), 0);
+  EXPECT_EQ(s.info().outcome(0), v1::OUTCOME_IMPACT);
+  EXPECT_EQ(s.ticks(0), 1u);
+  for (int j = 0; j < 4; ++j) EXPECT_EQ(s.info().post_impact(j), s.observation(j));
 }
 
 }  // namespace

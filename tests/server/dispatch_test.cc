@@ -125,5 +125,39 @@ TEST_F(DispatchTest, SweepLimitAndBadAnalysisInput) {
   EXPECT_EQ(serve(f).error().code(), v1::STATUS_CODE_INVALID_ARGUMENT);
 }
 
+TEST_F(DispatchTest, BatchOverTheLimitIsResourceExhausted) {
+  v1::Request q;
+  q.mutable_create()->set_num_envs(options_.limits.max_batch_size + 1);
+  const auto r = serve(q, 5);
+  EXPECT_EQ(r.error().code(), v1::STATUS_CODE_RESOURCE_EXHAUSTED);
+  EXPECT_NE(r.error().message().find("max_batch_size"), std::string::npos) << r.error().message();
+  q.mutable_create()->set_num_envs(0);
+  EXPECT_EQ(serve(q, 6).error().code(), v1::STATUS_CODE_INVALID_ARGUMENT);
+  EXPECT_EQ(d_.size(), 0u);
+}
+
+TEST_F(DispatchTest, MultiTickStepsAndTheirLimits) {
+  v1::Request c;
+  c.mutable_create()->set_num_envs(2);
+  c.mutable_create()->set_action_mode(v1::ACTION_MODE_TICK);
+  const auto created = serve(c, 11);
+  ASSERT_TRUE(created.has_create());
+  EXPECT_EQ(created.create().config().dt(), EnvConfig().dt);
+  v1::Request q;
+  q.mutable_reset()->set_handle(11);
+  q.mutable_reset()->add_seeds(1);
+  ASSERT_TRUE(serve(q).has_reset());
+  v1::Request s;
+  s.mutable_step()->set_handle(11);
+  s.mutable_step()->add_actions(0.0);
+  s.mutable_step()->add_actions(0.0);
+  s.mutable_step()->set_ticks(7);
+  const auto r = serve(s);
+  ASSERT_TRUE(r.has_step()) << r.ShortDebugString();
+  EXPECT_EQ(r.step().ticks(0), 7u);
+  EXPECT_EQ(r.step().ticks(1), 7u);
+  EXPECT_NEAR(r.step().info().time(0), 7 * EnvConfig().dt, 1e-12);
+}
+
 }  // namespace
 }  // namespace wheelgait::server
