@@ -247,7 +247,7 @@ void Server::on_request(const Route& route, const std::string& user, zmq::messag
   const auto now = Clock::now();
   const std::string bytes(static_cast<const char*>(body.data()), body.size());
   if (q.has_handshake()) {
-    on_handshake(route, user, bytes, q);
+    on_handshake(route, user, q);
     return;
   }
   Session* s = sessions_->find(q.session());
@@ -370,9 +370,7 @@ void Server::on_request(const Route& route, const std::string& user, zmq::messag
   workers_[static_cast<std::size_t>(s->worker)]->submit(job.release());
 }
 
-void Server::on_handshake(const Route& route, const std::string& user, const std::string& bytes,
-                          const v1::Request& q) {
-  (void)bytes;
+void Server::on_handshake(const Route& route, const std::string& user, const v1::Request& q) {
   const auto id = q.request_id();
   const auto seq = q.sequence();
   const v1::HandshakeRequest& h = q.handshake();

@@ -15,6 +15,10 @@
 
 #include "options.h"
 
+namespace wheelgait::v1 {
+class Request;
+}  // namespace wheelgait::v1
+
 namespace wheelgait::server {
 
 class Worker;
@@ -22,11 +26,6 @@ class ZapHandler;
 class SessionTable;
 struct Job;
 struct Route;
-}  // namespace wheelgait::server
-namespace wheelgait::v1 {
-class Request;
-}  // namespace wheelgait::v1
-namespace wheelgait::server {
 
 /// Counters for logs and tests (updated by the router thread, read from anywhere).
 struct ServerStats {
@@ -99,13 +98,12 @@ class Server {
   };
   std::map<std::pair<std::string, std::uint64_t>, std::uint64_t> nonces_;  ///< (key, nonce) -> id
   std::unordered_map<std::uint64_t, Ended> ended_;
-  void on_handshake(const Route& route, const std::string& user, const std::string& bytes,
-                    const wheelgait::v1::Request& q);
+  void on_handshake(const Route& route, const std::string& user, const v1::Request& q);
   void end_session(const Route& route, std::uint64_t id, const std::string& bytes,
-                   const wheelgait::v1::Request& q);
+                   const v1::Request& q);
   /// A refusal after the session accepted the sequence: cached like any reply.
   void refuse_accepted(const Route& route, std::uint64_t session, const std::string& bytes,
-                       const wheelgait::v1::Request& q, int code, const std::string& message);
+                       const v1::Request& q, int code, const std::string& message);
   void forget_session(std::uint64_t id, std::uint64_t nonce, const std::string& owner_key);
 };
 
