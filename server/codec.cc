@@ -371,7 +371,10 @@ void encode_step(const VectorStepResult& r, bool same_step, bool full_info, v1::
     out->add_autoreset(r.autoreset[i] != 0);
   }
   out->mutable_ticks()->Reserve(static_cast<int>(n));
-  for (const StepInfo& i : r.infos) out->add_ticks(static_cast<std::uint32_t>(i.ticks));
+  for (std::size_t i = 0; i < n; ++i) {  // same-step: the stepped episode's, in final_infos
+    const StepInfo& info = same_step && r.autoreset[i] ? r.final_infos[i] : r.infos[i];
+    out->add_ticks(static_cast<std::uint32_t>(info.ticks));
+  }
   const bool any_reset =
       std::any_of(r.autoreset.begin(), r.autoreset.end(), [](std::uint8_t b) { return b != 0; });
   encode(r.infos, full_info, out->mutable_info(), any_reset ? env : nullptr);

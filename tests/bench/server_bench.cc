@@ -183,7 +183,7 @@ BENCHMARK(BM_ServerVsInProcess)
 /// Protocol 1.1, tick mode: env ticks per second through the server against in-process stepping
 /// of the same VectorEnvironment, interleaved request by request, with single-tick steps
 /// (ticks = 1) or multi-tick steps held until the stride ends (ticks = 100000: a step ends at the
-/// first stride end). Also the round trips a stride takes. Args: batch, ticks.
+/// first stride end). Args: batch, ticks.
 void BM_TickServerVsInProcess(benchmark::State& state) {
   const auto n = static_cast<std::uint32_t>(state.range(0));
   const auto ticks = static_cast<std::uint32_t>(state.range(1));
@@ -224,10 +224,33 @@ void BM_TickServerVsInProcess(benchmark::State& state) {
   state.counters["inproc_ticks_per_s"] = local_ticks / local_s;
   state.counters["server_ticks_per_s"] = server_ticks / server_s;
   state.counters["server_over_inproc"] = (server_ticks / server_s) / (local_ticks / local_s);
-  // Round trips of one sub-environment per stride end (a batch request counts once per env).
-  state.counters["round_trips_per_stride"] =
-      strides > 0 ? static_cast<double>(requests) * n / strides : 0.0;
+  state.counters["strides_ended"] = strides;
+  state.counters["requests"] = static_cast<double>(requests);
 }
+/// The round trips one tick-mode environment (batch 1, zero residual, next-step autoreset) takes
+/// per stride end, over 40 stride ends (autoreset requests included). Args: ticks per request.
+void BM_TickRoundTripsPerStride(benchmark::State& state) {
+  const auto ticks = static_cast<std::uint32_t>(state.range(0));
+  client::ClientOptions o;
+  o.endpoint = shared_server().endpoint();
+  client::Client c(o);
+  c.handshake();
+  const auto env = c.create(v1::EnvConfig(), 1, v1::ACTION_MODE_TICK);
+  c.reset(env.handle(), {1});
+  constexpr int kStrides = 40;
+  long requests = 0;
+  for (auto _ : state) {
+    for (int strides = 0; strides < kStrides; ++requests) {
+      const auto& r = c.step(env.handle(), std::vector<double>{0.0}, ticks);
+      strides += (r.info().flags(0) & 1u) != 0;
+    }
+  }
+  c.close(env.handle());
+  state.counters["round_trips_per_stride"] =
+      static_cast<double>(requests) / (kStrides * static_cast<double>(state.iterations()));
+}
+BENCHMARK(BM_TickRoundTripsPerStride)->ArgName("ticks")->Arg(1)->Arg(100000)->Iterations(1);
+
 BENCHMARK(BM_TickServerVsInProcess)
     ->ArgNames({"batch", "ticks"})
     ->ArgsProduct({{1, 16, 256, 1024}, {1, 100000}})

@@ -254,5 +254,24 @@ TEST(Codec, InfoOfAResetHasNoOutcomeAndCarriesTheEpisode) {
   for (int j = 0; j < 4; ++j) EXPECT_EQ(s.info().post_impact(j), s.observation(j));
 }
 
+// Same-step autoreset: the row is the new episode's; the step's ticks and the ended episode's
+// statistics come from the terminal info.
+TEST(Codec, SameStepRowsKeepTheSteppedTicks) {
+  VectorEnvironment env(EnvConfig(), 2, AutoresetMode::kSameStep, 1);
+  VectorStepResult out;
+  env.reset(std::uint64_t{2}, &out);
+  env.step({1.12842, 0.9}, &out);  // env 1: the stance tip lifts off, the episode ends
+  ASSERT_EQ(out.autoreset, (std::vector<std::uint8_t>{0, 1}));
+  v1::StepResponse r;
+  codec::encode_step(out, true, true, &r, &env);
+  EXPECT_EQ(r.ticks(0), 1u);
+  EXPECT_EQ(r.ticks(1), 1u);
+  EXPECT_EQ(r.info().flags(1) & 8u, 8u);  // the reset info
+  EXPECT_EQ(r.final_info().episode_length(1), 1u);
+  EXPECT_EQ(r.final_info().episode_return(1), r.reward(1));
+  EXPECT_EQ(r.final_info().outcome(1), v1::OUTCOME_LIFT_OFF);
+  EXPECT_EQ(r.info().episode_parameters_size(), 10);  // a sub-environment was reset
+}
+
 }  // namespace
 }  // namespace wheelgait::server
