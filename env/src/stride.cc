@@ -424,7 +424,32 @@ void Walker::finish(Stepper& stepper, Rhs& rhs, const Lift& lift, const Event& e
     t = phase_time();
   } else if (t >= stepper.last_t0()) {
     x = lift(t, stepper.dense(rhs)(t));
-    if constexpr (std::is_same_v<Stepper, DormandPrince5<5>>) {
+    if constexpr (!std::is_same_v<Stepper, DormandPrince5<5>>) {
+      // DOP853: re-step from the step's start (8th order, not the dense output's 7th), with one
+      // Newton step on a state guard along the flow.
+      const double t0 = stepper.last_t0(), h = stepper.last_t1() - t0;
+      auto step_to = [&](double tq) { return lift(tq, stepper.step_from_last(rhs, tq - t0)); };
+      if (t > t0) x = step_to(t);
+      if (event.state_guard && t > t0) {
+        const double r = model_.r();
+        const State s = x.template head<4>();
+        const Vec4 ds = ClosedLoop(model_, d_.trajectory, d_.residual)(t, s);
+        double gv, dg;
+        if (event.kind == Event::kContact) {
+          gv = stride_detail::swing_height(r, s);
+          dg = stride_detail::swing_height_rate(r, s, ds);
+        } else {
+          const Geometry geo = geometry(r, s);
+          gv = geo.cos_1;
+          dg = -geo.sin_1 * ds[0];
+        }
+        const double dt = dg != 0 ? -gv / dg : 0;
+        if (dt != 0 && std::abs(dt) < 1e-3 * h) {
+          t = std::clamp(t + dt, t0, t0 + h);
+          x = step_to(t);
+        }
+      }
+    } else {
       // DOPRI5's dense output is 4th order: re-step from the segment start (5th order), with
       // Newton on a state guard along the flow.
       const DenseSegment<5>& seg = stepper.segment();

@@ -136,7 +136,7 @@ class Dop853 {
         last = true;
       }
       if (!(h > 1e-14 * std::max(1.0, std::abs(t_)))) return false;
-      const double e = attempt(rhs, h, &b);
+      const double e = attempt(rhs, t_, y_, f_, h, &b);
       if (!std::isfinite(e)) {
         h_ = 0.1 * h;  // a bad trial step: try smaller
         continue;
@@ -173,6 +173,16 @@ class Dop853 {
   template <class Rhs>
   const Segment& dense_prev(Rhs& rhs) {
     return form(rhs, &buf_[1 - last_]);
+  }
+  /// One step of exactly size h from the start of the last accepted step, no error control:
+  /// the 8th-order solution at last_t0() + h, more accurate than the dense output at a located
+  /// event (12 evaluations with `rhs`, the right-hand side of that step).
+  template <class Rhs>
+  Vector step_from_last(Rhs& rhs, double h) {
+    const Buffer& b = buf_[last_];
+    Buffer scratch;
+    attempt(rhs, b.t0, b.y0, b.k[0], h, &scratch);
+    return scratch.y1;
   }
   bool has_last() const { return have_last_ != 0; }
   bool has_prev() const { return have_prev_ != 0; }
@@ -215,16 +225,14 @@ class Dop853 {
     return rhs(t, y);
   }
 
-  // One trial step of size h from (t_, y_) into `b`; returns the scaled error norm.
+  // One trial step of size h from (t, y), f = f(t, y), into `b`; returns the scaled error norm.
   template <class Rhs>
-  double attempt(Rhs& rhs, double h, Buffer* bp) {
+  double attempt(Rhs& rhs, double t, const Vector& y, const Vector& f, double h, Buffer* bp) {
     using namespace dop853;
     Buffer& b = *bp;
     auto& k = b.k;
-    const Vector& y = y_;
-    const double t = t_;
     b.y0 = y;
-    k[0] = f_;
+    k[0] = f;
     k[1] = eval(rhs, t + c2 * h, y + h * a21 * k[0]);
     k[2] = eval(rhs, t + c3 * h, y + h * (a31 * k[0] + a32 * k[1]));
     k[3] = eval(rhs, t + c4 * h, y + h * (a41 * k[0] + a43 * k[2]));
