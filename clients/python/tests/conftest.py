@@ -1,47 +1,103 @@
-"""Starts a wheelgait-server on a free loopback port for the tests."""
+"""Real wheelgait-server processes on free loopback ports for the tests.
+
+The server binary is $WHEELGAIT_BUILD_DIR/bin/wheelgait-server (default: the checkout's build/).
+`endpoint` is one server shared by the whole run (default limits); `servers` starts more, each
+of which can be killed, frozen and restarted on the same port.
+"""
 import os
 import pathlib
+import signal
 import socket
 import subprocess
-import sys
 import time
 
 import pytest
 
+import wheelgait
+
 REPO = pathlib.Path(__file__).resolve().parents[3]
-sys.path.insert(0, str(REPO / "clients" / "python"))
 BUILD = pathlib.Path(os.environ.get("WHEELGAIT_BUILD_DIR", REPO / "build"))
+SERVER = BUILD / "bin" / "wheelgait-server"
 
 
-def _free_port():
+def free_endpoint():
+    """tcp://127.0.0.1:PORT with a port the kernel just reported free."""
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+        return "tcp://127.0.0.1:%d" % s.getsockname()[1]
+
+
+class Server:
+    """One wheelgait-server process; restart() brings it back on the same endpoint."""
+
+    def __init__(self, args=()):
+        if not SERVER.exists():
+            pytest.fail("%s is not built" % SERVER)
+        self.endpoint = free_endpoint()
+        self.args = list(args)
+        self.process = None
+        self.start()
+
+    def start(self):
+        self.process = subprocess.Popen(
+            [str(SERVER), "--bind", self.endpoint, "--log-level", "warn"] + self.args,
+            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+        deadline = time.monotonic() + 10
+        while True:
+            try:
+                wheelgait.Client(self.endpoint, timeout=0.3).close()
+                return
+            except wheelgait.ServerUnavailable:
+                if time.monotonic() > deadline or self.process.poll() is not None:
+                    self.process.kill()
+                    pytest.fail("server did not start: %s" % self.process.stderr.read().decode())
+
+    def kill(self):
+        """SIGKILL: the process dies without closing anything."""
+        self.process.kill()
+        self.process.wait()
+
+    def freeze(self):
+        os.kill(self.process.pid, signal.SIGSTOP)
+
+    def thaw(self):
+        os.kill(self.process.pid, signal.SIGCONT)
+
+    def restart(self):
+        self.kill()
+        self.start()
+
+    def stop(self):
+        if self.process is None or self.process.poll() is not None:
+            return
+        self.thaw()
+        self.process.terminate()
+        try:
+            self.process.wait(timeout=5)
+        except subprocess.TimeoutExpired:
+            self.process.kill()
+            self.process.wait()
+            pytest.fail("server did not stop within 5 s of SIGTERM")
 
 
 @pytest.fixture(scope="session")
 def endpoint():
-    binary = BUILD / "bin" / "wheelgait-server"
-    if not binary.exists():
-        pytest.fail("%s is not built" % binary)
-    endpoint = "tcp://127.0.0.1:%d" % _free_port()
-    server = subprocess.Popen([str(binary), "--bind", endpoint], stdout=subprocess.DEVNULL,
-                              stderr=subprocess.PIPE)
-    import wheelgait
+    """A server with default limits, shared by every test of the run."""
+    server = Server()
+    yield server.endpoint
+    server.stop()
 
-    deadline = time.time() + 10
-    while True:
-        try:
-            wheelgait.Client(endpoint, timeout_ms=500, retries=0).close()
-            break
-        except wheelgait.ServerUnavailable:
-            if time.time() > deadline or server.poll() is not None:
-                server.kill()
-                pytest.fail("server did not start: %s" % server.stderr.read().decode())
-    yield endpoint
-    server.terminate()
-    try:
-        server.wait(timeout=5)
-    except subprocess.TimeoutExpired:
-        server.kill()
-        pytest.fail("server did not stop within 5 s of SIGTERM")
+
+@pytest.fixture
+def servers():
+    """start(*args) -> a new Server, stopped at the end of the test."""
+    started = []
+
+    def start(*args):
+        server = Server(args)
+        started.append(server)
+        return server
+
+    yield start
+    for server in started:
+        server.stop()

@@ -1,93 +1,109 @@
-"""The Python client against a real server: handshake, gym-style episodes, errors, state."""
-import numpy as np
+"""The connection: handshake, status errors, and telling a slow server from a dead one."""
+import time
+
 import pytest
 
 import wheelgait
-from wheelgait.spaces import Box
+from wheelgait._proto import pb
+from conftest import free_endpoint
 
 
 def test_handshake_reports_the_server(endpoint):
     with wheelgait.Client(endpoint) as client:
         assert client.session != 0
-        assert client.limits.max_batch_size >= 1
-        assert client.capabilities
-
-
-def test_stride_mode_episode_reproduces_table_ii(endpoint):
-    env = wheelgait.WheelGaitEnv(endpoint, action_mode="stride")
-    assert env.observation_space.shape == (4,)
-    assert env.action_space.shape == (1,)
-    obs, info = env.reset(seed=3, options={"dtheta_minus": 1.5})
-    # The post-impact state of the paper's Eq. (20) start (SPEC vector 1).
-    assert obs == pytest.approx([-0.25, 0.25, 1.175851750, 0.563813983], abs=1e-8)
-    obs, reward, terminated, truncated, info = env.step([1.1284205476])
-    assert not terminated and not truncated
-    assert info["outcome"] == "impact"
-    assert obs[2] == pytest.approx(1.175851750, abs=1e-6)  # the fixed point returns (env tol 1e-6)
-    assert np.isfinite(reward)
-    assert env.observation_space.contains(obs)
-    env.close()
-
-
-def test_bad_actions_are_refused_and_change_nothing(endpoint):
-    env = wheelgait.WheelGaitEnv(endpoint, action_mode="stride")
-    env.reset(seed=1)
-    before = env.get_state()
-    for bad in ([np.nan], [np.inf], [99.0], [-1.0]):
-        with pytest.raises(wheelgait.WheelgaitError) as error:
-            env.step(bad)
-        assert error.value.code == "STATUS_CODE_INVALID_ARGUMENT"
-    with pytest.raises(wheelgait.WheelgaitError):
-        env._batch.client.step(env._batch.handle, [1.0, 1.1])  # wrong size
-    assert env.get_state() == before
-    obs, *_ = env.step([1.12842])
-    assert np.all(np.isfinite(obs))
-    env.close()
-
-
-def test_state_restore_continues_bit_for_bit(endpoint):
-    env = wheelgait.WheelGaitEnv(endpoint, action_mode="tick")
-    assert env.observation_space.shape == (5,)
-    env.reset(seed=5)
-    for _ in range(37):
-        env.step([0.0])
-    blob = env.get_state()
-    first = [env.step([0.3])[0] for _ in range(20)]
-    env.set_state(blob)
-    second = [env.step([0.3])[0] for _ in range(20)]
-    assert np.array_equal(np.array(first), np.array(second))
-    env.close()
-
-
-def test_vector_env_autoresets_on_the_next_step(endpoint):
-    venv = wheelgait.WheelGaitVectorEnv(4, endpoint, action_mode="stride")
-    obs, infos = venv.reset(seed=10)
-    assert obs.shape == (4, 4)
-    # A too-fast stroke lifts the stance tip off: every episode terminates at once.
-    obs, reward, terminated, truncated, infos = venv.step(np.full((4, 1), 0.9))
-    assert terminated.all()
-    assert list(infos["outcome"]) == ["lift_off"] * 4
-    # Next-step autoreset: this step's action is ignored and each env starts again.
-    obs, reward, terminated, truncated, infos = venv.step(np.full((4, 1), 1.12842))
-    assert not terminated.any()
-    assert np.all(reward == 0)
-    assert obs[:, 0] == pytest.approx(np.full(4, -0.25), abs=0.05)
-    venv.close()
+        assert client.limits.max_sessions == 32  # the server's default limits
+        assert client.limits.max_batch_size == 4096
+        assert "env" in client.capabilities and "state" in client.capabilities
 
 
 def test_unknown_handle_is_not_found(endpoint):
     with wheelgait.Client(endpoint) as client:
-        with pytest.raises(wheelgait.WheelgaitError) as error:
-            client.step(123456789, [1.0])
+        with pytest.raises(wheelgait.NotFound) as error:
+            client.close_handle(123456789)
         assert error.value.code == "STATUS_CODE_NOT_FOUND"
+        assert "123456789" in error.value.message
+        assert error.value.endpoint == endpoint
 
 
-def test_fallback_box():
-    box = Box([0.0, -1.0], [1.0, 1.0])
-    assert box.shape == (2,)
-    box.seed(0)
-    for _ in range(10):
-        assert box.contains(box.sample())
-    assert not box.contains([2.0, 0.0])
-    with pytest.raises(ValueError):
-        Box([0.0], [1.0, 2.0])
+def test_nothing_listening_is_server_unavailable_within_the_timeout():
+    started = time.monotonic()
+    with pytest.raises(wheelgait.ServerUnavailable, match="no connection for 0.5 s") as error:
+        wheelgait.Client(free_endpoint(), timeout=0.5)
+    elapsed = time.monotonic() - started
+    assert 0.5 <= elapsed < 0.5 + 0.3
+    assert isinstance(error.value, ConnectionError)
+
+
+def test_killed_server_is_server_unavailable_within_the_timeout(servers):
+    server = servers()
+    client = wheelgait.Client(server.endpoint, timeout=1.0)
+    server.kill()
+    started = time.monotonic()
+    with pytest.raises(wheelgait.ServerUnavailable):
+        client.call("sweep", _sweep(10, 10))
+    assert time.monotonic() - started < 1.0 + 0.3
+    client.close()
+
+
+def test_frozen_server_is_server_unavailable_within_the_timeout(servers):
+    """A stopped process keeps its TCP connections open but answers no heartbeat."""
+    server = servers()
+    client = wheelgait.Client(server.endpoint, timeout=1.0)
+    server.freeze()
+    started = time.monotonic()
+    with pytest.raises(wheelgait.ServerUnavailable, match="connection lost"):
+        client.call("sweep", _sweep(10, 10))
+    elapsed = time.monotonic() - started
+    assert elapsed < 1.0 + 0.5
+    client.close()
+
+
+def test_slow_server_is_waited_for(servers):
+    """A request that takes several times `timeout` succeeds: heartbeats keep the connection."""
+    server = servers("--threads", "1")
+    with wheelgait.Client(server.endpoint, timeout=0.5) as client:
+        started = time.monotonic()
+        reply = client.call("sweep", _sweep(60, 40, tol=1e-10))
+        elapsed = time.monotonic() - started
+        assert elapsed > 1.0, "the sweep was too quick to show anything (%.2f s)" % elapsed
+        assert len(reply.difference) == 60 * 40
+
+
+def test_request_timeout_on_a_live_server(servers):
+    server = servers("--threads", "1")
+    with wheelgait.Client(server.endpoint, timeout=2.0, request_timeout=0.3) as client:
+        started = time.monotonic()
+        with pytest.raises(wheelgait.ServerTimeout, match="alive but sent no sweep reply"):
+            client.call("sweep", _sweep(60, 40, tol=1e-10))
+        assert time.monotonic() - started < 0.3 + 0.3
+        # The session is still busy with the sweep: the next request waits for it, then the
+        # sweep's late reply is recognised as stale and dropped, and the session goes on.
+        client.request_timeout = 60.0
+        with pytest.raises(wheelgait.NotFound, match="unknown handle 42"):
+            client.close_handle(42)
+        assert time.monotonic() - started > 1.0
+
+
+def test_bad_arguments_are_refused_locally():
+    with pytest.raises(ValueError, match="endpoint"):
+        wheelgait.Client("127.0.0.1:5555")
+    with pytest.raises(ValueError, match="timeout must be a positive"):
+        wheelgait.Client("tcp://127.0.0.1:1", timeout=0)
+    with pytest.raises(ValueError, match="curve"):
+        wheelgait.Client("tcp://127.0.0.1:1", curve=("a", "b"))
+
+
+def test_closed_client_raises_env_closed(endpoint):
+    client = wheelgait.Client(endpoint)
+    client.close()
+    client.close()
+    with pytest.raises(wheelgait.EnvClosed):
+        client.close_handle(1)
+
+
+def _sweep(n1, n2, tol=None):
+    request = pb.SweepRequest(dtheta1_first=pb.SweepAxis(min=0.8, max=1.6, n=n1),
+                              T_set=pb.SweepAxis(min=0.9, max=1.3, n=n2))
+    if tol is not None:
+        request.simulation.rtol = request.simulation.atol = tol
+    return request

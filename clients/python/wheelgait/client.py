@@ -1,126 +1,321 @@
-"""A synchronous client for wheelgait-server, with timeouts and Lazy-Pirate retries.
+"""One session with a wheelgait-server, over a ZeroMQ DEALER socket.
 
-Each request carries (session, sequence); a retry repeats the sequence, and the server answers a
-repeated sequence from its reply cache, so a retried step steps once.
+Liveness: the socket sends ZMTP heartbeats (PING) every `heartbeat_interval`; libzmq answers them
+in the server's I/O thread even while its workers are busy, so a slow server stays connected and
+is waited for (up to `request_timeout`), while a dead one (killed: the connection drops at once;
+frozen or unreachable: heartbeats go unanswered) is reported as ServerUnavailable within
+`timeout` seconds. A socket monitor tells the client when the connection drops and comes back.
+
+Retries: each request carries (session, sequence); after the connection comes back the pending
+request is sent again with the same sequence, and the server answers a repeated sequence from
+its reply cache, so a retried step steps once.
 """
 import itertools
+import time
 
 import numpy as np
 import zmq
+from zmq.utils.monitor import recv_monitor_message
 
+from . import _wire
 from ._proto import pb
-from .errors import ServerUnavailable, WheelgaitError
+from .errors import (EnvClosed, ProtocolError, ServerTimeout, ServerUnavailable, SessionLost,
+                     server_error)
 
 PROTOCOL_VERSION = 1
 
+_RESPONSE_FIELDS = {f.number: f.name for f in pb.Response.DESCRIPTOR.fields}
+_RESPONSE_CLASSES = {f.name: f.message_type._concrete_class
+                     for f in pb.Response.DESCRIPTOR.fields if f.message_type is not None}
+_RESPONSE_DESCRIPTORS = {f.name: f.message_type
+                         for f in pb.Response.DESCRIPTOR.fields if f.message_type is not None}
+_REQUEST_DESCRIPTOR = pb.Request.DESCRIPTOR
+_F_REQUEST_ID = pb.Response.DESCRIPTOR.fields_by_name["request_id"].number
+_F_SESSION = pb.Response.DESCRIPTOR.fields_by_name["session"].number
+_STATUS_NAMES = {v.number: v.name for v in pb.StatusCode.DESCRIPTOR.values}
+_MONITORED = (zmq.EVENT_HANDSHAKE_SUCCEEDED | zmq.EVENT_DISCONNECTED | zmq.EVENT_CLOSED |
+              zmq.EVENT_CONNECT_RETRIED | zmq.EVENT_MONITOR_STOPPED |
+              getattr(zmq, "EVENT_HANDSHAKE_FAILED_NO_DETAIL", 0) |
+              getattr(zmq, "EVENT_HANDSHAKE_FAILED_PROTOCOL", 0) |
+              getattr(zmq, "EVENT_HANDSHAKE_FAILED_AUTH", 0))
+_FAILED = (getattr(zmq, "EVENT_HANDSHAKE_FAILED_NO_DETAIL", 0) |
+           getattr(zmq, "EVENT_HANDSHAKE_FAILED_PROTOCOL", 0) |
+           getattr(zmq, "EVENT_HANDSHAKE_FAILED_AUTH", 0))
+
 
 class Client:
-    """One session with a server.
+    """A session with one server.
 
-    endpoint: e.g. "tcp://127.0.0.1:5555". timeout_ms: per attempt. retries: attempts after the
-    first. curve: optional (server_public_key, client_public_key, client_secret_key), Z85 text.
+    endpoint: e.g. "tcp://127.0.0.1:5555" or "ipc:///tmp/wheelgait.sock".
+    timeout: seconds without a connection (refused, dropped, heartbeats unanswered) after which
+        a call raises ServerUnavailable; also the wait for the first connection. Default 5.
+    request_timeout: the longest wait for one reply from a live server [s]; None: no limit.
+        Default 300 (a 100 x 100 sweep takes about 5 s on one thread).
+    heartbeat_interval: seconds between ZMTP heartbeats; default timeout / 5 (at most 1 s).
+    curve: optional (server_public_key, client_public_key, client_secret_key), Z85 text.
+    name: the client name in the server's log.
+
+    A Client is not thread-safe; use one per thread.
     """
 
-    def __init__(self, endpoint, timeout_ms=5000, retries=3, curve=None, name="wheelgait-python"):
+    def __init__(self, endpoint, *, timeout=5.0, request_timeout=300.0, heartbeat_interval=None,
+                 curve=None, name="wheelgait-python"):
+        if not isinstance(endpoint, str) or "://" not in endpoint:
+            raise ValueError("endpoint must be a ZeroMQ endpoint such as 'tcp://127.0.0.1:5555', "
+                             "got %r" % (endpoint,))
         self.endpoint = endpoint
-        self.timeout_ms = int(timeout_ms)
-        self.retries = int(retries)
+        self.timeout = _positive("timeout", timeout)
+        self.request_timeout = (None if request_timeout is None else
+                                _positive("request_timeout", request_timeout))
+        if heartbeat_interval is None:
+            heartbeat_interval = min(1.0, self.timeout / 5)
+        self.heartbeat_interval = _positive("heartbeat_interval", heartbeat_interval)
+        if curve is not None and len(curve) != 3:
+            raise ValueError("curve must be (server_public_key, client_public_key, "
+                             "client_secret_key)")
         self.curve = curve
+        self.name = name
         self._context = zmq.Context.instance()
         self._socket = None
+        self._monitor = None
         self._ids = itertools.count(1)
+        self._sequence = 0
+        self._pending = None
+        self.session = 0
+        self.closed = False
+        self._open_socket()
+        self.handshake()
+
+    # ---- connection ---------------------------------------------------------------------
+
+    def _open_socket(self):
+        s = self._context.socket(zmq.DEALER)
+        s.setsockopt(zmq.LINGER, 0)
+        s.setsockopt(zmq.RECONNECT_IVL, 100)
+        s.setsockopt(zmq.RECONNECT_IVL_MAX, 500)
+        ivl = max(1, int(self.heartbeat_interval * 1000))
+        s.setsockopt(zmq.HEARTBEAT_IVL, ivl)
+        s.setsockopt(zmq.HEARTBEAT_TIMEOUT, max(ivl, int(self.timeout * 500)))
+        s.setsockopt(zmq.HEARTBEAT_TTL, max(ivl, int(self.timeout * 500)) // 100 * 100 or 100)
+        s.setsockopt(zmq.HANDSHAKE_IVL, max(100, int(self.timeout * 1000)))
+        if self.curve:
+            server_key, public, secret = (k.encode() if isinstance(k, str) else k
+                                          for k in self.curve)
+            s.curve_serverkey = server_key
+            s.curve_publickey = public
+            s.curve_secretkey = secret
+        self._monitor = s.get_monitor_socket(_MONITORED)
+        s.connect(self.endpoint)
+        self._socket = s
+        self._poller = zmq.Poller()
+        self._poller.register(s, zmq.POLLIN)
+        self._poller.register(self._monitor, zmq.POLLIN)
+        self._up = False
+        self._ever_up = False
+        self._down_since = time.monotonic()
+        self._epoch = 0  # connections lost since the socket was opened
+        self._last_event = "connecting"
+
+    def _close_socket(self):
+        if self._socket is not None:
+            try:
+                self._socket.disable_monitor()
+            except zmq.ZMQError:
+                pass
+            self._monitor.close(linger=0)
+            self._socket.close(linger=0)
+            self._socket = self._monitor = None
+
+    def _drain_monitor(self):
+        while True:
+            try:
+                event = recv_monitor_message(self._monitor, zmq.NOBLOCK)
+            except zmq.Again:
+                return
+            kind = event["event"]
+            if kind == zmq.EVENT_HANDSHAKE_SUCCEEDED:
+                self._up = True
+                self._ever_up = True
+                self._last_event = "connected"
+            elif kind in (zmq.EVENT_DISCONNECTED, zmq.EVENT_CLOSED) or kind & _FAILED:
+                if self._up:
+                    self._epoch += 1
+                    self._down_since = time.monotonic()
+                self._up = False
+                self._last_event = ("connection lost" if kind == zmq.EVENT_DISCONNECTED else
+                                    "handshake failed" if kind & _FAILED else "closed")
+            elif kind == zmq.EVENT_CONNECT_RETRIED:
+                if not self._up:
+                    self._last_event = ("connection lost, reconnecting" if self._ever_up else
+                                        "connection refused, retrying")
+
+    def _unavailable_deadline(self):
+        if self._up:
+            return None
+        # The first connection may take the whole timeout; after a drop, half of it went to
+        # the heartbeats that found the server gone.
+        return self._down_since + (self.timeout if not self._ever_up else self.timeout / 2)
+
+    # ---- requests -----------------------------------------------------------------------
+
+    def begin(self, field, payload=b""):
+        """Sends a request (payload: a protobuf message or its serialized bytes) and returns at
+        once; finish() waits for its reply. One request at a time."""
+        if self.closed:
+            raise EnvClosed("this wheelgait client was closed")
+        if self._pending is not None:
+            raise RuntimeError("a request is already pending; call finish() first")
+        if not isinstance(payload, (bytes, bytearray, memoryview)):
+            payload = payload.SerializeToString()
+        request_id = next(self._ids)
+        envelope = {"request_id": request_id, "session": self.session}
+        if field != "handshake":
+            self._sequence += 1
+            envelope["sequence"] = self._sequence
+        envelope[field] = bytes(payload)
+        body = _wire.encode(_REQUEST_DESCRIPTOR, envelope)
+        self._drain_monitor()
+        self._socket.send(body, copy=len(body) < 65536)
+        self._pending = (request_id, body, field, time.monotonic(), self._epoch)
+        return request_id
+
+    def finish(self, fast=False):
+        """Waits for the pending request's reply and returns its payload: the protobuf message,
+        or (fast=True) a dict of numpy arrays decoded by _wire. Raises ServerError subclasses on
+        a Status reply, ServerUnavailable, ServerTimeout."""
+        request_id, body, field, started, epoch = self._pending
+        try:
+            while True:
+                self._drain_monitor()
+                if not self._up:
+                    deadline = self._unavailable_deadline()
+                    if time.monotonic() >= deadline:
+                        raise ServerUnavailable(
+                            "%s: no connection for %.1f s (%s) while waiting for the %s reply" %
+                            (self.endpoint, time.monotonic() - self._down_since,
+                             self._last_event, field))
+                elif epoch != self._epoch:  # the connection came back: send again
+                    self._socket.send(body, copy=len(body) < 65536)
+                    epoch = self._epoch
+                    self._pending = (request_id, body, field, started, epoch)
+                now = time.monotonic()
+                limits = []
+                if not self._up:
+                    limits.append(self._unavailable_deadline())
+                if self.request_timeout is not None:
+                    if now - started >= self.request_timeout:
+                        raise ServerTimeout(
+                            "%s: the server is alive but sent no %s reply within %.1f s "
+                            "(request_timeout)" % (self.endpoint, field, self.request_timeout))
+                    limits.append(started + self.request_timeout)
+                wait_ms = 1000 if not limits else max(0, int((min(limits) - now) * 1000) + 1)
+                events = dict(self._poller.poll(min(wait_ms, 1000)))
+                if self._socket in events:
+                    while True:
+                        try:
+                            frame = self._socket.recv(zmq.NOBLOCK, copy=False)
+                        except zmq.Again:
+                            break
+                        result = self._parse(frame.buffer, request_id, field, fast)
+                        if result is _BUSY:
+                            # The session still serves an earlier request that we gave up on
+                            # (ServerTimeout): ask again shortly.
+                            time.sleep(0.02)
+                            self._socket.send(body, copy=len(body) < 65536)
+                        elif result is not _STALE:
+                            return result
+        finally:
+            if self._pending is not None and self._pending[0] == request_id:
+                self._pending = None
+
+    def call(self, field, payload=b"", fast=False):
+        """begin() then finish()."""
+        self.begin(field, payload)
+        return self.finish(fast)
+
+    def _parse(self, data, request_id, field, fast):
+        try:
+            parts = _wire.split(data)
+        except _wire.WireError as error:
+            raise ProtocolError("%s: unreadable reply: %s" % (self.endpoint, error))
+        got_id = 0
+        kind = raw = None
+        for number, value in parts:
+            if number == _F_REQUEST_ID:
+                got_id = value
+            elif number in _RESPONSE_FIELDS and isinstance(value, memoryview):
+                kind, raw = _RESPONSE_FIELDS[number], value
+        if got_id != request_id:
+            return _STALE  # a late duplicate of an earlier request's reply
+        if kind is None:
+            raise ProtocolError("%s: reply to request %d has no payload" %
+                                (self.endpoint, request_id))
+        if kind == "error":
+            status = pb.Status.FromString(bytes(raw))
+            name = _STATUS_NAMES.get(status.code, str(status.code))
+            if name.endswith("ABORTED") and "still in flight" in status.message:
+                return _BUSY
+            error = server_error(name, status.message, self.endpoint)
+            if name.endswith("NOT_FOUND") and status.message.startswith("unknown session"):
+                error = SessionLost(name, status.message, self.endpoint)
+            raise error
+        if kind != field:
+            raise ProtocolError("%s: a %s reply to a %s request" % (self.endpoint, kind, field))
+        if fast:
+            return _wire.decode(_RESPONSE_DESCRIPTORS[kind], raw)
+        return _RESPONSE_CLASSES[kind].FromString(bytes(raw))
+
+    # ---- the protocol -------------------------------------------------------------------
+
+    def handshake(self):
+        """Opens a (new) session; returns the HandshakeResponse."""
         self.session = 0
         self._sequence = 0
-        self._connect()
-        reply = self._call("handshake", pb.HandshakeRequest(protocol_version=PROTOCOL_VERSION,
-                                                             client_name=name))
+        reply = self.call("handshake", pb.HandshakeRequest(protocol_version=PROTOCOL_VERSION,
+                                                           client_name=self.name))
         self.session = reply.session
+        self.protocol_version = reply.protocol_version
         self.capabilities = list(reply.capabilities)
         self.limits = reply.limits
         self.server_version = reply.server_version
+        return reply
 
-    def _connect(self):
-        if self._socket is not None:
-            self._socket.close(linger=0)
-        s = self._context.socket(zmq.REQ)
-        s.setsockopt(zmq.LINGER, 0)
-        if self.curve:
-            server_key, public, secret = self.curve
-            s.curve_serverkey = server_key.encode() if isinstance(server_key, str) else server_key
-            s.curve_publickey = public.encode() if isinstance(public, str) else public
-            s.curve_secretkey = secret.encode() if isinstance(secret, str) else secret
-        s.connect(self.endpoint)
-        self._socket = s
+    def reconnect(self):
+        """A fresh socket and a new session (after ServerUnavailable or SessionLost)."""
+        self._pending = None
+        self._close_socket()
+        self._open_socket()
+        return self.handshake()
 
-    def _call(self, field, payload):
-        request = pb.Request(request_id=next(self._ids), session=self.session)
-        if field != "handshake":
-            self._sequence += 1
-            request.sequence = self._sequence
-        getattr(request, field).CopyFrom(payload)
-        body = request.SerializeToString()
-        for _ in range(self.retries + 1):
-            self._socket.send(body)
-            if self._socket.poll(self.timeout_ms, zmq.POLLIN):
-                response = pb.Response()
-                response.ParseFromString(self._socket.recv())
-                if response.request_id != request.request_id:
-                    raise WheelgaitError("MALFORMED", "reply to request %d, expected %d" %
-                                         (response.request_id, request.request_id))
-                kind = response.WhichOneof("payload")
-                if kind == "error":
-                    raise WheelgaitError(pb.StatusCode.Name(response.error.code),
-                                         response.error.message)
-                return getattr(response, kind)
-            self._connect()  # Lazy Pirate: a fresh socket, then the same request again
-        raise ServerUnavailable("no reply from %s after %d attempts" %
-                                (self.endpoint, self.retries + 1))
+    def create(self, request):
+        """CreateRequest -> CreateResponse."""
+        return self.call("create", request)
 
-    def create(self, num_envs=1, action_mode="stride", autoreset_mode="next_step", config=None):
-        """Creates a batch; returns the CreateResponse (handle, specs, modes in force).
-
-        config: a pb.EnvConfig, or a dict of its fields (nested dicts for sub-messages).
-        """
-        if isinstance(config, dict):
-            message = pb.EnvConfig()
-            _fill(message, config)
-            config = message
-        request = pb.CreateRequest(
-            num_envs=num_envs,
-            action_mode=pb.ActionMode.Value("ACTION_MODE_" + action_mode.upper()),
-            autoreset_mode=pb.AutoresetMode.Value("AUTORESET_MODE_" + autoreset_mode.upper()))
-        if config is not None:
-            request.config.CopyFrom(config)
-        return self._call("create", request)
-
-    def reset(self, handle, seeds=(), mask=(), dtheta_minus=(), post_impact=()):
-        return self._call("reset", pb.ResetRequest(
-            handle=handle, seeds=[int(s) for s in seeds], mask=[bool(m) for m in mask],
-            dtheta_minus=[float(x) for x in dtheta_minus],
-            post_impact=[float(x) for x in np.ravel(post_impact)]))
-
-    def step(self, handle, actions):
-        return self._call("step", pb.StepRequest(
-            handle=handle, actions=np.asarray(actions, dtype=np.float64).ravel().tolist()))
+    def close_handle(self, handle):
+        return self.call("close", pb.CloseRequest(handle=handle))
 
     def get_state(self, handle):
-        return self._call("get_state", pb.GetStateRequest(handle=handle))
+        return self.call("get_state", pb.GetStateRequest(handle=handle))
 
     def set_state(self, handle, states):
-        return self._call("set_state", pb.SetStateRequest(handle=handle, states=list(states)))
+        return self.call("set_state", pb.SetStateRequest(handle=handle, states=list(states)))
 
-    def close_env(self, handle):
-        return self._call("close", pb.CloseRequest(handle=handle))
+    def fixed_point(self, request):
+        return self.call("fixed_point", request)
 
-    def fixed_point(self, **fields):
-        request = pb.FixedPointRequest()
-        _fill(request, fields)
-        return self._call("fixed_point", request)
+    def multipliers(self, request):
+        return self.call("multipliers", request)
+
+    def sweep(self, request):
+        return self.call("sweep", request)
 
     def close(self):
-        if self._socket is not None:
-            self._socket.close(linger=0)
-            self._socket = None
+        """Closes the socket (idempotent)."""
+        if self.closed:
+            return
+        self.closed = True
+        self._pending = None
+        self._close_socket()
 
     def __enter__(self):
         return self
@@ -128,15 +323,26 @@ class Client:
     def __exit__(self, *exc):
         self.close()
 
+    def __del__(self):
+        try:
+            self.close()
+        except Exception:  # interpreter shutdown
+            pass
 
-def _fill(message, values):
-    for key, value in values.items():
-        field = message.DESCRIPTOR.fields_by_name[key]
-        if field.message_type is not None and isinstance(value, dict):
-            _fill(getattr(message, key), value)
-        elif field.label == field.LABEL_REPEATED:
-            getattr(message, key).extend(value)
-        elif field.enum_type is not None and isinstance(value, str):
-            setattr(message, key, field.enum_type.values_by_name[value].number)
-        else:
-            setattr(message, key, value)
+    def __repr__(self):
+        return "Client(%r, session=%#x%s)" % (self.endpoint, self.session,
+                                              ", closed" if self.closed else "")
+
+
+_STALE = object()
+_BUSY = object()
+
+
+def _positive(name, value):
+    try:
+        value = float(value)
+    except (TypeError, ValueError):
+        raise TypeError("%s must be a number of seconds, got %r" % (name, value))
+    if not value > 0 or not np.isfinite(value):
+        raise ValueError("%s must be a positive number of seconds, got %r" % (name, value))
+    return value

@@ -1,160 +1,202 @@
-"""Gymnasium-style environments backed by a wheelgait-server.
+"""WheelGaitEnv: one wheel-gait environment on a wheelgait-server, with Gymnasium 1.x's Env API.
 
-`WheelGaitEnv` is one environment with Gymnasium's Env API (reset -> (obs, info), step -> (obs,
-reward, terminated, truncated, info)); it subclasses gymnasium.Env when gymnasium is importable.
-`WheelGaitVectorEnv` is a batch of N with the arrays of Gymnasium's VectorEnv and its autoreset
-modes (next_step by default, same_step, disabled).
+    env = WheelGaitEnv("tcp://127.0.0.1:5555", action_mode="stride", max_strides=200)
+    obs, info = env.reset(seed=0)
+    obs, reward, terminated, truncated, info = env.step([1.12842])
+    env.close()
+
+It subclasses gymnasium.Env when gymnasium is importable (and is registered as WheelGait-v0 /
+WheelGaitTick-v0), and offers the same API without it.
 """
 import numpy as np
 
-from ._proto import pb
-from .client import Client
+from . import _common
+from ._batch import Batch
+from ._gym import EnvBase, make_spec
+from .errors import EnvClosed
 
-try:  # pragma: no cover - depends on the machine
-    import gymnasium
-    from gymnasium.spaces import Box
-
-    _EnvBase = gymnasium.Env
-except ImportError:  # no PyPI here: offer the same API without it
-    from .spaces import Box
-
-    _EnvBase = object
+RESET_OPTIONS = ("dtheta_minus", "post_impact")
 
 
-def _outcome_name(value):
-    return pb.Outcome.Name(int(value))[len("OUTCOME_"):].lower()
+class WheelGaitEnv(EnvBase):
+    """One environment (a batch of one on the server, its own session).
 
-
-def _space(spec):
-    return Box(np.array(spec.lower, dtype=np.float64), np.array(spec.upper, dtype=np.float64))
-
-
-class _Batch:
-    """One handle on the server; closes its client too if it opened it."""
-
-    def __init__(self, endpoint, client, client_options, num_envs, action_mode, autoreset_mode,
-                 config):
-        self._own_client = client is None
-        client = client or Client(endpoint, **client_options)
-        self.client = client
-        created = client.create(num_envs, action_mode, autoreset_mode, config)
-        self.handle = created.handle
-        self.num_envs = created.num_envs
-        self.single_observation_space = _space(created.observation_spec)
-        self.single_action_space = _space(created.action_spec)
-        self.observation_names = list(created.observation_spec.names)
-        self.action_names = list(created.action_spec.names)
-        self.obs_dim = len(self.observation_names)
-        self.act_dim = len(self.action_names)
-
-    def infos(self, info):
-        """The Info message's packed columns as a dict of arrays, one entry per sub-env."""
-        out = {"outcome": np.array([_outcome_name(v) for v in info.outcome])}
-        flags = np.asarray(info.flags, dtype=np.uint32)
-        out["stride_ended"] = (flags & 1).astype(bool)
-        out["early_contact"] = (flags & 2).astype(bool)
-        out["out_of_bounds"] = (flags & 4).astype(bool)
-        out["strides"] = np.asarray(info.strides, dtype=np.int64)
-        for name in ("stride_time", "fz_min", "hip_work", "distance", "time"):
-            values = getattr(info, name)
-            if len(values):
-                out[name] = np.asarray(values, dtype=np.float64)
-        return out
-
-    def observations(self, flat):
-        return np.asarray(flat, dtype=np.float64).reshape(self.num_envs, self.obs_dim)
-
-    def reset(self, seed=None, options=None):
-        options = options or {}
-        if seed is None:
-            seeds = []
-        elif np.isscalar(seed):
-            seeds = [int(seed) + i for i in range(self.num_envs)]
-        else:
-            seeds = [int(s) for s in seed]
-        dtheta = options.get("dtheta_minus", ())
-        if np.isscalar(dtheta):
-            dtheta = [float(dtheta)] * self.num_envs
-        post = options.get("post_impact", ())
-        if len(post) and np.ndim(post) == 1:
-            post = np.tile(np.asarray(post, dtype=np.float64), self.num_envs)
-        reply = self.client.reset(self.handle, seeds=seeds, mask=options.get("reset_mask", ()),
-                                  dtheta_minus=dtheta, post_impact=post)
-        return self.observations(reply.observation), self.infos(reply.info)
-
-    def step(self, actions):
-        reply = self.client.step(self.handle, actions)
-        infos = self.infos(reply.info)
-        if len(reply.final_observation):
-            infos["final_observation"] = self.observations(reply.final_observation)
-            infos["final_info"] = self.infos(reply.final_info)
-            infos["_final_observation"] = np.array(reply.autoreset, dtype=bool)
-        return (self.observations(reply.observation), np.asarray(reply.reward, dtype=np.float64),
-                np.asarray(reply.terminated, dtype=bool), np.asarray(reply.truncated, dtype=bool),
-                infos)
-
-    def close(self):
-        if self.client is not None:
-            self.client.close_env(self.handle)
-            if self._own_client:
-                self.client.close()
-            self.client = None
-
-
-class WheelGaitEnv(_EnvBase):
-    """One wheel-gait environment on a server.
-
-    action_mode: "stride" (action [T_set] or [T_set, alpha]) or "tick" (action [u_residual]).
-    config: an EnvConfig message or a dict of its fields.
+    endpoint: the server, e.g. "tcp://127.0.0.1:5555".
+    action_mode: "stride" (one action per walking step: [T_set] s, or [T_set, alpha] with
+        stride_action_alpha=True) or "tick" (one residual hip torque [N·m] per control period dt).
+    config: a wheelgait.EnvConfig or a dict of its keys; further EnvConfig keys may be given as
+        keyword arguments (max_strides=200, dt=0.02, reward={"failure": 10}, ...). Unknown keys
+        are a ValueError naming the allowed ones.
+    render_mode: None or "rgb_array" (a stick drawing of the robot on the slope).
+    info_detail: "full" (every info key) or "events" (outcome, flags, strides: smaller replies).
+    timeout, request_timeout, heartbeat_interval, curve: see wheelgait.Client.
+    resume: on a server restart (or an expired session), open a new session and restore the
+        environment from its last checkpoint, replaying the steps since; see README.
+    checkpoint_interval: with resume, calls between two state checkpoints.
     """
 
-    metadata = {"render_modes": []}
+    metadata = {"render_modes": list(_common.RENDER_MODES), "render_fps": 30}
 
-    def __init__(self, endpoint="tcp://127.0.0.1:5555", action_mode="stride", config=None,
-                 client=None, **client_options):
-        self._batch = _Batch(endpoint, client, client_options, 1, action_mode, "disabled", config)
-        self.observation_space = self._batch.single_observation_space
-        self.action_space = self._batch.single_action_space
-        self.observation_names = self._batch.observation_names
-        self.action_names = self._batch.action_names
+    def __init__(self, endpoint=_common.DEFAULT_ENDPOINT, action_mode="stride", *, config=None,
+                 render_mode=None, info_detail="full", timeout=5.0, request_timeout=300.0,
+                 heartbeat_interval=None, curve=None, resume=False, checkpoint_interval=32,
+                 **config_keys):
+        self._batch = None
+        self.closed = False
+        self.render_mode = _common.check_render_mode(render_mode)
+        self.action_mode = _common.check_action_mode(action_mode)
+        self.config, request = _common.create_request(1, action_mode, "disabled", config,
+                                                      config_keys, info_detail)
+        self.endpoint = endpoint
+        self._batch = Batch(endpoint, request,
+                            _common.connection_options(timeout, request_timeout,
+                                                       heartbeat_interval, curve),
+                            resume=resume, checkpoint_interval=checkpoint_interval)
+        created = self._batch.created
+        self.observation_space, self.observation_names = _common.spec_box(created.observation_spec)
+        self.action_space, self.action_names = _common.spec_box(created.action_spec)
+        self._act_shape = self.action_space.shape
+        self.spec = make_spec(action_mode, dict(
+            endpoint=endpoint, action_mode=action_mode, config=self.config.to_dict(),
+            render_mode=render_mode, info_detail=info_detail, timeout=timeout,
+            request_timeout=request_timeout, resume=resume))
+        self._renderer = None
+        self._last_obs = None
+        self._last_info = {}
+        self._hip_x0 = 0.0
+
+    # ---- Gymnasium API -----------------------------------------------------------------
 
     def reset(self, *, seed=None, options=None):
-        obs, infos = self._batch.reset(seed, options)
-        return obs[0], {k: v[0] for k, v in infos.items()}
+        """Starts an episode -> (observation, info).
+
+        seed: None (continue the environment's generator) or an int in [0, 2**64): seeds the
+            server-side generator (start noise, domain randomization) and self.np_random.
+        options: {"dtheta_minus": θ̇⁻ [rad/s] of the Eq. (20) start} or
+            {"post_impact": [θ1, θ2, θ̇1, θ̇2]} to start from that post-impact state.
+        """
+        self._check_open()
+        options = _common.check_options(options, RESET_OPTIONS)
+        seeds = None if seed is None else [_common.check_seed(seed)]
+        super().reset(seed=seed)
+        dtheta = options.get("dtheta_minus")
+        post = options.get("post_impact")
+        if post is not None:
+            post = np.asarray(post, dtype=np.float64)
+            if post.shape != (4,):
+                raise ValueError("reset option post_impact must be [theta1, theta2, dtheta1, "
+                                 "dtheta2], got shape %s" % (post.shape,))
+        self._batch.begin_reset(seeds=seeds,
+                                dtheta_minus=None if dtheta is None else [float(dtheta)],
+                                post_impact=post)
+        obs, info, _, _ = self._batch.finish_reset()
+        self._last_obs = obs[0]
+        self._last_info = _common.select(info, 0)
+        self._hip_x0 = self._hip_x(obs[0])
+        return obs[0], dict(self._last_info)
 
     def step(self, action):
-        action = np.asarray(action, dtype=np.float64).reshape(self._batch.act_dim)
-        obs, reward, terminated, truncated, infos = self._batch.step(action)
-        info = {k: v[0] for k, v in infos.items()}
-        return obs[0], float(reward[0]), bool(terminated[0]), bool(truncated[0]), info
+        """One stride (stride mode) or one control tick (tick mode) ->
+        (observation, reward, terminated, truncated, info)."""
+        self._check_open()
+        action = np.asarray(action, dtype=np.float64)
+        if action.shape != self._act_shape:
+            if action.size == self._act_shape[0] and action.ndim <= 1:
+                action = action.reshape(self._act_shape)
+            else:
+                raise ValueError("action of shape %s; this environment's action_space has shape "
+                                 "%s (%s)" % (action.shape, self._act_shape,
+                                              ", ".join(self.action_names)))
+        self._batch.begin_step(action)
+        reply = self._batch.finish_step()
+        obs = reply["observation"][0]
+        info = _common.select(reply["info"], 0)
+        self._last_obs, self._last_info = obs, info
+        return (obs, float(reply["reward"][0]), bool(reply["terminated"][0]),
+                bool(reply["truncated"][0]), dict(info))
+
+    def render(self):
+        """An RGB frame (uint8, height x width x 3) of the current state, with render_mode
+        "rgb_array"; None without a render mode."""
+        self._check_open()
+        if self.render_mode is None:
+            return None
+        if self._last_obs is None:
+            raise RuntimeError("render() before reset()")
+        if self._renderer is None:
+            from .render import StickFigure
+
+            p = self._geometry()
+            self._renderer = StickFigure(p["a"], p["b"], p["phi"])
+        p = self._geometry()
+        self._renderer.set_geometry(p["a"], p["b"], p["phi"])
+        obs, info = self._last_obs, self._last_info
+        caption = "%s  strides %d  t %.2f s" % (info.get("outcome", ""), info.get("strides", 0),
+                                               info.get("time", 0.0))
+        hip_x = self._hip_x0 + info.get("distance", 0.0)
+        return self._renderer.frame(obs[0], obs[1], hip_x, caption)
+
+    def close(self):
+        """Ends the session on the server (idempotent). Later calls raise EnvClosed."""
+        batch = getattr(self, "_batch", None)
+        self._batch = None
+        self.closed = True
+        if batch is not None:
+            batch.close()
+        if getattr(self, "_renderer", None) is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    def __del__(self):
+        try:
+            self.close()
+        except Exception:
+            pass
+
+    # ---- beyond Gymnasium ----------------------------------------------------------------
 
     def get_state(self):
-        return self._batch.client.get_state(self._batch.handle).states[0]
+        """The environment's state blob (opaque bytes); set_state continues bit for bit."""
+        self._check_open()
+        return self._batch.get_state()[0]
 
     def set_state(self, blob):
-        self._batch.client.set_state(self._batch.handle, [blob])
+        self._check_open()
+        self._batch.set_state([blob])
 
-    def close(self):
-        self._batch.close()
+    @property
+    def session(self):
+        """The server session id (0 after close)."""
+        return self._batch.client.session if self._batch is not None else 0
 
+    @property
+    def server_limits(self):
+        return self._batch.client.limits
 
-class WheelGaitVectorEnv:
-    """N environments stepped as one batch on the server (Gymnasium VectorEnv-style arrays)."""
+    @property
+    def resumes(self):
+        """How many times the session was restored after the server lost it (resume=True)."""
+        return self._batch.resumes if self._batch is not None else 0
 
-    def __init__(self, num_envs, endpoint="tcp://127.0.0.1:5555", action_mode="stride",
-                 autoreset_mode="next_step", config=None, client=None, **client_options):
-        self._batch = _Batch(endpoint, client, client_options, num_envs, action_mode,
-                             autoreset_mode, config)
-        self.num_envs = self._batch.num_envs
-        self.single_observation_space = self._batch.single_observation_space
-        self.single_action_space = self._batch.single_action_space
+    # ---- helpers ------------------------------------------------------------------------
 
-    def reset(self, *, seed=None, options=None):
-        return self._batch.reset(seed, options)
+    def _check_open(self):
+        if self._batch is None:
+            raise EnvClosed("%s was closed; make a new environment" % type(self).__name__)
 
-    def step(self, actions):
-        return self._batch.step(np.asarray(actions, dtype=np.float64).reshape(
-            self.num_envs, self._batch.act_dim))
+    def _geometry(self):
+        from .config import DEFAULTS
 
-    def close(self):
-        self._batch.close()
+        p = self.config.parameters
+        info = self._last_info
+        params = info.get("parameters", {}) if isinstance(info.get("parameters"), dict) else {}
+        return {k: params.get(k, getattr(p, k) if getattr(p, k) is not None
+                              else DEFAULTS["parameters"][k]) for k in ("a", "b", "phi")}
+
+    def _hip_x(self, obs):
+        g = self._geometry()
+        return (g["a"] + g["b"]) * np.sin(obs[0])
+
+    def __repr__(self):
+        return "WheelGaitEnv(%r, action_mode=%r%s)" % (self.endpoint, self.action_mode,
+                                                       ", closed" if self._batch is None else "")

@@ -1,0 +1,97 @@
+"""What WheelGaitEnv and WheelGaitVectorEnv share: creation arguments, spaces, info layout."""
+import numbers
+
+import numpy as np
+
+from ._gym import Box
+from ._proto import pb
+from .config import ACTION_MODES, INFO_DETAILS, make_config
+
+DEFAULT_ENDPOINT = "tcp://127.0.0.1:5555"
+RENDER_MODES = ["rgb_array"]
+
+
+def connection_options(timeout, request_timeout, heartbeat_interval, curve):
+    return {"timeout": timeout, "request_timeout": request_timeout,
+            "heartbeat_interval": heartbeat_interval, "curve": curve}
+
+
+def check_action_mode(action_mode):
+    if action_mode not in ACTION_MODES:
+        raise ValueError("action_mode %r; allowed: %s" % (action_mode, ", ".join(ACTION_MODES)))
+    return action_mode
+
+
+def check_render_mode(render_mode):
+    if render_mode is not None and render_mode not in RENDER_MODES:
+        raise ValueError("render_mode %r; allowed: None, %s" %
+                         (render_mode, ", ".join(RENDER_MODES)))
+    return render_mode
+
+
+def create_request(num_envs, action_mode, autoreset_name, config, config_keys, info_detail):
+    """(the validated EnvConfig, a pb.CreateRequest). Nothing is sent."""
+    check_action_mode(action_mode)
+    if info_detail not in INFO_DETAILS:
+        raise ValueError("info_detail %r; allowed: %s" % (info_detail, ", ".join(INFO_DETAILS)))
+    cfg = make_config(config, **config_keys)
+    request = pb.CreateRequest(
+        num_envs=num_envs,
+        action_mode=pb.ActionMode.Value("ACTION_MODE_" + action_mode.upper()),
+        autoreset_mode=pb.AutoresetMode.Value("AUTORESET_MODE_" + autoreset_name.upper()),
+        info_detail=pb.InfoDetail.Value("INFO_DETAIL_" + info_detail.upper()))
+    request.config.CopyFrom(cfg.to_proto())
+    return cfg, request
+
+
+def spec_box(spec):
+    """A protocol Spec -> (Box of one sub-environment, names)."""
+    low = np.array(spec.lower, dtype=np.float64)
+    high = np.array(spec.upper, dtype=np.float64)
+    return Box(low, high, dtype=np.float64), list(spec.names)
+
+
+def batch_box(single, n):
+    return Box(np.tile(single.low, (n, 1)), np.tile(single.high, (n, 1)), dtype=single.dtype)
+
+
+def check_seed(seed, what="seed"):
+    if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or seed < 0 or \
+            seed >= 1 << 64:
+        raise ValueError("%s must be an int in [0, 2**64) or None, got %r" % (what, seed))
+    return int(seed)
+
+
+def check_options(options, allowed):
+    if options is None:
+        return {}
+    if not isinstance(options, dict):
+        raise TypeError("options must be a dict or None, got %r" % (options,))
+    for key in options:
+        if key not in allowed:
+            raise ValueError("unknown reset option %r; allowed: %s" % (key, ", ".join(allowed)))
+    if options.get("dtheta_minus") is not None and options.get("post_impact") is not None:
+        raise ValueError("reset options dtheta_minus and post_impact exclude each other")
+    return options
+
+
+def with_masks(info, mask):
+    """Gymnasium 1.x vector info: every key paired with a boolean `_key` mask (nested dicts get
+    masks of their own)."""
+    out = {}
+    for key, value in info.items():
+        out[key] = with_masks(value, mask) if isinstance(value, dict) else value
+        out["_" + key] = mask.copy()
+    return out
+
+
+def select(info, index):
+    """The info of sub-environment `index` as Python scalars (nested dicts kept)."""
+    out = {}
+    for key, value in info.items():
+        if isinstance(value, dict):
+            out[key] = select(value, index)
+        else:
+            item = value[index]
+            out[key] = item.item() if isinstance(item, np.generic) else item
+    return out
