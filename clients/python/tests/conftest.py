@@ -82,8 +82,9 @@ class Server:
 
 @pytest.fixture(scope="session")
 def endpoint():
-    """A server with default limits, shared by every test of the run."""
-    server = Server()
+    """A server shared by every test of the run. Protocol 1.0 has no end-of-session request, so
+    closed environments leave their sessions until the idle timeout: more than 32 sessions."""
+    server = Server(["--max-sessions", "1024"])
     yield server.endpoint
     server.stop()
 
