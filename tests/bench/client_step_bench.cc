@@ -3,7 +3,10 @@
 // batch, same configuration, interleaved rounds).
 //
 // Usage: client_step_bench ENDPOINT tick|stride BATCH SECONDS
-// Prints one JSON line: {"calls": n, "median_call_us": m, "env_steps_per_s": batch / median}.
+// Prints one JSON line: {"calls": n, "median_call_us": m, "env_steps_per_s": batch / median,
+// "cpu_us_per_call": this process's CPU time (all threads, user + system) per call}.
+#include <sys/resource.h>
+
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
@@ -15,6 +18,13 @@
 #include "wheelgait/client/client.h"
 
 namespace {
+
+double cpu_seconds() {
+  rusage u{};
+  getrusage(RUSAGE_SELF, &u);
+  return static_cast<double>(u.ru_utime.tv_sec + u.ru_stime.tv_sec) +
+         1e-6 * static_cast<double>(u.ru_utime.tv_usec + u.ru_stime.tv_usec);
+}
 
 int run(const std::string& endpoint, const std::string& mode, std::uint32_t batch, double seconds) {
   using namespace wheelgait;
@@ -34,6 +44,7 @@ int run(const std::string& endpoint, const std::string& mode, std::uint32_t batc
   std::vector<double> us;
   const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
   double checksum = 0;
+  const double cpu0 = cpu_seconds();
   while (std::chrono::steady_clock::now() < end || us.size() < 5) {
     const auto t0 = std::chrono::steady_clock::now();
     const v1::StepResponse& r = c.step(env.handle(), actions);
@@ -44,13 +55,15 @@ int run(const std::string& endpoint, const std::string& mode, std::uint32_t batc
     us.push_back(
         std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count());
   }
+  const double cpu = cpu_seconds() - cpu0;
   c.close(env.handle());
   std::sort(us.begin(), us.end());
   const double median = us[us.size() / 2];
   std::printf(
       "{\"calls\": %zu, \"median_call_us\": %.3f, \"env_steps_per_s\": %.1f, "
-      "\"checksum\": %.6g}\n",
-      us.size(), median, batch / (median * 1e-6), checksum);
+      "\"cpu_us_per_call\": %.1f, \"checksum\": %.6g}\n",
+      us.size(), median, batch / (median * 1e-6), 1e6 * cpu / static_cast<double>(us.size()),
+      checksum);
   return 0;
 }
 

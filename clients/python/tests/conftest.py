@@ -4,11 +4,14 @@ The server binary is $WHEELGAIT_BUILD_DIR/bin/wheelgait-server (default: the che
 `endpoint` is one server shared by the whole run (default limits); `servers` starts more, each
 of which can be killed, frozen and restarted on the same port.
 """
+import atexit
 import os
 import pathlib
+import shutil
 import signal
 import socket
 import subprocess
+import tempfile
 import time
 
 import pytest
@@ -18,6 +21,27 @@ import wheelgait
 REPO = pathlib.Path(__file__).resolve().parents[3]
 BUILD = pathlib.Path(os.environ.get("WHEELGAIT_BUILD_DIR", REPO / "build"))
 SERVER = BUILD / "bin" / "wheelgait-server"
+
+
+def _state_key_args():
+    """A server keys its state blobs with a per-process secret unless given --state-key FILE
+    (when the build has that option): the servers here share one key file, so a restarted
+    server accepts the blobs of the one before, as resume needs."""
+    global _STATE_KEY
+    if _STATE_KEY is None:
+        help_text = subprocess.run([str(SERVER), "--help"], capture_output=True, text=True,
+                                   timeout=30).stdout
+        _STATE_KEY = []
+        if "--state-key" in help_text:
+            directory = tempfile.mkdtemp(prefix="wheelgait-test-")
+            atexit.register(shutil.rmtree, directory, True)
+            path = pathlib.Path(directory) / "state.key"
+            path.write_bytes(os.urandom(64))
+            _STATE_KEY = ["--state-key", str(path)]
+    return _STATE_KEY
+
+
+_STATE_KEY = None
 
 
 def free_endpoint():
@@ -40,7 +64,8 @@ class Server:
 
     def start(self):
         self.process = subprocess.Popen(
-            [str(SERVER), "--bind", self.endpoint, "--log-level", "warn"] + self.args,
+            [str(SERVER), "--bind", self.endpoint, "--log-level", "warn"] + _state_key_args() +
+            self.args,
             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
         deadline = time.monotonic() + 10
         while True:
@@ -82,9 +107,8 @@ class Server:
 
 @pytest.fixture(scope="session")
 def endpoint():
-    """A server shared by every test of the run. Protocol 1.0 has no end-of-session request, so
-    closed environments leave their sessions until the idle timeout: more than 32 sessions."""
-    server = Server(["--max-sessions", "1024"])
+    """A server with default limits, shared by every test of the run."""
+    server = Server()
     yield server.endpoint
     server.stop()
 

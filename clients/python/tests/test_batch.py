@@ -8,21 +8,29 @@ from wheelgait import _batch, _common
 
 def test_outcome_names_follow_the_enum():
     names = _batch.outcome_names(np.array([1, 3, 8, 0]))
-    assert names.tolist() == ["impact", "lift_off", "numerical_error", "unspecified"]
+    assert names.tolist() == ["impact", "lift_off", "numerical_error", "none"]
     with pytest.raises(ValueError, match="unknown Outcome value 99"):
         _batch.outcome_names([1, 99])
 
 
 def test_decode_info_flags_and_columns():
-    info = {"outcome": np.array([1, 4], dtype=np.int32), "flags": np.array([1, 6], np.uint32),
+    info = {"outcome": np.array([1, 4], dtype=np.int32), "flags": np.array([1, 14], np.uint32),
             "strides": np.array([3, 0], np.int32), "time": np.array([0.5, 0.25]),
-            "fz_min": np.zeros(0)}
+            "fz_min": np.zeros(0), "post_impact": np.arange(8.0),
+            "episode_parameters": np.arange(10.0), "episode_return": np.array([0.0, 1.5]),
+            "episode_length": np.array([0, 7], np.uint32), "episode_time": np.array([0, 2.5])}
     out = _batch.decode_info(info, 2)
     assert out["outcome"].tolist() == ["impact", "fall"]
     assert out["stride_ended"].tolist() == [True, False]
     assert out["early_contact"].tolist() == [False, True]
     assert out["out_of_bounds"].tolist() == [False, True]
+    assert out["reset"].tolist() == [False, True]
     assert out["time"].tolist() == [0.5, 0.25] and "fz_min" not in out  # events-only detail
+    assert out["post_impact"].shape == (2, 4) and out["post_impact"][1].tolist() == [4, 5, 6, 7]
+    assert out["parameters"]["phi"].tolist() == [0.0, 5.0]
+    assert out["parameters"]["b"].tolist() == [4.0, 9.0]
+    assert out["episode"]["r"].tolist() == [0.0, 1.5] and out["episode"]["l"].tolist() == [0, 7]
+    assert "episode_return" not in out and "episode_parameters" not in out
 
 
 def test_checkpoints_and_replay(servers):

@@ -11,7 +11,7 @@ from conftest import free_endpoint
 def test_handshake_reports_the_server(endpoint):
     with wheelgait.Client(endpoint) as client:
         assert client.session != 0
-        assert client.limits.max_sessions == 1024  # as conftest starts it
+        assert client.limits.max_sessions == 32  # the server's default limits
         assert client.limits.max_batch_size == 4096
         assert "env" in client.capabilities and "state" in client.capabilities
 

@@ -2,6 +2,7 @@
 (gymnasium itself is not installable here), then the environment's own numbers and errors."""
 import copy
 import inspect
+import time
 
 import numpy as np
 import pytest
@@ -196,7 +197,8 @@ def test_state_restore_continues_bit_for_bit(endpoint):
 # ---- errors --------------------------------------------------------------------------------
 
 def test_unknown_config_key_names_it_and_the_allowed(endpoint):
-    with pytest.raises(ValueError, match=r"unknown config key 'max_stride'; allowed: .*max_strides"):
+    with pytest.raises(ValueError,
+                       match=r"unknown config key 'max_stride'; allowed: .*max_strides"):
         wheelgait.WheelGaitEnv(endpoint, max_stride=3)
     with pytest.raises(ValueError, match=r"'reward.failur'; allowed: reward.survival"):
         wheelgait.WheelGaitEnv(endpoint, config={"reward": {"failur": 1}})
@@ -215,7 +217,8 @@ def test_out_of_range_config_is_invalid_argument_from_the_server(endpoint):
 
 def test_unknown_reset_option_is_a_value_error(endpoint):
     with wheelgait.WheelGaitEnv(endpoint) as env:
-        with pytest.raises(ValueError, match=r"unknown reset option 'dtheta'; allowed: dtheta_minus"):
+        with pytest.raises(ValueError,
+                           match=r"unknown reset option 'dtheta'; allowed: dtheta_minus"):
             env.reset(options={"dtheta": 1.5})
         with pytest.raises(ValueError, match="seed must be an int"):
             env.reset(seed=-1)
@@ -254,3 +257,94 @@ def test_calls_after_close_raise_env_closed(endpoint):
         with pytest.raises(EnvClosed, match="closed"):
             call()
     assert env.session == 0
+
+
+# ---- protocol 1.1: sessions, resolved config, statistics, multi-tick steps ----------------
+
+def test_close_frees_the_session_2000_times_with_default_limits(endpoint):
+    with wheelgait.Client(endpoint) as client:
+        assert client.limits.max_sessions == 32  # the shared server runs the default limits
+    for i in range(2000):
+        env = wheelgait.WheelGaitEnv(endpoint, "stride")
+        if i % 400 == 0:
+            env.reset(seed=i)
+            assert env.step([1.12842])[4]["outcome"] == "impact"
+        session = env.session
+        env.close()
+    with wheelgait.Client(endpoint) as client:
+        with pytest.raises(wheelgait.NotFound, match="it was ended"):
+            client.session = session  # speak for the closed environment's session
+            client.close_handle(1)
+
+
+def test_the_resolved_config_is_echoed(endpoint):
+    with wheelgait.WheelGaitEnv(endpoint, "tick", dt=0.02, reward={"failure": 3.0}) as env:
+        cfg = env.config
+        assert cfg.dt == 0.02 and cfg.reward.failure == 3.0  # as asked
+        assert cfg.max_strides == 100 and cfg.u_max == 5.0 and cfg.parameters.phi == 0.05
+        assert cfg.simulation.rtol == 1e-6 and cfg.parameters.gait == "wheel"
+        assert cfg.reward.torque == 0.001 and cfg.T_set_bounds == (0.5, 2.0)
+        assert env.reward_range == (-np.inf, np.inf)
+
+
+def test_episode_statistics_and_parameters_in_the_info(endpoint):
+    with wheelgait.WheelGaitEnv(endpoint, "stride", reward={"failure": 2.0},
+                                randomization={"phi": (0.04, 0.06)}) as env:
+        _, info = env.reset(seed=4)
+        assert 0.04 <= info["parameters"]["phi"] <= 0.06
+        assert info["parameters"]["m_H"] == 1.0 and info["outcome"] == "none"
+        assert info["reset"] is True and "episode" not in info
+        _, reward_1, terminated, _, info = env.step([1.12842])
+        assert not terminated and "episode" not in info and info["reset"] is False
+        _, reward_2, terminated, _, info = env.step([0.9])
+        assert terminated and info["outcome"] == "lift_off"
+        assert info["episode"]["r"] == pytest.approx(reward_1 + reward_2, abs=1e-12)
+        assert info["episode"]["l"] == 2
+        assert info["episode"]["t"] == pytest.approx(info["time"], abs=1e-12)
+
+
+def test_a_start_outside_the_bounds_is_reported_terminated(endpoint):
+    with wheelgait.WheelGaitEnv(endpoint, "stride", max_rate=10.0) as env:
+        _, info = env.reset(options={"post_impact": [-0.25, 0.25, 12.0, 0.5]})
+        assert info["terminated"] is True and info["out_of_bounds"] is True
+        with pytest.raises(wheelgait.FailedPrecondition):
+            env.step([1.1])
+
+
+def test_multi_tick_steps_equal_single_ticks(endpoint):
+    with wheelgait.WheelGaitEnv(endpoint, "tick", ticks=10) as multi, \
+            wheelgait.WheelGaitEnv(endpoint, "tick") as single:
+        multi.reset(seed=2)
+        single.reset(seed=2)
+        obs, reward, _, _, info = multi.step([0.5])
+        assert info["ticks"] == 10 and info["time"] == pytest.approx(0.1, abs=1e-12)
+        rewards = [single.step([0.5]) for _ in range(10)]
+        assert np.array_equal(obs, rewards[-1][0])
+        assert reward == sum(r[1] for r in rewards)  # summed in order: bit for bit
+    with pytest.raises(ValueError, match="multi-tick steps are for action_mode='tick'"):
+        wheelgait.WheelGaitEnv(endpoint, "stride", ticks=3)
+
+
+def test_resume_after_the_server_was_down(servers):
+    """resume=True: a step while the server is down is ServerUnavailable within the timeout;
+    once it is back, the same step continues the episode as if nothing happened."""
+    server = servers()
+    with wheelgait.WheelGaitEnv(server.endpoint, "tick", resume=True, timeout=1.0,
+                                checkpoint_interval=4) as env:
+        env.reset(seed=21)
+        for _ in range(6):
+            env.step([0.2])
+        server.kill()
+        started = time.monotonic()
+        with pytest.raises(wheelgait.ServerUnavailable):
+            env.step([0.2])
+        assert time.monotonic() - started < 1.0 + 0.3
+        server.start()
+        obs, reward, *_ = env.step([0.2])
+        assert env.resumes == 1
+    with wheelgait.WheelGaitEnv(server.endpoint, "tick") as again:
+        again.reset(seed=21)
+        for _ in range(6):
+            again.step([0.2])
+        expected, expected_reward, *_ = again.step([0.2])
+    assert np.array_equal(obs, expected) and reward == expected_reward

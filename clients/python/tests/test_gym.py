@@ -41,7 +41,8 @@ truncated = [env.step([0.0])[3] for _ in range(3)]
 assert truncated == [False, False, True], truncated
 env.close()
 direct = wheelgait.WheelGaitEnv(sys.argv[1], "stride")
-assert type(direct.spec).__module__ == "gymnasium.envs.registration" and direct.spec.id == "WheelGait-v0"
+assert type(direct.spec).__module__ == "gymnasium.envs.registration"
+assert direct.spec.id == "WheelGait-v0"
 direct.close()
 envs = gymnasium.make_vec("WheelGait-v0", 2, endpoint=sys.argv[1],
                           autoreset_mode=gymnasium.vector.AutoresetMode.SAME_STEP)

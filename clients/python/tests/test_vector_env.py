@@ -45,7 +45,9 @@ def test_spaces_metadata_and_return_types(endpoint):
         assert terminations.dtype == np.bool_ and truncations.dtype == np.bool_
         assert set(infos) >= {"outcome", "_outcome", "time", "_time", "strides", "_strides"}
         assert infos["time"] == pytest.approx([0.01] * 3, abs=1e-12)
-        assert all(infos["_" + k].all() for k in infos if not k.startswith("_"))
+        assert all(infos["_" + k].all() for k in infos if not k.startswith("_") and
+                   k != "episode")
+        assert infos["_episode"].tolist() == (terminations | truncations).tolist()
 
 
 def test_seeds_give_each_sub_env_what_a_single_env_gives(endpoint):
@@ -210,3 +212,34 @@ def test_without_resume_a_restart_is_session_lost(servers):
         server.restart()
         with pytest.raises(wheelgait.SessionLost, match="unknown session"):
             envs.step(np.full(2, WALK))
+
+
+@pytest.mark.parametrize("mode", ["next_step", "same_step"])
+def test_episode_statistics_where_episodes_end(endpoint, mode):
+    with wheelgait.WheelGaitVectorEnv(3, endpoint, "stride", mode, reward={"failure": 2.0}) as envs:
+        envs.reset(seed=0)
+        _, first, _, _, infos = envs.step(np.full(3, WALK))
+        assert not infos["_episode"].any()
+        _, second, terminated, _, infos = envs.step(np.array([FAIL, WALK, FAIL]))
+        assert terminated.tolist() == [True, False, True]
+        assert infos["_episode"].tolist() == [True, False, True]
+        assert infos["episode"]["l"][[0, 2]].tolist() == [2, 2]
+        assert infos["episode"]["r"][[0, 2]] == pytest.approx(first[[0, 2]] + second[[0, 2]],
+                                                               abs=1e-12)
+        assert infos["episode"]["_r"].tolist() == [True, False, True]
+
+
+def test_randomized_parameters_and_multi_tick_steps(endpoint):
+    with wheelgait.WheelGaitVectorEnv(4, endpoint, "tick", ticks=5, render_mode="rgb_array",
+                                      randomization={"phi": (0.03, 0.07)}) as envs:
+        _, infos = envs.reset(seed=8)
+        phi = infos["parameters"]["phi"]
+        assert phi.shape == (4,) and np.all((phi >= 0.03) & (phi <= 0.07))
+        assert len(set(phi.tolist())) == 4  # each sub-env draws its own
+        assert infos["reset"].all() and (infos["outcome"] == "none").all()
+        _, _, _, _, infos = envs.step(np.zeros(4))
+        assert infos["ticks"].tolist() == [5] * 4
+        assert infos["time"] == pytest.approx([0.05] * 4, abs=1e-12)
+        assert np.array_equal(infos["parameters"]["phi"], phi)  # the same episodes go on
+        assert envs._geometry["phi"].tolist() == phi.tolist()  # drawn on their own slopes
+        assert len(envs.render()) == 4

@@ -71,7 +71,7 @@ def test_encode_matches_protobuf():
 
 def test_varints_vectorized():
     values = [0, 1, 127, 128, 300, 2**21, 2**35 + 3, 2**63, 2**64 - 1]
-    data = b"".join(_wire._varint_bytes(v) for v in values)
+    data = b"".join(_wire.varint_bytes(v) for v in values)
     assert _wire.decode_varints(data).tolist() == values
     with pytest.raises(_wire.WireError, match="truncated"):
         _wire.decode_varints(data[:-1])

@@ -16,17 +16,29 @@ import numpy as np
 from . import _wire
 from ._proto import pb
 from .client import Client
-from .errors import EnvClosed, ServerUnavailable, SessionLost
+from .errors import EnvClosed, InvalidArgument, ProtocolError, ServerUnavailable, SessionLost
 
 _RESET = pb.ResetRequest.DESCRIPTOR
-_STEP = pb.StepRequest.DESCRIPTOR
-_OUTCOMES = np.array([v.name[len("OUTCOME_"):].lower() if v.number else "unspecified"
+_STEP = pb.StepRequest.DESCRIPTOR.fields_by_name
+_TAG_HANDLE = _wire.varint_bytes(_STEP["handle"].number << 3 | 0)
+_TAG_ACTIONS = _wire.varint_bytes(_STEP["actions"].number << 3 | 2)
+_TAG_TICKS = _wire.varint_bytes(_STEP["ticks"].number << 3 | 0) if "ticks" in _STEP else None
+_OUTCOMES = np.array([v.name[len("OUTCOME_"):].lower()
                       for v in sorted(pb.Outcome.DESCRIPTOR.values, key=lambda v: v.number)])
 _OUTCOME_NUMBERS = sorted(v.number for v in pb.Outcome.DESCRIPTOR.values)
 assert _OUTCOME_NUMBERS == list(range(len(_OUTCOME_NUMBERS))), "Outcome numbers are not dense"
 
 # Info flag bits (Info.flags): name -> bit.
-FLAG_BITS = {"stride_ended": 1, "early_contact": 2, "out_of_bounds": 4}
+FLAG_BITS = {"stride_ended": 1, "early_contact": 2, "out_of_bounds": 4, "reset": 8}
+# Info.episode_parameters, per sub-environment.
+EPISODE_PARAMETERS = ("phi", "m_H", "m_L", "a", "b")
+# Info.episode_* -> the keys of Gymnasium's RecordEpisodeStatistics info["episode"].
+EPISODE_STATISTICS = {"episode_return": "r", "episode_length": "l", "episode_time": "t"}
+
+
+def _aligned(array):
+    """The learner-facing arrays (observations, rewards) aligned, as numpy and torch like."""
+    return array if array.flags.aligned else array.copy()
 
 
 def outcome_names(values):
@@ -45,9 +57,10 @@ def decode_info(info, num_envs):
         if name == "outcome":
             out["outcome"] = outcome_names(values)
         elif name == "flags":
-            flags = values.astype(np.uint32)
+            bits = np.unpackbits(values.astype(np.uint8)[:, None], axis=1, bitorder="little")
+            bits = bits.view(np.bool_)
             for flag, bit in FLAG_BITS.items():
-                out[flag] = (flags & bit) != 0
+                out[flag] = bits[:, bit.bit_length() - 1]
         elif isinstance(values, np.ndarray):
             if len(values) == num_envs:
                 out[name] = values
@@ -57,6 +70,12 @@ def decode_info(info, num_envs):
             sub = decode_info(values, num_envs)
             if sub:
                 out[name] = sub
+    parameters = out.pop("episode_parameters", None)
+    if parameters is not None and parameters.ndim == 2:
+        out["parameters"] = {k: parameters[:, j] for j, k in enumerate(EPISODE_PARAMETERS)}
+    if "episode_return" in out:
+        out["episode"] = {short: out.pop(name) for name, short in EPISODE_STATISTICS.items()
+                          if name in out}
     return out
 
 
@@ -70,6 +89,7 @@ class Batch:
         self.checkpoint_interval = int(checkpoint_interval)
         self.client = Client(endpoint, **connection)
         self.resumes = 0  # how many times the session was restored
+        self._parameters = None
         self._checkpoint = None
         self._log = []
         self._op = None
@@ -82,6 +102,9 @@ class Batch:
 
     def _make_handle(self):
         reply = self.client.create(self._create_request)
+        if reply.num_envs != self._create_request.num_envs:
+            raise ProtocolError("%s created %d sub-environments, %d were asked for" %
+                                (self.endpoint, reply.num_envs, self._create_request.num_envs))
         self.handle = reply.handle
         self.created = reply
         self.num_envs = reply.num_envs
@@ -91,9 +114,16 @@ class Batch:
     # ---- requests ------------------------------------------------------------------------
 
     def _payload(self, kind, args):
+        if kind == "step":  # the hot one, by hand: handle, packed actions, ticks
+            actions = np.ascontiguousarray(args["actions"], dtype="<f8").tobytes()
+            parts = [_TAG_HANDLE, _wire.varint_bytes(self.handle),
+                     _TAG_ACTIONS, _wire.varint_bytes(len(actions)), actions]
+            if "ticks" in args:
+                parts += [_TAG_TICKS, _wire.varint_bytes(args["ticks"])]
+            return b"".join(parts)
         values = dict(args)
         values["handle"] = self.handle
-        return _wire.encode(_RESET if kind == "reset" else _STEP, values)
+        return _wire.encode(_RESET, values)
 
     def _begin(self, kind, args):
         if self.client is None:
@@ -135,7 +165,14 @@ class Batch:
         self.client.reconnect()
         self._make_handle()
         if self._checkpoint is not None:
-            self.client.set_state(self.handle, self._checkpoint)
+            try:
+                self.client.set_state(self.handle, self._checkpoint)
+            except InvalidArgument as error:
+                raise SessionLost(error.code, "the new session refused the checkpoint: %s. A "
+                                  "server authenticates state blobs with a secret of its own "
+                                  "unless it runs with --state-key FILE: start every instance "
+                                  "with the same key file to resume across restarts" %
+                                  error.message, self.endpoint) from error
         for kind, args in self._log:
             self.client.call(kind, self._payload(kind, args), fast=True)
         self._broken = False
@@ -154,29 +191,52 @@ class Batch:
         self._begin("reset", args)
 
     def finish_reset(self):
-        """-> (observations (n, obs_dim), info dict, reset mask)."""
+        """-> (observations (n, obs_dim), info dict, reset mask, the decoded reply)."""
         reply = self._finish()
         n = self.num_envs
-        obs = reply["observation"].reshape(n, self.obs_dim)
-        return obs, decode_info(reply.get("info", {}), n), reply["reset"], reply
+        obs = _aligned(reply["observation"]).reshape(n, self.obs_dim)
+        info = decode_info(reply.get("info", {}), n)
+        info.pop("episode", None)  # statistics belong to steps that end an episode
+        self._keep_parameters(info)
+        for name in ("terminated", "truncated"):  # a start that is already over
+            if len(reply.get(name, ())) == n:
+                info[name] = reply[name]
+        return obs, info, reply["reset"], reply
 
-    def begin_step(self, actions):
-        self._begin("step", {"actions": actions})
+    def begin_step(self, actions, ticks=1):
+        args = {"actions": actions}
+        if ticks != 1:
+            args["ticks"] = int(ticks)
+        self._begin("step", args)
 
     def finish_step(self):
         """-> the decoded StepResponse dict with arrays shaped per sub-environment."""
         reply = self._finish()
         n = self.num_envs
-        reply["observation"] = reply["observation"].reshape(n, self.obs_dim)
+        reply["observation"] = _aligned(reply["observation"]).reshape(n, self.obs_dim)
+        reply["reward"] = _aligned(reply["reward"])
         reply["info"] = decode_info(reply.get("info", {}), n)
+        if len(reply.get("ticks", ())) == n:
+            reply["info"]["ticks"] = reply["ticks"]
+        self._keep_parameters(reply["info"])
         if self._create_request.autoreset_mode == pb.AUTORESET_MODE_SAME_STEP:
             if len(reply.get("final_observation", ())):
-                reply["final_observation"] = reply["final_observation"].reshape(n, self.obs_dim)
+                reply["final_observation"] = _aligned(reply["final_observation"]).reshape(
+                    n, self.obs_dim)
                 reply["final_info"] = decode_info(reply.get("final_info", {}), n)
             else:  # nothing ended: the same layout, masked out by autoreset
                 reply["final_observation"] = np.zeros((n, self.obs_dim))
                 reply["final_info"] = dict(reply["info"])
         return reply
+
+    def _keep_parameters(self, info):
+        """The server sends the episode parameters only when some sub-environment was reset;
+        every info here carries them (they change only at resets), so infos of batches on
+        several servers line up."""
+        if "parameters" in info:
+            self._parameters = info["parameters"]
+        elif getattr(self, "_parameters", None) is not None:
+            info["parameters"] = self._parameters
 
     def get_state(self):
         if self.client is None:
@@ -187,19 +247,14 @@ class Batch:
         if self.client is None:
             raise EnvClosed("the environment was closed")
         self.client.set_state(self.handle, states)
+        self._parameters = None  # the restored episodes may have others
         if self.resume:
             self._checkpoint = list(states)
             self._log = []
 
     def close(self):
-        """Closes the handle and the session (idempotent; a dead server is not waited for)."""
+        """Ends the session, which closes the handle (idempotent; a dead server is not waited
+        for)."""
         client, self.client = self.client, None
-        if client is None:
-            return
-        try:
-            if not client.closed and not self._broken:
-                client.close_handle(self.handle)
-        except Exception:
-            pass  # the server is gone or forgot us: nothing left to free
-        finally:
-            client.close()
+        if client is not None:
+            client.close(end_session=not self._broken)

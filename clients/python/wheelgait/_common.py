@@ -45,10 +45,31 @@ def create_request(num_envs, action_mode, autoreset_name, config, config_keys, i
 
 
 def spec_box(spec):
-    """A protocol Spec -> (Box of one sub-environment, names)."""
+    """A protocol Spec -> (Box of one sub-environment, names). Every array of this protocol is
+    float64 (Spec.dtype); the shape is Spec.shape (flat when unset)."""
+    if spec.dtype not in (pb.DTYPE_UNSPECIFIED, pb.DTYPE_FLOAT64):
+        raise ValueError("spec %r has dtype %s; this client knows float64 only" %
+                         (spec.name, pb.DType.Name(spec.dtype)))
     low = np.array(spec.lower, dtype=np.float64)
     high = np.array(spec.upper, dtype=np.float64)
+    if len(spec.shape):
+        low, high = low.reshape(tuple(spec.shape)), high.reshape(tuple(spec.shape))
     return Box(low, high, dtype=np.float64), list(spec.names)
+
+
+def check_ticks(ticks, action_mode):
+    if isinstance(ticks, bool) or not isinstance(ticks, numbers.Integral) or ticks < 1:
+        raise ValueError("ticks must be an int >= 1, got %r" % (ticks,))
+    if ticks != 1 and action_mode != "tick":
+        raise ValueError("ticks = %d: multi-tick steps are for action_mode='tick' only" % ticks)
+    return int(ticks)
+
+
+def resolved_config(created, requested):
+    """The configuration in force (CreateResponse.config, every default filled in)."""
+    from .config import from_proto
+
+    return from_proto(created.config) if created.HasField("config") else requested
 
 
 def batch_box(single, n):
@@ -75,13 +96,22 @@ def check_options(options, allowed):
     return options
 
 
-def with_masks(info, mask):
+def with_masks(info, mask, masks=None):
     """Gymnasium 1.x vector info: every key paired with a boolean `_key` mask (nested dicts get
-    masks of their own)."""
+    masks of their own); `masks` gives other masks for some keys. The masks are read-only
+    arrays shared between keys (pass them read-only: frozen(mask))."""
     out = {}
     for key, value in info.items():
-        out[key] = with_masks(value, mask) if isinstance(value, dict) else value
-        out["_" + key] = mask.copy()
+        own = mask if masks is None or key not in masks else masks[key]
+        out[key] = with_masks(value, own) if isinstance(value, dict) else value
+        out["_" + key] = own
+    return out
+
+
+def frozen(mask):
+    """A read-only copy of a mask, to share between the `_key` entries of an info."""
+    out = np.array(mask, dtype=bool)
+    out.flags.writeable = False
     return out
 
 

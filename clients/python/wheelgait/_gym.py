@@ -12,7 +12,7 @@ import numpy as np
 
 try:
     import gymnasium
-    from gymnasium.spaces import Box
+    from gymnasium.spaces import Box  # noqa: F401 (re-exported)
     from gymnasium.vector import AutoresetMode
 
     HAVE_GYMNASIUM = True
@@ -21,7 +21,7 @@ try:
 except ImportError:
     gymnasium = None
     HAVE_GYMNASIUM = False
-    from .spaces import Box
+    from .spaces import Box  # noqa: F401 (re-exported)
 
     class AutoresetMode(enum.Enum):
         """gymnasium.vector.AutoresetMode: how a vector env restarts finished sub-environments."""

@@ -53,8 +53,6 @@ def decode_varints(data):
     if b.size == 0:
         return np.zeros(0, dtype=np.uint64)
     ends = b < 0x80
-    if ends.all():  # every value below 128: one byte each (bools, enums, small counters)
-        return b.astype(np.uint64)
     if not ends[-1]:
         raise WireError("truncated packed varints")
     start = np.empty(b.size, dtype=bool)
@@ -69,6 +67,21 @@ def decode_varints(data):
     out = total[last]
     out[1:] -= total[last[:-1]]
     return out
+
+
+def _small_varints(data, field):
+    """Packed varints that are all one byte (bools, enums, flags, small counters: the usual
+    case) decoded in one or two numpy operations; None when some value needs more bytes."""
+    b = np.frombuffer(data, dtype=np.uint8)
+    if b.size == 0:
+        return np.zeros(0, dtype=field.varint)
+    if b.max() >= 0x80:
+        return None
+    if field.type in _ZIGZAG:
+        return None
+    if field.type == F.TYPE_BOOL:
+        return b.view(np.bool_) if b.max() <= 1 else b.astype(np.bool_)
+    return b.astype(field.varint)
 
 
 def _typed_varints(raw, field_type):
@@ -126,7 +139,11 @@ def decode(descriptor, data):
 
     Repeated scalars become numpy arrays (empty when absent), repeated strings/bytes lists,
     sub-messages dicts (present ones only), singular scalars Python values (absent: omitted).
+    The bytes are copied once into a private buffer of which the arrays are writable views
+    (fixed-width arrays may be unaligned: numpy handles that; copy one to align it).
     """
+    if not isinstance(data, bytearray):
+        data = bytearray(data)
     return _decode(_plan(descriptor), data)
 
 
@@ -220,11 +237,15 @@ def _scalar_varint(value, field_type):
 
 def _join(field, parts):
     if field.fixed is not None:
-        if len(parts) == 1:
-            return np.frombuffer(parts[0][1], dtype=field.fixed).copy()
-        return np.frombuffer(b"".join(bytes(p[1]) for p in parts), dtype=field.fixed)
+        if len(parts) == 1:  # a view of the (writable, private) message copy
+            return np.frombuffer(parts[0][1], dtype=field.fixed)
+        return np.frombuffer(bytearray(b"".join(bytes(p[1]) for p in parts)), dtype=field.fixed)
     if field.varint is None:
         raise WireError("field %s cannot be packed" % field.name)
+    if len(parts) == 1 and parts[0][0] == "b":
+        small = _small_varints(parts[0][1], field)
+        if small is not None:
+            return small
     arrays = []
     for kind, value in parts:
         if kind == "b":
@@ -235,7 +256,7 @@ def _join(field, parts):
     return _typed_varints(raw, field.type)
 
 
-def _varint_bytes(value):
+def varint_bytes(value):
     out = bytearray()
     value &= (1 << 64) - 1
     while True:
@@ -268,26 +289,26 @@ def encode(descriptor, values):
             if field.type in _FIXED:
                 payload = np.ascontiguousarray(value, dtype=_FIXED[field.type]).tobytes()
             elif field.type in _VARINTS:
-                payload = b"".join(_varint_bytes(int(v)) for v in value)
+                payload = b"".join(varint_bytes(int(v)) for v in value)
             else:
                 raise TypeError("repeated %s is not supported by encode" % name)
             if payload:
-                out.append(_varint_bytes(number << 3 | _LEN) + _varint_bytes(len(payload)) +
+                out.append(varint_bytes(number << 3 | _LEN) + varint_bytes(len(payload)) +
                            payload)
         elif field.type in _FIXED:
-            out.append(_varint_bytes(number << 3 | (_I64 if _FIXED[field.type].itemsize == 8
+            out.append(varint_bytes(number << 3 | (_I64 if _FIXED[field.type].itemsize == 8
                                                      else _I32)))
             out.append(np.array([value], dtype=_FIXED[field.type]).tobytes())
         elif field.type in _VARINTS:
             if field.type in _ZIGZAG:
                 value = (value << 1) ^ (value >> 63)
-            out.append(_varint_bytes(number << 3 | _VARINT) + _varint_bytes(int(value)))
+            out.append(varint_bytes(number << 3 | _VARINT) + varint_bytes(int(value)))
         elif field.type in (F.TYPE_BYTES, F.TYPE_STRING, F.TYPE_MESSAGE):
             if field.type == F.TYPE_MESSAGE and isinstance(value, dict):
                 value = encode(field.message_type, value)
             elif field.type == F.TYPE_STRING:
                 value = value.encode("utf-8")
-            out.append(_varint_bytes(number << 3 | _LEN) + _varint_bytes(len(value)) +
+            out.append(varint_bytes(number << 3 | _LEN) + varint_bytes(len(value)) +
                        bytes(value))
         else:
             raise TypeError("field %s of type %d is not supported by encode" % (name, field.type))

@@ -11,6 +11,7 @@ request is sent again with the same sequence, and the server answers a repeated 
 its reply cache, so a retried step steps once.
 """
 import itertools
+import secrets
 import time
 
 import numpy as np
@@ -23,16 +24,23 @@ from .errors import (EnvClosed, ProtocolError, ServerTimeout, ServerUnavailable,
                      server_error)
 
 PROTOCOL_VERSION = 1
+PROTOCOL_MINOR = 1  # protocol 1.1
 
 _RESPONSE_FIELDS = {f.number: f.name for f in pb.Response.DESCRIPTOR.fields}
 _RESPONSE_CLASSES = {f.name: f.message_type._concrete_class
                      for f in pb.Response.DESCRIPTOR.fields if f.message_type is not None}
 _RESPONSE_DESCRIPTORS = {f.name: f.message_type
                          for f in pb.Response.DESCRIPTOR.fields if f.message_type is not None}
-_REQUEST_DESCRIPTOR = pb.Request.DESCRIPTOR
 _F_REQUEST_ID = pb.Response.DESCRIPTOR.fields_by_name["request_id"].number
 _F_SESSION = pb.Response.DESCRIPTOR.fields_by_name["session"].number
 _STATUS_NAMES = {v.number: v.name for v in pb.StatusCode.DESCRIPTOR.values}
+_REQUEST_FIELDS = pb.Request.DESCRIPTOR.fields_by_name
+_TAG_REQUEST_ID = _wire.varint_bytes(_REQUEST_FIELDS["request_id"].number << 3 | 0)
+_TAG_SESSION = _wire.varint_bytes(_REQUEST_FIELDS["session"].number << 3 | 1)
+_TAG_SEQUENCE = _wire.varint_bytes(_REQUEST_FIELDS["sequence"].number << 3 | 0)
+_PAYLOAD_TAGS = {f.name: _wire.varint_bytes(f.number << 3 | 2)
+                 for f in pb.Request.DESCRIPTOR.fields if f.message_type is not None}
+_SLICE_MS = 50  # longest wait between two looks at the connection's state
 _MONITORED = (zmq.EVENT_HANDSHAKE_SUCCEEDED | zmq.EVENT_DISCONNECTED | zmq.EVENT_CLOSED |
               zmq.EVENT_CONNECT_RETRIED | zmq.EVENT_MONITOR_STOPPED |
               getattr(zmq, "EVENT_HANDSHAKE_FAILED_NO_DETAIL", 0) |
@@ -107,9 +115,8 @@ class Client:
         self._monitor = s.get_monitor_socket(_MONITORED)
         s.connect(self.endpoint)
         self._socket = s
-        self._poller = zmq.Poller()
+        self._poller = zmq.Poller()  # kept: Socket.poll() would build one per call
         self._poller.register(s, zmq.POLLIN)
-        self._poller.register(self._monitor, zmq.POLLIN)
         self._up = False
         self._ever_up = False
         self._down_since = time.monotonic()
@@ -168,70 +175,72 @@ class Client:
         if not isinstance(payload, (bytes, bytearray, memoryview)):
             payload = payload.SerializeToString()
         request_id = next(self._ids)
-        envelope = {"request_id": request_id, "session": self.session}
+        # The envelope by hand (Request: request_id, session, sequence, then the payload).
+        head = [_TAG_REQUEST_ID, _wire.varint_bytes(request_id),
+                _TAG_SESSION, self.session.to_bytes(8, "little")]
         if field != "handshake":
             self._sequence += 1
-            envelope["sequence"] = self._sequence
-        envelope[field] = bytes(payload)
-        body = _wire.encode(_REQUEST_DESCRIPTOR, envelope)
-        self._drain_monitor()
+            head += [_TAG_SEQUENCE, _wire.varint_bytes(self._sequence)]
+        head += [_PAYLOAD_TAGS[field], _wire.varint_bytes(len(payload))]
+        body = b"".join(head) + payload
         self._socket.send(body, copy=len(body) < 65536)
         self._pending = (request_id, body, field, time.monotonic(), self._epoch)
         return request_id
 
-    def finish(self, fast=False):
+    def finish(self, fast=False, limit=None):
         """Waits for the pending request's reply and returns its payload: the protobuf message,
         or (fast=True) a dict of numpy arrays decoded by _wire. Raises ServerError subclasses on
-        a Status reply, ServerUnavailable, ServerTimeout."""
+        a Status reply, ServerUnavailable, ServerTimeout. limit: at most this many seconds in
+        all (for requests that must not hold the caller up, such as ending a session)."""
         request_id, body, field, started, epoch = self._pending
+        hard = None if limit is None else started + limit
+        socket = self._socket
+        poll = self._poller.poll
         try:
             while True:
+                # The usual case costs one poll and one recv; the connection's state (monitor
+                # events, deadlines) is looked at between slices without a reply.
+                if poll(_SLICE_MS):
+                    frame = socket.recv(copy=False)
+                    result = self._parse(frame.buffer, request_id, field, fast)
+                    if result is _BUSY:
+                        # The session still serves an earlier request that we gave up on
+                        # (ServerTimeout): ask again shortly.
+                        time.sleep(0.02)
+                        socket.send(body, copy=len(body) < 65536)
+                    elif result is not _STALE:
+                        return result
+                    continue
                 self._drain_monitor()
+                now = time.monotonic()
+                if hard is not None and now >= hard:
+                    if not self._up:
+                        raise ServerUnavailable("%s: no connection (%s) within %.1f s for the %s"
+                                                " reply" % (self.endpoint, self._last_event,
+                                                            limit, field))
+                    raise ServerTimeout("%s: no %s reply within %.1f s" %
+                                        (self.endpoint, field, limit))
                 if not self._up:
-                    deadline = self._unavailable_deadline()
-                    if time.monotonic() >= deadline:
+                    if now >= self._unavailable_deadline():
                         raise ServerUnavailable(
                             "%s: no connection for %.1f s (%s) while waiting for the %s reply" %
-                            (self.endpoint, time.monotonic() - self._down_since,
-                             self._last_event, field))
+                            (self.endpoint, now - self._down_since, self._last_event, field))
                 elif epoch != self._epoch:  # the connection came back: send again
-                    self._socket.send(body, copy=len(body) < 65536)
+                    socket.send(body, copy=len(body) < 65536)
                     epoch = self._epoch
                     self._pending = (request_id, body, field, started, epoch)
-                now = time.monotonic()
-                limits = []
-                if not self._up:
-                    limits.append(self._unavailable_deadline())
-                if self.request_timeout is not None:
-                    if now - started >= self.request_timeout:
-                        raise ServerTimeout(
-                            "%s: the server is alive but sent no %s reply within %.1f s "
-                            "(request_timeout)" % (self.endpoint, field, self.request_timeout))
-                    limits.append(started + self.request_timeout)
-                wait_ms = 1000 if not limits else max(0, int((min(limits) - now) * 1000) + 1)
-                events = dict(self._poller.poll(min(wait_ms, 1000)))
-                if self._socket in events:
-                    while True:
-                        try:
-                            frame = self._socket.recv(zmq.NOBLOCK, copy=False)
-                        except zmq.Again:
-                            break
-                        result = self._parse(frame.buffer, request_id, field, fast)
-                        if result is _BUSY:
-                            # The session still serves an earlier request that we gave up on
-                            # (ServerTimeout): ask again shortly.
-                            time.sleep(0.02)
-                            self._socket.send(body, copy=len(body) < 65536)
-                        elif result is not _STALE:
-                            return result
+                if self.request_timeout is not None and now - started >= self.request_timeout:
+                    raise ServerTimeout(
+                        "%s: the server is alive but sent no %s reply within %.1f s "
+                        "(request_timeout)" % (self.endpoint, field, self.request_timeout))
         finally:
             if self._pending is not None and self._pending[0] == request_id:
                 self._pending = None
 
-    def call(self, field, payload=b"", fast=False):
+    def call(self, field, payload=b"", fast=False, limit=None):
         """begin() then finish()."""
         self.begin(field, payload)
-        return self.finish(fast)
+        return self.finish(fast, limit)
 
     def _parse(self, data, request_id, field, fast):
         try:
@@ -268,17 +277,29 @@ class Client:
     # ---- the protocol -------------------------------------------------------------------
 
     def handshake(self):
-        """Opens a (new) session; returns the HandshakeResponse."""
+        """Opens a session (protocol 1.1) with a fresh random nonce, so that a resent handshake
+        returns the same session; returns the HandshakeResponse."""
         self.session = 0
         self._sequence = 0
-        reply = self.call("handshake", pb.HandshakeRequest(protocol_version=PROTOCOL_VERSION,
-                                                           client_name=self.name))
+        self.nonce = secrets.randbits(64) | 1
+        reply = self.call("handshake", pb.HandshakeRequest(
+            protocol_version=PROTOCOL_VERSION, protocol_minor=PROTOCOL_MINOR, nonce=self.nonce,
+            client_name=self.name))
         self.session = reply.session
-        self.protocol_version = reply.protocol_version
+        self.protocol_version = (reply.protocol_version, reply.protocol_minor)
         self.capabilities = list(reply.capabilities)
         self.limits = reply.limits
         self.server_version = reply.server_version
         return reply
+
+    def end_session(self, limit=None):
+        """Ends the session: the server closes its handles and frees its slot at once."""
+        if not self.session:
+            return None
+        try:
+            return self.call("end_session", pb.EndSessionRequest(), limit=limit)
+        finally:
+            self.session = 0
 
     def reconnect(self):
         """A fresh socket and a new session (after ServerUnavailable or SessionLost)."""
@@ -309,13 +330,20 @@ class Client:
     def sweep(self, request):
         return self.call("sweep", request)
 
-    def close(self):
-        """Closes the socket (idempotent)."""
+    def close(self, end_session=True):
+        """Ends the session (waiting at most about a second, so a dead server does not hold
+        the caller up) and closes the socket. Idempotent."""
         if self.closed:
             return
-        self.closed = True
         self._pending = None
-        self._close_socket()
+        try:
+            if end_session and self.session and self._socket is not None:
+                self.end_session(limit=min(1.0, self.timeout))
+        except Exception:
+            pass  # the server is gone or already forgot us: nothing left to free
+        finally:
+            self.closed = True
+            self._close_socket()
 
     def __enter__(self):
         return self

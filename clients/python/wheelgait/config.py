@@ -29,7 +29,7 @@ AUTORESET_MODES = ("next_step", "same_step", "disabled")
 
 @dataclass
 class Parameters:
-    """Model and baseline controller (Table I, Table II's φ, α, T_set). Units kg, m, m/s², rad, s."""
+    """Model and baseline controller (Table I; Table II's φ, α, T_set). Units kg, m, m/s², rad."""
 
     m_H: Optional[float] = None  #: hip mass [kg], default 1.0
     m_L: Optional[float] = None  #: leg mass [kg], default 0.5
@@ -72,7 +72,7 @@ class RewardWeights:
 
 @dataclass
 class StartNoise:
-    """Uniform noise on the Eq. (20) start at reset, in [-w, w] [rad/s]; 0 (default) draws nothing."""
+    """Uniform noise in [-w, w] [rad/s] on the Eq. (20) start at reset; 0 (default): none."""
 
     dtheta_minus: Optional[float] = None  #: added to θ̇⁻ (both legs)
     dtheta: Optional[float] = None  #: added to each pre-impact rate independently
@@ -96,7 +96,7 @@ class EnvConfig:
     parameters: Parameters = field(default_factory=Parameters)
     simulation: Simulation = field(default_factory=Simulation)
     stride_action_alpha: Optional[bool] = None  #: stride mode: action [T_set, alpha]; default False
-    T_set_bounds: Optional[Tuple[float, float]] = None  #: stride action bounds [s], default (0.5, 2)
+    T_set_bounds: Optional[Tuple[float, float]] = None  #: stride action bounds [s], (0.5, 2)
     alpha_bounds: Optional[Tuple[float, float]] = None  #: [rad], default (0.2, 1.2)
     dt: Optional[float] = None  #: tick mode control period [s] in [1e-4, 0.1], default 0.01
     u_max: Optional[float] = None  #: tick mode residual bound [N·m], default 5

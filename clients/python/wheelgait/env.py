@@ -33,6 +33,8 @@ class WheelGaitEnv(EnvBase):
     resume: on a server restart (or an expired session), open a new session and restore the
         environment from its last checkpoint, replaying the steps since; see README.
     checkpoint_interval: with resume, calls between two state checkpoints.
+    ticks: tick mode: hold each action for up to this many control periods, or until a stride
+        or the episode ends (a multi-tick step; the reward is the sum, info["ticks"] the count).
     """
 
     metadata = {"render_modes": list(_common.RENDER_MODES), "render_fps": 30}
@@ -40,29 +42,34 @@ class WheelGaitEnv(EnvBase):
     def __init__(self, endpoint=_common.DEFAULT_ENDPOINT, action_mode="stride", *, config=None,
                  render_mode=None, info_detail="full", timeout=5.0, request_timeout=300.0,
                  heartbeat_interval=None, curve=None, resume=False, checkpoint_interval=32,
-                 **config_keys):
+                 ticks=1, **config_keys):
         self._batch = None
         self.closed = False
         self.render_mode = _common.check_render_mode(render_mode)
         self.action_mode = _common.check_action_mode(action_mode)
-        self.config, request = _common.create_request(1, action_mode, "disabled", config,
-                                                      config_keys, info_detail)
+        self.ticks = _common.check_ticks(ticks, action_mode)
+        requested, request = _common.create_request(1, action_mode, "disabled", config,
+                                                    config_keys, info_detail)
         self.endpoint = endpoint
         self._batch = Batch(endpoint, request,
                             _common.connection_options(timeout, request_timeout,
                                                        heartbeat_interval, curve),
                             resume=resume, checkpoint_interval=checkpoint_interval)
         created = self._batch.created
+        self.config = _common.resolved_config(created, requested)
         self.observation_space, self.observation_names = _common.spec_box(created.observation_spec)
         self.action_space, self.action_names = _common.spec_box(created.action_spec)
+        if created.HasField("reward_spec"):
+            self.reward_range = (created.reward_spec.lower[0], created.reward_spec.upper[0])
         self._act_shape = self.action_space.shape
         self.spec = make_spec(action_mode, dict(
-            endpoint=endpoint, action_mode=action_mode, config=self.config.to_dict(),
+            endpoint=endpoint, action_mode=action_mode, config=requested.to_dict(),
             render_mode=render_mode, info_detail=info_detail, timeout=timeout,
-            request_timeout=request_timeout, resume=resume))
+            request_timeout=request_timeout, resume=resume, ticks=ticks))
         self._renderer = None
         self._last_obs = None
         self._last_info = {}
+        self._episode_parameters = {}
         self._hip_x0 = 0.0
 
     # ---- Gymnasium API -----------------------------------------------------------------
@@ -92,6 +99,7 @@ class WheelGaitEnv(EnvBase):
         obs, info, _, _ = self._batch.finish_reset()
         self._last_obs = obs[0]
         self._last_info = _common.select(info, 0)
+        self._episode_parameters = self._last_info.get("parameters", {})
         self._hip_x0 = self._hip_x(obs[0])
         return obs[0], dict(self._last_info)
 
@@ -107,13 +115,17 @@ class WheelGaitEnv(EnvBase):
                 raise ValueError("action of shape %s; this environment's action_space has shape "
                                  "%s (%s)" % (action.shape, self._act_shape,
                                               ", ".join(self.action_names)))
-        self._batch.begin_step(action)
+        self._batch.begin_step(action, self.ticks)
         reply = self._batch.finish_step()
         obs = reply["observation"][0]
         info = _common.select(reply["info"], 0)
+        terminated, truncated = bool(reply["terminated"][0]), bool(reply["truncated"][0])
+        if not (terminated or truncated):
+            info.pop("episode", None)  # as RecordEpisodeStatistics: only when an episode ends
         self._last_obs, self._last_info = obs, info
-        return (obs, float(reply["reward"][0]), bool(reply["terminated"][0]),
-                bool(reply["truncated"][0]), dict(info))
+        if "parameters" in info:
+            self._episode_parameters = info["parameters"]
+        return obs, float(reply["reward"][0]), terminated, truncated, dict(info)
 
     def render(self):
         """An RGB frame (uint8, height x width x 3) of the current state, with render_mode
@@ -185,13 +197,13 @@ class WheelGaitEnv(EnvBase):
             raise EnvClosed("%s was closed; make a new environment" % type(self).__name__)
 
     def _geometry(self):
+        """a, b, φ of the current episode (after domain randomization)."""
         from .config import DEFAULTS
 
         p = self.config.parameters
-        info = self._last_info
-        params = info.get("parameters", {}) if isinstance(info.get("parameters"), dict) else {}
-        return {k: params.get(k, getattr(p, k) if getattr(p, k) is not None
-                              else DEFAULTS["parameters"][k]) for k in ("a", "b", "phi")}
+        return {k: self._episode_parameters.get(k, getattr(p, k) if getattr(p, k) is not None
+                                                else DEFAULTS["parameters"][k])
+                for k in ("a", "b", "phi")}
 
     def _hip_x(self, obs):
         g = self._geometry()

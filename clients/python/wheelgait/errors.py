@@ -4,10 +4,10 @@
     ├── ServerError                     the server answered with a Status (.code, .message)
     │   ├── InvalidArgument (ValueError)    bad sizes, NaN, out of range, bad configuration
     │   ├── NotFound (LookupError)          unknown session or handle
+    │   │   └── SessionLost                 the server no longer knows the session (restarted,
+    │   │                                   ended or idle-expired) and resume=False
     │   ├── ResourceExhausted               a server limit would be exceeded
-    │   ├── FailedPrecondition              e.g. a step before reset, version mismatch
-    │   └── SessionLost                     the server no longer knows the session (restarted
-    │                                       or idle-expired) and resume=False
+    │   └── FailedPrecondition              e.g. a step before reset, version mismatch
     ├── ServerUnavailable (ConnectionError) no connection to the server for `timeout` seconds
     ├── ServerTimeout (TimeoutError)        connected and alive, but no reply in request_timeout
     ├── EnvClosed                           a call on a closed environment
@@ -53,7 +53,7 @@ class FailedPrecondition(ServerError):
     """STATUS_CODE_FAILED_PRECONDITION: e.g. a step before the first reset."""
 
 
-class SessionLost(ServerError):
+class SessionLost(NotFound):
     """The server no longer knows this session: it restarted or closed the idle session.
 
     Create the environment with resume=True to have the client open a new session and restore

@@ -31,7 +31,7 @@ class WheelGaitVectorEnv(VectorEnvBase):
     def __init__(self, num_envs, endpoint=_common.DEFAULT_ENDPOINT, action_mode="stride",
                  autoreset_mode="next_step", *, endpoints=None, config=None, render_mode=None,
                  info_detail="full", timeout=5.0, request_timeout=300.0, heartbeat_interval=None,
-                 curve=None, resume=False, checkpoint_interval=32, **config_keys):
+                 curve=None, resume=False, checkpoint_interval=32, ticks=1, **config_keys):
         self._batches = []
         self.closed = False
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or \
@@ -40,6 +40,7 @@ class WheelGaitVectorEnv(VectorEnvBase):
         self.num_envs = int(num_envs)
         self.render_mode = _common.check_render_mode(render_mode)
         self.action_mode = _common.check_action_mode(action_mode)
+        self.ticks = _common.check_ticks(ticks, action_mode)
         mode, mode_name = autoreset_mode_of(autoreset_mode)
         self.autoreset_mode = mode
         if endpoints is None:
@@ -54,13 +55,13 @@ class WheelGaitVectorEnv(VectorEnvBase):
         base, extra = divmod(self.num_envs, len(endpoints))
         sizes = [base + (i < extra) for i in range(len(endpoints))]
         self._bounds = np.cumsum([0] + sizes)
-        self.config, _ = _common.create_request(1, action_mode, mode_name, config, config_keys,
-                                                info_detail)
+        requested, _ = _common.create_request(1, action_mode, mode_name, config, config_keys,
+                                              info_detail)
         connection = _common.connection_options(timeout, request_timeout, heartbeat_interval,
                                                 curve)
         try:
             for where, size in zip(endpoints, sizes):
-                _, request = _common.create_request(size, action_mode, mode_name, self.config,
+                _, request = _common.create_request(size, action_mode, mode_name, requested,
                                                     {}, info_detail)
                 self._batches.append(Batch(where, request, connection, resume=resume,
                                            checkpoint_interval=checkpoint_interval))
@@ -68,12 +69,14 @@ class WheelGaitVectorEnv(VectorEnvBase):
             self.close()
             raise
         created = self._batches[0].created
+        self.config = _common.resolved_config(created, requested)
         self.single_observation_space, self.observation_names = _common.spec_box(
             created.observation_spec)
         self.single_action_space, self.action_names = _common.spec_box(created.action_spec)
         self.observation_space = _common.batch_box(self.single_observation_space, self.num_envs)
         self.action_space = _common.batch_box(self.single_action_space, self.num_envs)
         self._act_dim = self.single_action_space.shape[0]
+        self._all_envs = _common.frozen(np.ones(self.num_envs, dtype=bool))
         self.metadata = {"autoreset_mode": mode, "render_modes": list(_common.RENDER_MODES),
                          "render_fps": 30}
         self.spec = None
@@ -81,6 +84,9 @@ class WheelGaitVectorEnv(VectorEnvBase):
         self._last_obs = None
         self._last_info = {}
         self._hip_x0 = np.zeros(self.num_envs)
+        g = self._default_geometry()
+        self._geometry = {k: np.full(self.num_envs, v) for k, v in g.items()}
+        self._geometry_source = None
 
     # ---- Gymnasium API -----------------------------------------------------------------
 
@@ -137,8 +143,8 @@ class WheelGaitVectorEnv(VectorEnvBase):
             np.ones(n, dtype=bool)
         self._last_obs = obs
         self._last_info = info
-        self._hip_x0 = np.where(reset, self._hip_x(obs), self._hip_x0)
-        return obs, _common.with_masks(info, reset)
+        self._track_geometry(info, reset, obs)
+        return obs, _common.with_masks(info, _common.frozen(reset))
 
     def step(self, actions):
         """Steps every sub-environment -> (obs, rewards, terminations, truncations, infos).
@@ -161,26 +167,34 @@ class WheelGaitVectorEnv(VectorEnvBase):
                                  "%s (%s per sub-environment)" %
                                  (actions.shape, shape, ", ".join(self.action_names)))
         for k, batch in enumerate(self._batches):
-            batch.begin_step(actions[self._bounds[k]:self._bounds[k + 1]])
+            batch.begin_step(actions[self._bounds[k]:self._bounds[k + 1]], self.ticks)
         replies = [batch.finish_step() for batch in self._batches]
         r = replies[0] if len(replies) == 1 else _concat_replies(replies)
         obs = r["observation"]
         info = r["info"]
-        all_envs = np.ones(self.num_envs, dtype=bool)
-        infos = _common.with_masks(info, all_envs)
+        all_envs = self._all_envs
+        ended = _common.frozen(r["terminated"] | r["truncated"])
         autoreset = r["autoreset"]
-        if len(r.get("final_observation", ())) and autoreset.any():
+        same_step = "final_info" in r
+        if same_step and "episode" in r["final_info"]:
+            # The episode statistics of the rows reset in this step are in their final info.
+            info["episode"] = {k: np.where(autoreset, r["final_info"]["episode"][k], v)
+                               for k, v in info["episode"].items()}
+        masks = {"episode": ended}
+        infos = _common.with_masks(info, all_envs, masks)
+        if same_step and autoreset.any():
             done = np.flatnonzero(autoreset)
             final_obs = np.full(self.num_envs, None, dtype=object)
             final_obs[done] = list(r["final_observation"][done])
             infos["final_obs"] = final_obs
-            infos["_final_obs"] = autoreset.copy()
-            infos["final_info"] = _common.with_masks(r["final_info"], autoreset)
-            infos["_final_info"] = autoreset.copy()
+            done_mask = _common.frozen(autoreset)
+            infos["_final_obs"] = done_mask
+            infos["final_info"] = _common.with_masks(r["final_info"], done_mask)
+            infos["_final_info"] = done_mask
         self._last_obs = obs
         self._last_info = info
-        if self.autoreset_mode.value != "Disabled" and autoreset.any():
-            self._hip_x0 = np.where(autoreset, self._hip_x(obs), self._hip_x0)
+        fresh = autoreset if self.autoreset_mode.value != "Disabled" else ~all_envs
+        self._track_geometry(info, fresh, obs)
         return obs, r["reward"], r["terminated"], r["truncated"], infos
 
     def render(self):
@@ -192,12 +206,13 @@ class WheelGaitVectorEnv(VectorEnvBase):
             raise RuntimeError("render() before reset()")
         from .render import StickFigure
 
-        g = self._geometry()
+        g = self._geometry
         frames = []
         distance = self._last_info.get("distance", np.zeros(self.num_envs))
         for i in range(self.num_envs):  # one picture per sub-environment, as SyncVectorEnv
             if i not in self._renderers:
-                self._renderers[i] = StickFigure(g["a"], g["b"], g["phi"])
+                self._renderers[i] = StickFigure(g["a"][i], g["b"][i], g["phi"][i])
+            self._renderers[i].set_geometry(g["a"][i], g["b"][i], g["phi"][i])
             obs = self._last_obs[i]
             frames.append(self._renderers[i].frame(obs[0], obs[1],
                                                    self._hip_x0[i] + distance[i], "env %d" % i))
@@ -211,12 +226,6 @@ class WheelGaitVectorEnv(VectorEnvBase):
         for renderer in self._renderers.values():
             renderer.close()
         self._renderers = {}
-
-    def close(self, **kwargs):
-        if self.closed:
-            return
-        self.close_extras(**kwargs)
-        self.closed = True
 
     def __del__(self):
         try:
@@ -272,16 +281,24 @@ class WheelGaitVectorEnv(VectorEnvBase):
             return None
         return np.array([_common.check_seed(s) for s in seeds], dtype=np.uint64)
 
-    def _geometry(self):
+    def _default_geometry(self):
         from .config import DEFAULTS
 
         p = self.config.parameters
         return {k: getattr(p, k) if getattr(p, k) is not None else DEFAULTS["parameters"][k]
                 for k in ("a", "b", "phi")}
 
-    def _hip_x(self, obs):
-        g = self._geometry()
-        return (g["a"] + g["b"]) * np.sin(obs[:, 0])
+    def _track_geometry(self, info, fresh, obs):
+        """Per sub-environment a, b, φ of the episode (randomized ones from the info) and the
+        hip's start along the slope, for render()."""
+        parameters = info.get("parameters")
+        if parameters is not None and parameters is not self._geometry_source:
+            self._geometry_source = parameters  # the batches keep the same dict until a reset
+            for k in self._geometry:
+                self._geometry[k] = parameters[k].astype(np.float64)
+        if fresh.any():
+            r = self._geometry["a"] + self._geometry["b"]
+            self._hip_x0 = np.where(fresh, r * np.sin(obs[:, 0]), self._hip_x0)
 
     def __repr__(self):
         return "WheelGaitVectorEnv(%d, endpoints=%r, action_mode=%r, autoreset_mode=%s)" % (
@@ -301,6 +318,8 @@ def _concat_info(infos):
         return infos[0]
     out = {}
     for key, value in infos[0].items():
+        if not all(key in i for i in infos):
+            continue  # e.g. episode parameters that one server has not sent since a set_state
         if isinstance(value, dict):
             out[key] = _concat_info([i[key] for i in infos])
         else:
