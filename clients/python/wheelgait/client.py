@@ -117,6 +117,9 @@ class Client:
         self._socket = s
         self._poller = zmq.Poller()  # kept: Socket.poll() would build one per call
         self._poller.register(s, zmq.POLLIN)
+        self._slow_poller = zmq.Poller()  # replies and connection events, for long waits
+        self._slow_poller.register(s, zmq.POLLIN)
+        self._slow_poller.register(self._monitor, zmq.POLLIN)
         self._up = False
         self._ever_up = False
         self._down_since = time.monotonic()
@@ -196,11 +199,13 @@ class Client:
         hard = None if limit is None else started + limit
         socket = self._socket
         poll = self._poller.poll
+        wait_ms = _SLICE_MS
         try:
             while True:
-                # The usual case costs one poll and one recv; the connection's state (monitor
-                # events, deadlines) is looked at between slices without a reply.
-                if poll(_SLICE_MS):
+                # The usual case costs one poll and one recv. Without a reply within a slice,
+                # the connection's state (monitor events, deadlines) is looked at, and the
+                # client then sleeps until a reply, a connection event or the next deadline.
+                if poll(wait_ms):
                     frame = socket.recv(copy=False)
                     result = self._parse(frame.buffer, request_id, field, fast)
                     if result is _BUSY:
@@ -233,9 +238,23 @@ class Client:
                     raise ServerTimeout(
                         "%s: the server is alive but sent no %s reply within %.1f s "
                         "(request_timeout)" % (self.endpoint, field, self.request_timeout))
+                deadlines = [now + 1.0]
+                if not self._up:
+                    deadlines.append(self._unavailable_deadline())
+                if self.request_timeout is not None:
+                    deadlines.append(started + self.request_timeout)
+                if hard is not None:
+                    deadlines.append(hard)
+                wait_ms = max(1, int((min(deadlines) - now) * 1000) + 1)
+                poll = self._slow_poll
         finally:
             if self._pending is not None and self._pending[0] == request_id:
                 self._pending = None
+
+    def _slow_poll(self, timeout_ms):
+        """Waits for a reply or a connection event; True if a reply is ready."""
+        events = dict(self._slow_poller.poll(timeout_ms))
+        return self._socket in events
 
     def call(self, field, payload=b"", fast=False, limit=None):
         """begin() then finish()."""
