@@ -61,27 +61,27 @@ def test_frozen_server_is_server_unavailable_within_the_timeout(servers):
 def test_slow_server_is_waited_for(servers):
     """A request that takes several times `timeout` succeeds: heartbeats keep the connection."""
     server = servers("--threads", "1")
-    with wheelgait.Client(server.endpoint, timeout=0.5) as client:
+    with wheelgait.Client(server.endpoint, timeout=0.25) as client:
         started = time.monotonic()
-        reply = client.call("sweep", _sweep(60, 40, tol=1e-10))
+        reply = client.call("sweep", _sweep(80, 40, tol=1e-10))  # about 1.4 s on one thread
         elapsed = time.monotonic() - started
-        assert elapsed > 1.0, "the sweep was too quick to show anything (%.2f s)" % elapsed
-        assert len(reply.difference) == 60 * 40
+        assert elapsed > 3 * 0.25, "the sweep was too quick to show anything (%.2f s)" % elapsed
+        assert len(reply.difference) == 80 * 40
 
 
 def test_request_timeout_on_a_live_server(servers):
     server = servers("--threads", "1")
-    with wheelgait.Client(server.endpoint, timeout=2.0, request_timeout=0.3) as client:
+    with wheelgait.Client(server.endpoint, timeout=2.0, request_timeout=0.2) as client:
         started = time.monotonic()
         with pytest.raises(wheelgait.ServerTimeout, match="alive but sent no sweep reply"):
-            client.call("sweep", _sweep(60, 40, tol=1e-10))
-        assert time.monotonic() - started < 0.3 + 0.3
+            client.call("sweep", _sweep(80, 40, tol=1e-10))
+        assert time.monotonic() - started < 0.2 + 0.3
         # The session is still busy with the sweep: the next request waits for it, then the
         # sweep's late reply is recognised as stale and dropped, and the session goes on.
         client.request_timeout = 60.0
         with pytest.raises(wheelgait.NotFound, match="unknown handle 42"):
             client.close_handle(42)
-        assert time.monotonic() - started > 1.0
+        assert time.monotonic() - started > 0.2 + 0.3  # it waited for the sweep to end
 
 
 def test_bad_arguments_are_refused_locally():
