@@ -24,7 +24,8 @@ default 1e-6 the printed T_set fails in stride 11 rather than the reference's 10
 
 Usage (a server from the README running):
   /usr/bin/python3 clients/python/examples/baseline.py [--endpoint tcp://127.0.0.1:5555]
-      [--seed 10000] [--policy policy.json] [--out DIR] [--plot FILE] [--quick]
+      [--seed 4294967296] [--policy results/learn_stride_tset.json] [--out DIR]
+      [--plot FILE] [--quick]
 """
 import argparse
 import json
@@ -48,6 +49,7 @@ GAITS = {
              "dtheta_minus": 1.76674, "T_set": 1.08752, "solve_T_set": False},
 }
 NOISE = {"dtheta_minus": 0.1, "dtheta": 0.05}
+FORMAT = "wheelgait-linear-policy-1"  # learn_stride.py's saved policy
 TOL = 1e-10
 FD_T_SET = 1e-5  # step of dx*/dT_set
 
@@ -93,10 +95,10 @@ def _orbit(client, gait, T_set, guess=None):
     return request, reply.T_set, np.array([state[0], state[2], state[3]])
 
 
-def _settled_guess(endpoint, gait, strides=60):
+def _settled_guess(client, gait, strides=60):
     """Mean of the last two post-impact states of a fixed-T_set rollout: near the period-1 orbit
     of a period-doubled gait (the Fig. 7 gait settles on its period-2 orbit around it)."""
-    env = wheelgait.WheelGaitEnv(endpoint, action_mode="stride", config=_config(gait))
+    env = wheelgait.WheelGaitEnv(action_mode="stride", client=client, config=_config(gait))
     obs, _ = env.reset(seed=0)
     last = [obs]
     for _ in range(strides):
@@ -109,13 +111,13 @@ def _settled_guess(endpoint, gait, strides=60):
     return np.array([x[0], x[2], x[3]])
 
 
-def deadbeat_law(client, endpoint, gait):
+def deadbeat_law(client, gait):
     """x*, T0, the gain vector g (T_set = T0 + g·(x - x*)) and the multipliers, from the server."""
     if gait["solve_T_set"]:
         _, T0, x_star = _orbit(client, gait, 1.1)
     else:
         T0 = gait["T_set"]
-        _, _, x_star = _orbit(client, gait, T0, _settled_guess(endpoint, gait))
+        _, _, x_star = _orbit(client, gait, T0, _settled_guess(client, gait))
     request, _, x_star = _orbit(client, gait, T0, x_star)
     reply = _analysis(client, "multipliers", {"orbit": request, "fd_step": 1e-6})
     J = np.array(reply.jacobian).reshape(3, 3)
@@ -154,9 +156,11 @@ def rate_law(law):
 
 
 class LinearPolicy:
-    """A saved linear policy on normalized observations (Mania et al., 2018):
-    action = clip(M (obs - mean) / std + offset, low, high); read from JSON or .npz with keys M,
-    mean, std and optionally offset, low, high, action_names (["T_set"] or ["T_set", "alpha"])."""
+    """A saved linear policy on normalized observations (Mania et al., 2018), the format of
+    learn_stride.py's docstring: action = clip(M (obs - mean) / std + offset, low, high), from JSON
+    (or .npz) with keys M, mean, std and optionally offset, low, high, action_names (["T_set"] or
+    ["T_set", "alpha"]), format "wheelgait-linear-policy-1", mode "stride", gait (default
+    "table2", the gait learn_stride.py trains on)."""
 
     def __init__(self, path):
         path = pathlib.Path(path)
@@ -176,7 +180,11 @@ class LinearPolicy:
         self.low = np.asarray(raw.get("low", [-np.inf] * len(self.M)), dtype=float)
         self.high = np.asarray(raw.get("high", [np.inf] * len(self.M)), dtype=float)
         self.action_names = list(raw.get("action_names", ["T_set", "alpha"][:len(self.M)]))
-        self.gait = raw.get("gait")
+        self.gait = raw.get("gait", "table2")  # learn_stride.py trains on the Table II gait
+        self.path = path
+        if raw.get("format", FORMAT) != FORMAT or raw.get("mode", "stride") != "stride":
+            raise ValueError("%s: not a %s stride policy (format %r, mode %r)" % (
+                path, FORMAT, raw.get("format"), raw.get("mode")))
         if self.M.shape[1] != len(self.mean) or len(self.std) != len(self.mean):
             raise ValueError("%s: M is %s but mean has %d entries" % (path, self.M.shape,
                                                                     len(self.mean)))
@@ -200,11 +208,11 @@ def _config(gait, noise=None, alpha_action=False, cap=1000):
     return config
 
 
-def walk(endpoint, gait, controller, seeds, noise, cap, alpha_action, progress, label):
+def walk(client, gait, controller, seeds, noise, cap, alpha_action, progress, label):
     """Walks one batch until every sub-environment's first episode is over; per start: the
     completed strides and how the walk ended ("cap" when it reached the cap)."""
     n = len(seeds)
-    env = wheelgait.WheelGaitVectorEnv(n, endpoint, action_mode="stride",
+    env = wheelgait.WheelGaitVectorEnv(n, action_mode="stride", client=client,
                                        autoreset_mode="next_step",
                                        config=_config(gait, noise, alpha_action, cap))
     try:
@@ -215,6 +223,9 @@ def walk(endpoint, gait, controller, seeds, noise, cap, alpha_action, progress, 
         step, last_note = 0, time.monotonic()
         while any(e is None for e in ended):
             actions = np.clip(controller(obs), low, high)
+            # Finished walks are autoreset by the server; the shortest T_set (and smallest α)
+            # lifts off in the first stride, so they cost little until the batch is done.
+            actions[[e is not None for e in ended]] = low
             obs, _, terminated, truncated, info = env.step(actions)
             step += 1
             for i in np.nonzero([e is None for e in ended])[0]:
@@ -283,14 +294,41 @@ def plot(results, cap, path):
     plt.close(fig)
 
 
+def plan_runs(client, gaits, policies):
+    """The deadbeat laws from the server and the (gait, name, controller, alpha_action) runs."""
+    laws, plan = {}, []
+    for g in gaits:
+        gait = GAITS[g]
+        laws[g] = law = deadbeat_law(client, gait)
+        print("%s: T0 = %.10f, x* = %s, multiplier %.4f, deadbeat gain on (θ1, θ̇1, θ̇2) = %s"
+              % (g, law["T0"], np.round(law["x_star"], 7), law["multiplier"].real,
+                 np.round(law["gain"], 4)), flush=True)
+        if gait["solve_T_set"]:
+            plan.append((g, "fixed T_set = %.5f (printed)" % gait["T_set"],
+                         fixed(gait["T_set"]), False))
+            plan.append((g, "fixed T_set* = %.10f" % law["T0"], fixed(law["T0"]), False))
+            act, law["rate_gain"] = rate_law(law)
+            plan.append((g, "deadbeat on θ̇1 (K = %.3f)" % law["rate_gain"], act, False))
+        else:
+            plan.append((g, "fixed T_set = %.5f" % gait["T_set"], fixed(gait["T_set"]), False))
+        plan.append((g, "deadbeat on the section", section_law(law), False))
+        for policy in policies:
+            if policy.gait == g:
+                plan.append((g, "policy %s" % policy.path.name, policy,
+                             policy.action_names[1:] == ["alpha"]))
+    return laws, plan
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--endpoint", default="tcp://127.0.0.1:5555")
-    parser.add_argument("--seed", type=int, default=10000,
-                        help="first seed of the noisy starts (seed, seed + 1, ...)")
+    parser.add_argument("--seed", type=int, default=2 ** 32,
+                        help="first seed of the noisy starts (seed, seed + 1, ...); the default "
+                        "2^32 is learn_stride.py's first unseen evaluation start")
     parser.add_argument("--starts", type=int, default=256, help="noisy starts (default 256)")
     parser.add_argument("--cap", type=int, default=1000, help="strides cap (default 1000)")
-    parser.add_argument("--policy", type=pathlib.Path, help="a saved linear policy to evaluate")
+    parser.add_argument("--policy", type=pathlib.Path, action="append", default=[],
+                        help="a saved linear policy to evaluate (repeatable)")
     parser.add_argument("--gaits", default="table2,fig7", help="comma list of table2, fig7")
     parser.add_argument("--out", type=pathlib.Path, default=HERE / "results")
     parser.add_argument("--plot", type=pathlib.Path, help="default: OUT/baseline.png")
@@ -302,55 +340,33 @@ def main(argv=None):
     for g in gaits:
         if g not in GAITS:
             parser.error("unknown gait %r (choose from %s)" % (g, ", ".join(GAITS)))
-    policy = LinearPolicy(args.policy) if args.policy else None
+    policies = [LinearPolicy(p) for p in args.policy]
     args.out.mkdir(parents=True, exist_ok=True)
     plot_path = args.plot or args.out / "baseline.png"
     seeds = list(range(args.seed, args.seed + args.starts))
 
     client = wheelgait.Client(args.endpoint, timeout_ms=120000, retries=0)
-    laws = {}
-    plan = []
     try:
-        for g in gaits:
+        laws, plan = plan_runs(client, gaits, policies)
+        progress = Progress(["%s / %s" % (g, name) for g, name, _, _ in plan])
+        results = []
+        for g, name, controller, alpha_action in plan:
+            label = "%s / %s" % (g, name)
             gait = GAITS[g]
-            laws[g] = law = deadbeat_law(client, args.endpoint, gait)
-            print("%s: T0 = %.10f, x* = %s, multiplier %.4f, deadbeat gain on (θ1, θ̇1, θ̇2) = %s"
-                  % (g, law["T0"], np.round(law["x_star"], 7), law["multiplier"].real,
-                     np.round(law["gain"], 4)), flush=True)
-            if gait["solve_T_set"]:
-                plan.append((g, "fixed T_set = %.5f (printed)" % gait["T_set"],
-                             fixed(gait["T_set"]), False))
-                plan.append((g, "fixed T_set* = %.10f" % law["T0"], fixed(law["T0"]), False))
-                act, K = rate_law(law)
-                law["rate_gain"] = K
-                plan.append((g, "deadbeat on θ̇1 (K = %.3f)" % K, act, False))
-            else:
-                plan.append((g, "fixed T_set = %.5f" % gait["T_set"], fixed(gait["T_set"]),
-                             False))
-            plan.append((g, "deadbeat on the section", section_law(law), False))
-            if policy is not None and (policy.gait in (None, g)):
-                plan.append((g, "policy %s" % args.policy.name, policy,
-                             policy.action_names[1:] == ["alpha"]))
+            p_strides, p_ended = walk(client, gait, controller, [args.seed], None, args.cap,
+                                      alpha_action, progress, label + " (paper's start)")
+            n_strides, n_ended = walk(client, gait, controller, seeds, NOISE, args.cap,
+                                      alpha_action, progress, label)
+            r = {"gait_key": g, "gait": gait["title"], "controller": name,
+                 "paper_start": summarize(p_strides, p_ended, args.cap),
+                 "noisy": summarize(n_strides, n_ended, args.cap)}
+            results.append(r)
+            progress.done(label, "paper's start %d (%s), noisy median %g [%g, %g], %d of %d "
+                          "reached %d" % (p_strides[0], p_ended[0], r["noisy"]["median"],
+                                          r["noisy"]["q1"], r["noisy"]["q3"],
+                                          r["noisy"]["reached_cap"], args.starts, args.cap))
     finally:
         client.close()
-
-    progress = Progress(["%s / %s" % (g, name) for g, name, _, _ in plan])
-    results = []
-    for g, name, controller, alpha_action in plan:
-        label = "%s / %s" % (g, name)
-        gait = GAITS[g]
-        p_strides, p_ended = walk(args.endpoint, gait, controller, [args.seed], None, args.cap,
-                                  alpha_action, progress, label + " (paper's start)")
-        n_strides, n_ended = walk(args.endpoint, gait, controller, seeds, NOISE, args.cap,
-                                  alpha_action, progress, label)
-        r = {"gait_key": g, "gait": gait["title"], "controller": name,
-             "paper_start": summarize(p_strides, p_ended, args.cap),
-             "noisy": summarize(n_strides, n_ended, args.cap)}
-        results.append(r)
-        progress.done(label, "paper's start %d (%s), noisy median %g [%g, %g], %d of %d "
-                      "reached %d" % (p_strides[0], p_ended[0], r["noisy"]["median"],
-                                      r["noisy"]["q1"], r["noisy"]["q3"],
-                                      r["noisy"]["reached_cap"], args.starts, args.cap))
     table = markdown(results, args.cap, args.starts, args.seed)
     print(table)
     (args.out / "baseline.md").write_text(table)

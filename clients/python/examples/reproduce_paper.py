@@ -146,9 +146,9 @@ def env_config(phi, alpha, dtheta_minus, T_set=None, lift_off=True, dt=None):
     return config
 
 
-def stride_rollout(endpoint, seed, phi, alpha, dtheta_minus, T_set, strides, lift_off=True):
+def stride_rollout(client, seed, phi, alpha, dtheta_minus, T_set, strides, lift_off=True):
     """Stride mode at fixed T_set from the Eq. (20) start: post-impact states, last info."""
-    env = wheelgait.WheelGaitEnv(endpoint, action_mode="stride",
+    env = wheelgait.WheelGaitEnv(action_mode="stride", client=client,
                                  config=env_config(phi, alpha, dtheta_minus, lift_off=lift_off))
     obs, info = env.reset(seed=seed)
     states, times = [obs], []
@@ -164,11 +164,11 @@ def stride_rollout(endpoint, seed, phi, alpha, dtheta_minus, T_set, strides, lif
     return np.array(states), np.array(times), info
 
 
-def tick_rollout(endpoint, seed, phi, alpha, dtheta_minus, T_set, dt, max_strides, progress,
+def tick_rollout(client, seed, phi, alpha, dtheta_minus, T_set, dt, max_strides, progress,
                  label):
     """Tick mode, zero residual (the paper's controller), sampled every dt until it fails or
     max_strides strides are done. Returns per-tick arrays and the final info."""
-    env = wheelgait.WheelGaitEnv(endpoint, action_mode="tick",
+    env = wheelgait.WheelGaitEnv(action_mode="tick", client=client,
                                  config=env_config(phi, alpha, dtheta_minus, T_set, dt=dt))
     obs, info = env.reset(seed=seed)
     rows = [dict(t=0.0, obs=obs, stride=0, **_forces(info))]
@@ -203,7 +203,7 @@ def _forces(info):
 # ---------------------------------------------------------------------------------------------
 # Table II.
 
-def table2(client, endpoint, seed):
+def table2(client, seed):
     request = orbit_request(PAPER["phi"], PAPER["alpha"], 1.1,
                             dtheta_minus=PAPER["dtheta_minus"])
     orbit = fixed_point(client, request)
@@ -220,7 +220,7 @@ def table2(client, endpoint, seed):
     for key, T_set, lift_off in (("rollout", PAPER["T_set"], True),
                                  ("rollout_pinned", PAPER["T_set"], False),
                                  ("rollout_star", orbit["T_set"], True)):
-        states, times, info = stride_rollout(endpoint, seed, PAPER["phi"], PAPER["alpha"],
+        states, times, info = stride_rollout(client, seed, PAPER["phi"], PAPER["alpha"],
                                              PAPER["dtheta_minus"], T_set, 100, lift_off)
         deviation = np.abs(states[:, 2] - star)
         ratios = deviation[2:] / deviation[1:-1]
@@ -290,9 +290,8 @@ def fig3(client, out, name, phi, alphas, quick, progress):
         ax.set_facecolor("0.82")
         mesh = ax.pcolormesh(x, T, grid, cmap="coolwarm", vmin=-lim, vmax=lim, shading="nearest")
         zero = _zero_level(x, T, grid)
-        if ok.sum() >= 4:
-            ax.contour(x, T, np.ma.masked_invalid(grid), levels=[0.0], colors="red",
-                       linewidths=1.6)
+        if zero:  # the sign changes of the difference between valid neighbours
+            ax.plot(*np.array(zero).T, ".", color="red", ms=3)
         if name == "fig3a" and abs(alpha - PAPER["alpha"]) < 1e-9:
             ax.plot([1.175851750], [1.1284205476], "k*", ms=8, label="Table II")
             ax.legend(loc="upper right", fontsize=7)
@@ -447,8 +446,8 @@ def fig6(out, trace, phi, r=1.0):
 
     hip = np.stack([r * np.sin(th1), r * np.cos(th1)])
     swing = hip + r * np.stack([-np.sin(th2), -np.cos(th2)])
-    fig, ax = plt.subplots(figsize=(7.0, 3.6), dpi=90, constrained_layout=True)
-    step = max(1, len(sel) // 28)
+    fig, ax = plt.subplots(figsize=(6.4, 5.2), dpi=90, constrained_layout=True)
+    step = max(1, len(sel) // 24)
     cmap = plt.get_cmap("plasma")
     for k in range(0, len(sel), step):
         color = cmap(0.85 * k / len(sel))
@@ -461,27 +460,29 @@ def fig6(out, trace, phi, r=1.0):
     sx, sz = world(swing[0], swing[1])
     ax.plot(hx, hz, color="k", lw=0.6, label="hip path")
     ax.plot(sx, sz, color="0.5", lw=0.6, label="swing tip path")
-    slope = np.linspace(-1.4, 1.4, 2)
+    slope = np.linspace(-1.1, 1.1, 2)
     ax.plot(*world(slope, 0 * slope), color="k", lw=1.0)
     ax.set_aspect("equal")
+    ax.set_xlim(-1.1, 1.1)
     ax.set_xlabel("horizontal [m]")
     ax.set_ylabel("vertical [m]")
     reversal = np.nonzero(np.diff(np.sign(dth1)))[0]
     t_rev = float(t[sel][reversal[0]]) if len(reversal) else None
-    ax.set_title("Fig. 6: first stride of the Table II gait, every %.2f s (solid: stance leg, "
-                 "dashed: swing leg)%s" % (step * (t[1] - t[0]),
-                                          "; stance leg reverses at %.2f s" % t_rev
-                                          if t_rev else ""), fontsize=8)
+    th1_rev = float(th1[reversal[0]]) if len(reversal) else None
+    ax.set_title("Fig. 6: first stride of the Table II gait, every %.2f s\n(solid: stance leg, "
+                 "dashed: swing leg; colour: time)%s" % (
+                     step * (t[1] - t[0]), "; the stance leg reverses at %.2f s, θ1 = %.3f rad"
+                     % (t_rev, th1_rev) if t_rev else ""), fontsize=8)
     ax.legend(fontsize=7, loc="lower left")
     _save(fig, out / "fig6.png")
-    return {"stance_reversal_time": t_rev, "stance_forward_max": float(th1.max()),
+    return {"stance_reversal_time": t_rev, "stance_reversal_theta1": th1_rev,
             "samples": int(len(sel))}
 
 
-def fig7(client, endpoint, out, seed, trace, progress, quick):
+def fig7(client, out, seed, trace, progress):
     """Fig. 7: phase diagram of the period-2 gait; the last two strides (the orbit) in red."""
     settle = 60  # stride mode at 1e-10: well under a second even with --quick
-    states, times, _ = stride_rollout(endpoint, seed, FIG7["phi"], FIG7["alpha"],
+    states, times, _ = stride_rollout(client, seed, FIG7["phi"], FIG7["alpha"],
                                       FIG7["dtheta_minus"], FIG7["T_set"], settle)
     section = lambda x: [x[0], x[2], x[3]]  # noqa: E731  (θ1, θ̇1, θ̇2)
     p2_request = orbit_request(FIG7["phi"], FIG7["alpha"], FIG7["T_set"], period=2,
@@ -615,15 +616,19 @@ def report_markdown(numbers, quick):
     lines += ["", "The paper's Fig. 5 shows the same ten-stride run; its phase diagrams (e), (f) "
               "drift outward stride by stride as here, the last stride falling back.", ""]
     lines += ["## Fig. 6", "",
-              "The stance leg rotates forward after the impact (θ1 up to %.3f rad) and reverses "
-              "at %.3f s under the swing leg's counter-torque, as the paper describes." % (
-                  f6["stance_forward_max"], f6["stance_reversal_time"] or float("nan")), ""]
+              "The stance leg rotates forward after the impact (θ1 from -0.25 to %.3f rad) and "
+              "reverses at %.3f s under the swing leg's counter-torque, then swings forward "
+              "again to land at θ1 = α/2, as the paper describes." % (
+                  f6["stance_reversal_theta1"] or float("nan"),
+                  f6["stance_reversal_time"] or float("nan")), ""]
     lines += ["## Fig. 7", "", "| | SPEC reference | server |", "| --- | --- | --- |"]
-    spec2 = [(-0.2936758, 1.3877550, 0.2264599), (-0.2813238, 1.3753721, 0.3850894)]
-    for i, x in enumerate(f7["period2_states"]):
-        lines.append("| period-2 point %d (θ1, θ̇1, θ̇2), stride time | (%.7f, %.7f, %.7f) | "
-                     "(%.7f, %.7f, %.7f), %.6f s |" % (i + 1, *spec2[i], x[0], x[2], x[3],
-                                                       f7["period2_periods"][i]))
+    spec2 = [(-0.2936758, 1.3877550, 0.2264599, 1.019306),
+             (-0.2813238, 1.3753721, 0.3850894, 0.987836)]
+    points = sorted(zip(f7["period2_states"], f7["period2_periods"]), key=lambda p: p[0][0])
+    for i, (x, period) in enumerate(points):
+        lines.append("| period-2 point %d (θ1, θ̇1, θ̇2), stride time | (%.7f, %.7f, %.7f), "
+                     "%.6f s | (%.7f, %.7f, %.7f), %.6f s |" % (i + 1, *spec2[i], x[0], x[2],
+                                                               x[3], period))
     p1 = f7["period1_state"]
     mu1 = max(f7["period1_eigenvalues"], key=lambda v: abs(complex(*v)))
     lines += ["| period-2 multiplier moduli | 0.186 | %s |" % ", ".join(
@@ -653,7 +658,7 @@ def main(argv=None):
     client = wheelgait.Client(args.endpoint, timeout_ms=600000, retries=0)
     numbers = {"quick": args.quick, "server_version": client.server_version}
     try:
-        numbers["table2"] = table2(client, args.endpoint, args.seed)
+        numbers["table2"] = table2(client, args.seed)
         (args.out / "table2.md").write_text(table2_markdown(numbers["table2"]))
         progress.done("table2", "T_set* = %.10f, multiplier %.4f" % (
             numbers["table2"]["T_set_star"], numbers["table2"]["multiplier_1d"]))
@@ -665,7 +670,7 @@ def main(argv=None):
         numbers["fig4"] = fig4(client, args.out, args.quick)
         progress.done("fig4")
         dt = 0.01 if args.quick else 0.001
-        trace, info = tick_rollout(args.endpoint, args.seed, PAPER["phi"], PAPER["alpha"],
+        trace, info = tick_rollout(client, args.seed, PAPER["phi"], PAPER["alpha"],
                                    PAPER["dtheta_minus"], PAPER["T_set"], dt, 50, progress,
                                    "fig5")
         numbers["fig5"] = fig5(args.out, trace, info)
@@ -673,11 +678,10 @@ def main(argv=None):
         numbers["fig6"] = fig6(args.out, trace, PAPER["phi"])
         progress.done("fig6")
         strides = 8 if args.quick else 60
-        trace7, _ = tick_rollout(args.endpoint, args.seed, FIG7["phi"], FIG7["alpha"],
+        trace7, _ = tick_rollout(client, args.seed, FIG7["phi"], FIG7["alpha"],
                                  FIG7["dtheta_minus"], FIG7["T_set"], 0.01 if args.quick else
                                  0.002, strides, progress, "fig7")
-        numbers["fig7"] = fig7(client, args.endpoint, args.out, args.seed, trace7, progress,
-                               args.quick)
+        numbers["fig7"] = fig7(client, args.out, args.seed, trace7, progress)
         progress.done("fig7")
         (args.out / "report.md").write_text(report_markdown(numbers, args.quick))
         (args.out / "reproduce_paper.json").write_text(json.dumps(numbers, indent=1,

@@ -51,10 +51,24 @@ def paper(endpoint, tmp_path_factory):
     return out, stdout, json.loads((out / "reproduce_paper.json").read_text())
 
 
+def zero_gain_policy(path, offset):
+    """A saved policy (learn_stride.py's format) without feedback: the fixed T_set (and α)."""
+    path.write_text(json.dumps({
+        "format": "wheelgait-linear-policy-1", "mode": "stride",
+        "action_names": ["T_set", "alpha"][:len(offset)],
+        "observation_names": ["theta1", "theta2", "dtheta1", "dtheta2"],
+        "M": [[0.0] * 4 for _ in offset], "mean": [0.0] * 4, "std": [1.0] * 4,
+        "offset": offset, "low": [0.5, 0.2][:len(offset)], "high": [2.0, 1.2][:len(offset)]}))
+    return path
+
+
 @pytest.fixture(scope="module")
 def baseline(endpoint, tmp_path_factory):
     out = tmp_path_factory.mktemp("baseline")
-    stdout = run_example("baseline.py", endpoint, "--out", str(out), "--seed", "500")
+    one = zero_gain_policy(out / "fixed_tset.json", [1.12842])
+    two = zero_gain_policy(out / "fixed_tset_alpha.json", [1.12842, 0.5])
+    stdout = run_example("baseline.py", endpoint, "--out", str(out), "--seed", "500",
+                         "--policy", str(one), "--policy", str(two))
     return out, stdout, json.loads((out / "baseline.json").read_text())
 
 
@@ -130,8 +144,9 @@ def test_fig5_tick_rollout_fails_like_the_stride_rollout(paper):
 def test_fig6_stance_leg_reverses(paper):
     _, _, numbers = paper
     f6 = numbers["fig6"]
-    assert 0.0 < f6["stance_reversal_time"] < 1.0
-    assert 0.0 < f6["stance_forward_max"] < 0.25
+    # Forward after the impact (θ1 from -α/2), then back under the swing leg's counter-torque.
+    assert 0.3 < f6["stance_reversal_time"] < 0.5
+    assert -0.25 < f6["stance_reversal_theta1"] < 0.25
 
 
 def test_fig7_period_two_orbit_is_the_reference_one(paper):
@@ -154,7 +169,7 @@ def test_baseline_writes_table_plot_and_numbers(baseline):
     out, stdout, numbers = baseline
     assert_png(out / "baseline.png")
     rows = markdown_rows((out / "baseline.md").read_text())[1:]
-    assert len(rows) == len(numbers["results"]) == 6
+    assert len(rows) == len(numbers["results"]) == 8  # 4 + 2 policies on Table II, 2 on Fig. 7
     for row, r in zip(rows, numbers["results"]):
         median, q1, q3 = map(float, re.match(r"([\d.]+) \[([\d.]+), ([\d.]+)\]", row[3]).groups())
         assert (median, q1, q3) == (r["noisy"]["median"], r["noisy"]["q1"], r["noisy"]["q3"])
@@ -188,3 +203,12 @@ def test_checked_in_figures_are_modest_pngs():
     assert not missing, "docs/figures lacks %s" % missing
     for n in names:
         assert_png(FIGURES / (n + ".png"))
+
+
+def test_baseline_policy_without_feedback_equals_the_fixed_T_set(baseline):
+    _, _, numbers = baseline
+    rows = {r["controller"]: r for r in numbers["results"] if r["gait_key"] == "table2"}
+    fixed = rows["fixed T_set = 1.12842 (printed)"]
+    for name in ("policy fixed_tset.json", "policy fixed_tset_alpha.json"):
+        assert rows[name]["paper_start"] == fixed["paper_start"], name
+        assert rows[name]["noisy"] == fixed["noisy"], name
