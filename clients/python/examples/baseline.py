@@ -39,7 +39,11 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-import wheelgait  # noqa: E402
+try:
+    import wheelgait
+except ImportError:  # run from a checkout without the package installed
+    sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
+    import wheelgait
 
 HERE = pathlib.Path(__file__).resolve().parent
 GAITS = {
@@ -72,33 +76,25 @@ class Progress:
 # ---------------------------------------------------------------------------------------------
 # The return map's derivatives from the server.
 
-def _analysis(client, kind, request):
-    """Workaround: this package version wraps fixed_point only, not multipliers."""
-    from wheelgait._proto import pb
-    from wheelgait.client import _fill
-
-    message = {"fixed_point": pb.FixedPointRequest, "multipliers": pb.MultipliersRequest}[kind]()
-    _fill(message, request)
-    return client._call(kind, message)
-
-
 def _orbit(client, gait, T_set, guess=None):
+    """(keywords of the request, T_set, x* on the section) of a period-1 orbit: the T_set solve
+    from the gait's Eq. (20) start, or the orbit at fixed T_set from guess."""
     request = {"parameters": {"phi": gait["phi"], "alpha": gait["alpha"]}, "T_set": T_set}
     if guess is None:
         request.update(solve_T_set=True, dtheta_minus=gait["dtheta_minus"])
     else:
         request["guess"] = [float(v) for v in guess]
-    reply = _analysis(client, "fixed_point", request)
-    if not reply.converged:
-        raise RuntimeError("no period-1 orbit near T_set = %g: %s" % (T_set, reply.message))
-    state = np.array(reply.states[:4])
-    return request, reply.T_set, np.array([state[0], state[2], state[3]])
+    orbit = wheelgait.analysis.fixed_point(client, **request)
+    if not orbit.converged:
+        raise RuntimeError("no period-1 orbit near T_set = %g: %s" % (T_set, orbit.message))
+    state = orbit.states[0]
+    return request, orbit.T_set, np.array([state[0], state[2], state[3]])
 
 
 def _settled_guess(client, gait, strides=60):
     """Mean of the last two post-impact states of a fixed-T_set rollout: near the period-1 orbit
     of a period-doubled gait (the Fig. 7 gait settles on its period-2 orbit around it)."""
-    env = wheelgait.WheelGaitEnv(action_mode="stride", client=client, config=_config(gait))
+    env = wheelgait.WheelGaitEnv(client.endpoint, action_mode="stride", config=_config(gait))
     obs, _ = env.reset(seed=0)
     last = [obs]
     for _ in range(strides):
@@ -119,8 +115,7 @@ def deadbeat_law(client, gait):
         T0 = gait["T_set"]
         _, _, x_star = _orbit(client, gait, T0, _settled_guess(client, gait))
     request, _, x_star = _orbit(client, gait, T0, x_star)
-    reply = _analysis(client, "multipliers", {"orbit": request, "fd_step": 1e-6})
-    J = np.array(reply.jacobian).reshape(3, 3)
+    J = wheelgait.analysis.multipliers(client, fd_step=1e-6, **request).jacobian
     _, _, x_plus = _orbit(client, gait, T0 + FD_T_SET, x_star)
     _, _, x_minus = _orbit(client, gait, T0 - FD_T_SET, x_star)
     b = (np.eye(3) - J) @ (x_plus - x_minus) / (2 * FD_T_SET)  # ∂P/∂T_set
@@ -208,11 +203,11 @@ def _config(gait, noise=None, alpha_action=False, cap=1000):
     return config
 
 
-def walk(client, gait, controller, seeds, noise, cap, alpha_action, progress, label):
+def walk(endpoint, gait, controller, seeds, noise, cap, alpha_action, progress, label):
     """Walks one batch until every sub-environment's first episode is over; per start: the
     completed strides and how the walk ended ("cap" when it reached the cap)."""
     n = len(seeds)
-    env = wheelgait.WheelGaitVectorEnv(n, action_mode="stride", client=client,
+    env = wheelgait.WheelGaitVectorEnv(n, endpoint, action_mode="stride", request_timeout=600,
                                        autoreset_mode="next_step",
                                        config=_config(gait, noise, alpha_action, cap))
     try:
@@ -220,7 +215,8 @@ def walk(client, gait, controller, seeds, noise, cap, alpha_action, progress, la
         obs, _ = env.reset(seed=[int(s) for s in seeds])
         strides = np.zeros(n, dtype=int)
         ended = np.array([None] * n, dtype=object)
-        step, last_note = 0, time.monotonic()
+        step, start = 0, time.monotonic()
+        last_note = start
         while any(e is None for e in ended):
             actions = np.clip(controller(obs), low, high)
             # Finished walks are autoreset by the server; the shortest T_set (and smallest α)
@@ -234,8 +230,10 @@ def walk(client, gait, controller, seeds, noise, cap, alpha_action, progress, la
                     ended[i] = "cap" if truncated[i] else str(info["outcome"][i])
             if time.monotonic() - last_note > 10:
                 last_note = time.monotonic()
-                progress.note("%s: stride %d, %d of %d still walking" % (
-                    label, step, sum(e is None for e in ended), n))
+                progress.note("%s: stride %d of at most %d, %d of %d still walking, at most "
+                              "%.0f s left in this run" % (
+                                  label, step, cap, sum(e is None for e in ended), n,
+                                  (last_note - start) / step * (cap - step)))
     finally:
         env.close()
     return strides, list(ended)
@@ -274,19 +272,22 @@ def plot(results, cap, path):
     gaits = [g for g in GAITS if any(r["gait_key"] == g for r in results)]
     fig, axes = plt.subplots(1, len(gaits), figsize=(5.2 * len(gaits), 3.8), dpi=90,
                              constrained_layout=True, squeeze=False)
+    styles = [("-", 2.6), ("--", 1.6), ("-", 2.6), (":", 2.0), ("-.", 1.6), ("-", 1.0)]
     for ax, g in zip(axes[0], gaits):
-        for r in (r for r in results if r["gait_key"] == g):
+        for j, r in enumerate(r for r in results if r["gait_key"] == g):
             s = np.sort(np.asarray(r["noisy"]["strides"]))
             k = np.arange(0, cap + 1)
             alive = 1.0 - np.searchsorted(s, k, side="right") / len(s)
             alive[-1] = r["noisy"]["reached_cap"] / len(s)
-            line, = ax.step(np.maximum(k, 0.8), alive, where="post", label=r["controller"])
+            ls, lw = styles[j % len(styles)]
+            line, = ax.step(np.maximum(k, 0.8), alive, where="post", ls=ls, lw=lw,
+                            label=r["controller"])
             ax.plot(max(r["paper_start"]["strides"][0], 0.8), 1.02, "v", color=line.get_color(),
                     ms=6)
         ax.set_xscale("log")
         ax.set_xlim(0.8, cap * 1.2)
         ax.set_ylim(-0.02, 1.06)
-        ax.set_xlabel("strides walked")
+        ax.set_xlabel("strides completed (log scale, cap %d)" % cap)
         ax.set_ylabel("fraction of noisy starts still walking")
         ax.set_title(GAITS[g]["title"] + "; ▼: the paper's start", fontsize=9)
         ax.legend(fontsize=7, loc="lower left")
@@ -294,8 +295,24 @@ def plot(results, cap, path):
     plt.close(fig)
 
 
-def plan_runs(client, gaits, policies):
-    """The deadbeat laws from the server and the (gait, name, controller, alpha_action) runs."""
+def baseline_runs(g, gait, law):
+    """The fixed T_set and the deadbeat runs of a gait."""
+    runs = []
+    if gait["solve_T_set"]:
+        runs.append((g, "fixed T_set = %.5f (printed)" % gait["T_set"], fixed(gait["T_set"]),
+                     False))
+        runs.append((g, "fixed T_set* = %.10f" % law["T0"], fixed(law["T0"]), False))
+        act, law["rate_gain"] = rate_law(law)
+        runs.append((g, "deadbeat on θ̇1 (K = %.3f)" % law["rate_gain"], act, False))
+    else:
+        runs.append((g, "fixed T_set = %.5f" % gait["T_set"], fixed(gait["T_set"]), False))
+    runs.append((g, "deadbeat on the section", section_law(law), False))
+    return runs
+
+
+def plan_runs(client, gaits, policies, baselines=True):
+    """The deadbeat laws from the server and the (gait, name, controller, alpha_action) runs
+    (without the fixed and deadbeat ones when baselines is False)."""
     laws, plan = {}, []
     for g in gaits:
         gait = GAITS[g]
@@ -303,15 +320,8 @@ def plan_runs(client, gaits, policies):
         print("%s: T0 = %.10f, x* = %s, multiplier %.4f, deadbeat gain on (θ1, θ̇1, θ̇2) = %s"
               % (g, law["T0"], np.round(law["x_star"], 7), law["multiplier"].real,
                  np.round(law["gain"], 4)), flush=True)
-        if gait["solve_T_set"]:
-            plan.append((g, "fixed T_set = %.5f (printed)" % gait["T_set"],
-                         fixed(gait["T_set"]), False))
-            plan.append((g, "fixed T_set* = %.10f" % law["T0"], fixed(law["T0"]), False))
-            act, law["rate_gain"] = rate_law(law)
-            plan.append((g, "deadbeat on θ̇1 (K = %.3f)" % law["rate_gain"], act, False))
-        else:
-            plan.append((g, "fixed T_set = %.5f" % gait["T_set"], fixed(gait["T_set"]), False))
-        plan.append((g, "deadbeat on the section", section_law(law), False))
+        if baselines:
+            plan += baseline_runs(g, gait, law)
         for policy in policies:
             if policy.gait == g:
                 plan.append((g, "policy %s" % policy.path.name, policy,
@@ -330,12 +340,16 @@ def main(argv=None):
     parser.add_argument("--policy", type=pathlib.Path, action="append", default=[],
                         help="a saved linear policy to evaluate (repeatable)")
     parser.add_argument("--gaits", default="table2,fig7", help="comma list of table2, fig7")
+    parser.add_argument("--policies-only", action="store_true",
+                        help="walk only the --policy files, not the fixed and deadbeat T_set")
     parser.add_argument("--out", type=pathlib.Path, default=HERE / "results")
     parser.add_argument("--plot", type=pathlib.Path, help="default: OUT/baseline.png")
     parser.add_argument("--quick", action="store_true", help="16 starts, cap 30 (tests)")
     args = parser.parse_args(argv)
     if args.quick:
         args.starts, args.cap = min(args.starts, 16), min(args.cap, 30)
+    if args.policies_only and not args.policy:
+        parser.error("--policies-only needs at least one --policy FILE")
     gaits = [g.strip() for g in args.gaits.split(",") if g.strip()]
     for g in gaits:
         if g not in GAITS:
@@ -345,17 +359,17 @@ def main(argv=None):
     plot_path = args.plot or args.out / "baseline.png"
     seeds = list(range(args.seed, args.seed + args.starts))
 
-    client = wheelgait.Client(args.endpoint, timeout_ms=120000, retries=0)
+    client = wheelgait.Client(args.endpoint)
     try:
-        laws, plan = plan_runs(client, gaits, policies)
+        laws, plan = plan_runs(client, gaits, policies, not args.policies_only)
         progress = Progress(["%s / %s" % (g, name) for g, name, _, _ in plan])
         results = []
         for g, name, controller, alpha_action in plan:
             label = "%s / %s" % (g, name)
             gait = GAITS[g]
-            p_strides, p_ended = walk(client, gait, controller, [args.seed], None, args.cap,
+            p_strides, p_ended = walk(args.endpoint, gait, controller, [args.seed], None, args.cap,
                                       alpha_action, progress, label + " (paper's start)")
-            n_strides, n_ended = walk(client, gait, controller, seeds, NOISE, args.cap,
+            n_strides, n_ended = walk(args.endpoint, gait, controller, seeds, NOISE, args.cap,
                                       alpha_action, progress, label)
             r = {"gait_key": g, "gait": gait["title"], "controller": name,
                  "paper_start": summarize(p_strides, p_ended, args.cap),

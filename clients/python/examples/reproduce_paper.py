@@ -30,7 +30,11 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-import wheelgait  # noqa: E402
+try:
+    import wheelgait
+except ImportError:  # run from a checkout without the package installed
+    sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
+    import wheelgait
 
 # The paper's printed numbers (Table I defaults hold for the rest: m_H 1, m_L 0.5, a = b = 0.5).
 PAPER = {
@@ -47,8 +51,8 @@ FIG3_PANELS = {  # Fig. 3 (a) and (b): the slopes and the α ranges of the text
     "fig3b": (0.07, (0.50, 0.55, 0.60)),
 }
 ANALYSIS_TOL = 1e-10  # the analysis default; the environment's 1e-6 shifts the failing stride
-LIFT_OFF = {True: "LIFT_OFF_POLICY_FAIL", False: "LIFT_OFF_POLICY_IGNORE"}
-EARLY = {True: "EARLY_CONTACT_POLICY_FAIL", False: "EARLY_CONTACT_POLICY_IMPACT"}
+LIFT_OFF = {True: "fail", False: "ignore"}  # the stance tip's Fz > 0 checked, or held as a pin
+EARLY = {True: "fail", False: "impact"}  # a landing before T_set: failure (condition iii) or not
 
 
 class Progress:
@@ -71,21 +75,11 @@ class Progress:
 
 
 # ---------------------------------------------------------------------------------------------
-# Server calls.
-
-def _analysis(client, kind, request):
-    """Workaround: this package version wraps fixed_point only, not multipliers or sweeps."""
-    from wheelgait._proto import pb
-    from wheelgait.client import _fill
-
-    message = {"fixed_point": pb.FixedPointRequest, "multipliers": pb.MultipliersRequest,
-               "sweep": pb.SweepRequest}[kind]()
-    _fill(message, request)
-    return client._call(kind, message)
-
+# Server calls (wheelgait.analysis and the environments).
 
 def orbit_request(phi, alpha, T_set, period=1, guess=None, dtheta_minus=None, lift_off=True):
-    """A FixedPointRequest: T_set solve when dtheta_minus is given, else at fixed T_set."""
+    """Keywords of wheelgait.analysis.fixed_point: the T_set solve when dtheta_minus is given,
+    else the orbit at fixed T_set from guess (θ1, θ̇1, θ̇2)."""
     request = {"parameters": {"phi": phi, "alpha": alpha},
                "simulation": {"lift_off": LIFT_OFF[lift_off]}, "period": period, "T_set": T_set}
     if dtheta_minus is not None:
@@ -96,42 +90,35 @@ def orbit_request(phi, alpha, T_set, period=1, guess=None, dtheta_minus=None, li
 
 
 def fixed_point(client, request):
-    reply = _analysis(client, "fixed_point", request)
-    if not reply.converged:
-        raise RuntimeError("fixed point did not converge: %s (%s)" % (reply.status, reply.message))
-    return {"T_set": reply.T_set, "dtheta_minus": reply.dtheta_minus,
-            "states": np.array(reply.states).reshape(-1, 4), "periods": np.array(reply.periods),
-            "early_contact": list(reply.early_contact), "iterations": reply.iterations,
-            "residual": reply.residual}
+    orbit = wheelgait.analysis.fixed_point(client, **request)
+    if not orbit.converged:
+        raise RuntimeError("fixed point did not converge: %s (%s)" % (orbit.status,
+                                                                      orbit.message))
+    return {"T_set": orbit.T_set, "dtheta_minus": orbit.dtheta_minus, "states": orbit.states,
+            "periods": orbit.periods, "early_contact": [bool(e) for e in orbit.early_contact],
+            "iterations": orbit.iterations, "residual": orbit.residual}
 
 
 def multipliers(client, request, fd_step):
-    reply = _analysis(client, "multipliers", {"orbit": request, "fd_step": fd_step})
-    eig = np.array(reply.eigenvalue_real) + 1j * np.array(reply.eigenvalue_imag)
-    return {"jacobian": np.array(reply.jacobian).reshape(3, 3), "eigenvalues": eig,
-            "multiplier_1d": reply.multiplier_1d if reply.HasField("multiplier_1d") else None,
-            "spectral_radius": reply.spectral_radius, "stable": reply.stable}
+    m = wheelgait.analysis.multipliers(client, fd_step=fd_step, **request)
+    return {"jacobian": m.jacobian, "eigenvalues": m.eigenvalues,
+            "multiplier_1d": m.multiplier_1d, "spectral_radius": m.spectral_radius,
+            "stable": m.stable}
 
 
 def sweep(client, phi, alpha, dtheta1, T_set, early_fail, lift_off_fail):
-    """One stride per (θ̇1^(1), T_set) grid point; arrays shaped (len θ̇1 axis, len T axis)."""
-    reply = _analysis(client, "sweep", {
-        "parameters": {"phi": phi, "alpha": alpha},
-        "simulation": {"early_contact": EARLY[early_fail], "lift_off": LIFT_OFF[lift_off_fail]},
-        "dtheta1_first": dict(zip(("min", "max", "n"), dtheta1)),
-        "T_set": dict(zip(("min", "max", "n"), T_set))})
-    shape = (dtheta1[2], T_set[2])
-    out = {k: np.array(getattr(reply, k), dtype=float).reshape(shape)
-           for k in ("dtheta1_first", "T_set", "dtheta1_second", "difference", "period",
-                     "fz_min")}
-    out["outcome"] = np.array(reply.outcome).reshape(shape)
-    out["early_contact"] = np.array(reply.early_contact, dtype=bool).reshape(shape)
-    return out
+    """One stride per (θ̇1^(1), T_set) grid point; arrays shaped (len θ̇1 axis, len T axis),
+    outcomes as names ("impact", "lift_off", ...)."""
+    s = wheelgait.analysis.sweep(
+        client, dtheta1_first=dtheta1, T_set=T_set, parameters={"phi": phi, "alpha": alpha},
+        simulation={"early_contact": EARLY[early_fail], "lift_off": LIFT_OFF[lift_off_fail]})
+    return {k: getattr(s, k) for k in ("dtheta1_first", "T_set", "dtheta1_second", "difference",
+                                       "period", "fz_min", "outcome", "early_contact")}
 
 
-OUTCOME_IMPACT = 1
-OUTCOME_NAMES = {1: "impact", 2: "early contact", 3: "lift-off", 4: "fall", 5: "scuff",
-                 6: "timeout", 7: "slip", 8: "numerical error"}
+def pretty(outcome):
+    """"lift_off" -> "lift-off"."""
+    return str(outcome).replace("_", " " if outcome == "early_contact" else "-")
 
 
 def env_config(phi, alpha, dtheta_minus, T_set=None, lift_off=True, dt=None):
@@ -148,7 +135,7 @@ def env_config(phi, alpha, dtheta_minus, T_set=None, lift_off=True, dt=None):
 
 def stride_rollout(client, seed, phi, alpha, dtheta_minus, T_set, strides, lift_off=True):
     """Stride mode at fixed T_set from the Eq. (20) start: post-impact states, last info."""
-    env = wheelgait.WheelGaitEnv(action_mode="stride", client=client,
+    env = wheelgait.WheelGaitEnv(client.endpoint, action_mode="stride", request_timeout=600,
                                  config=env_config(phi, alpha, dtheta_minus, lift_off=lift_off))
     obs, info = env.reset(seed=seed)
     states, times = [obs], []
@@ -168,7 +155,7 @@ def tick_rollout(client, seed, phi, alpha, dtheta_minus, T_set, dt, max_strides,
                  label):
     """Tick mode, zero residual (the paper's controller), sampled every dt until it fails or
     max_strides strides are done. Returns per-tick arrays and the final info."""
-    env = wheelgait.WheelGaitEnv(action_mode="tick", client=client,
+    env = wheelgait.WheelGaitEnv(client.endpoint, action_mode="tick", request_timeout=600,
                                  config=env_config(phi, alpha, dtheta_minus, T_set, dt=dt))
     obs, info = env.reset(seed=seed)
     rows = [dict(t=0.0, obs=obs, stride=0, **_forces(info))]
@@ -285,7 +272,7 @@ def fig3(client, out, name, phi, alphas, quick, progress):
     summary = []
     for ax, alpha, m in zip(axes, alphas, maps):
         x, T = m["dtheta1_first"][:, 0], m["T_set"][0]
-        ok = m["outcome"] == OUTCOME_IMPACT
+        ok = m["outcome"] == "impact"
         grid = np.where(ok, m["difference"], np.nan).T  # rows: T_set
         ax.set_facecolor("0.82")
         mesh = ax.pcolormesh(x, T, grid, cmap="coolwarm", vmin=-lim, vmax=lim, shading="nearest")
@@ -297,7 +284,7 @@ def fig3(client, out, name, phi, alphas, quick, progress):
             ax.legend(loc="upper right", fontsize=7)
         ax.set_title("α = %.2f rad" % alpha, fontsize=9)
         ax.set_xlabel("θ̇1⁽¹⁾ [rad/s]")
-        counts = {OUTCOME_NAMES.get(int(o), str(o)): int((m["outcome"] == o).sum())
+        counts = {pretty(o): int((m["outcome"] == o).sum())
                   for o in np.unique(m["outcome"])}
         summary.append({"alpha": alpha, "valid": int(ok.sum()), "points": int(ok.size),
                         "outcomes": counts,
@@ -339,21 +326,21 @@ def fig4(client, out, quick):
 
     def edges(m):
         o, ec = m["outcome"][0], m["early_contact"][0]
-        completed = (o == OUTCOME_IMPACT) & ~ec
+        completed = (o == "impact") & ~ec
         idx = np.nonzero(completed)[0]
         if not len(idx):
             return None
         return {"first_completed": float(T[idx[0]]), "last_completed": float(T[idx[-1]]),
-                "below": OUTCOME_NAMES.get(int(o[max(idx[0] - 1, 0)])),
+                "below": pretty(o[max(idx[0] - 1, 0)]),
                 "above_early_contact": bool(ec[min(idx[-1] + 1, len(T) - 1)])}
 
     fig, ax = plt.subplots(figsize=(6.4, 4.0), dpi=90, constrained_layout=True)
     for m, style, label in ((pinned, "-", "stance tip pinned (as the paper draws it)"),
                             (checked, "--", "with the lift-off check (Fz > 0)")):
         o, ec, second = m["outcome"][0], m["early_contact"][0], m["dtheta1_second"][0]
-        done = (o == OUTCOME_IMPACT) & ~ec
+        done = (o == "impact") & ~ec
         ax.plot(T, np.where(done, second, np.nan), style, lw=1.6, label=label + ": completes")
-        ax.plot(T, np.where((o == OUTCOME_IMPACT) & ec, second, np.nan), style, lw=1.0,
+        ax.plot(T, np.where((o == "impact") & ec, second, np.nan), style, lw=1.0,
                 color="tab:purple", label="early contact (lands before T_set)" if m is pinned
                 else None)
     e_p, e_c = edges(pinned), edges(checked)
@@ -547,7 +534,9 @@ def report_markdown(numbers, quick):
                                                   "fig7"))
     lines = ["# The paper's numbers through the server", "",
              "Generated by `clients/python/examples/reproduce_paper.py%s` against %s "
-             "(analysis tolerance 1e-10, Table I parameters)." % (
+             "(analysis tolerance 1e-10, Table I parameters). The paper's text (its captions and "
+             "its description of each panel) is what the figures are compared with: the figure "
+             "images are not part of the copy at hand, so axis ranges and colours are ours." % (
                  " --quick" if quick else "", numbers["server_version"]), ""]
     lines += ["## Table II", "", table2_markdown(t)]
     r = t["rollout"]
@@ -558,11 +547,13 @@ def report_markdown(numbers, quick):
         "%s: when the control completes, the hip is locked at impact and every stride lands on "
         "the same one-dimensional family of Eq. (20) states). The rollout at the printed T_set "
         "settles the question without derivatives: its deviation from the fixed point grows "
-        "×%.2f a stride, which 3.84 predicts and 1.43 does not (with ×1.43 a deviation of 1e-6 "
-        "would take about 40 strides, not 10, to reach the failure). The paper's value is not "
-        "that of its own model as printed." % (
+        "×%.2f a stride, which 3.84 predicts and 1.43 does not: it grows from %.1e after "
+        "stride 1 to %.1e after stride %d, which at ×1.43484 a stride would take %.0f strides. "
+        "The paper's value is not that of its own model as printed." % (
             t["multiplier_1d"], ", ".join("%.1g" % v for v in t["eigenvalue_moduli"][1:]),
-            r["growth_median"]), "",
+            r["growth_median"], r["deviation"][1], r["deviation"][-1],
+            len(r["deviation"]) - 1, math.log(r["deviation"][-1] / r["deviation"][1]) /
+            math.log(PAPER["multiplier"])), "",
         "**Failing step.** The paper's walker fails at step 11; here it fails in stride %d (%s at "
         "%.3f s into the stride; with the tip pinned it ends in a %s at %.3f s). The stride of "
         "failure is set by the start's error (T_set printed to 6 digits is %.1e off the fixed "
@@ -583,10 +574,14 @@ def report_markdown(numbers, quick):
                 "%.3f-%.3f" % tuple(s["dtheta1_valid"]) if s["dtheta1_valid"] else "none",
                 "%.3f-%.3f" % tuple(s["T_set_valid"]) if s["T_set_valid"] else "none",
                 len(s["zero_level_points"])))
-    lines += ["", "As in the paper: walking fails in most of the plane, the valid band is narrow, "
-              "and it moves to larger θ̇1⁽¹⁾ as α grows, on both slopes. The paper gives no "
-              "axis ranges; these grids are chosen around the band. Most failures are lift-off "
-              "(Fz ≤ 0 while the swing leg decelerates), as the paper says.", ""]
+    lines += ["", "As the paper says: walking fails in most of the plane, the valid band is "
+              "narrow, it moves to larger θ̇1⁽¹⁾ as α grows on both slopes, and there are fixed "
+              "points (sign changes, red) for every α of its ranges. Most failures are lift-off "
+              "(Fz ≤ 0 while the swing leg decelerates), as the paper says; the rest are early "
+              "contacts and scuffs at large T_set (conditions ii, iii). Drawn as one map per α "
+              "(the paper's layout is not in the text); the grids (θ̇1⁽¹⁾ × T_set, %s points) "
+              "are chosen around the band, which the paper's text does not bound." % (
+                  "12 × 10" if quick else "120 × 100"), ""]
     lines += ["## Fig. 4", ""]
     if f4["pinned"] and f4["lift_off_checked"]:
         p, c = f4["pinned"], f4["lift_off_checked"]
@@ -613,8 +608,12 @@ def report_markdown(numbers, quick):
                       f5["fz_range_first_stride"]),
                   "| max \\|u\\| [N·m] | %.4f | 5.2454 |" % f5["u_max_first_stride"],
                   "| max \\|Fx/Fz\\| | %.5f | 0.31105 |" % f5["fx_over_fz_max_first_stride"]]
-    lines += ["", "The paper's Fig. 5 shows the same ten-stride run; its phase diagrams (e), (f) "
-              "drift outward stride by stride as here, the last stride falling back.", ""]
+    lines += ["", "Same panels as the paper's (a)-(f). The paper's text says its (e), (f) show "
+              "that the gait is not steady and that it fails at step 11, unable to pass the "
+              "potential barrier: here the loops drift stride by stride and the last stride falls "
+              "back (θ̇1, θ̇2 negative) until Fz reaches 0. u, Fx and Fz are the values at the "
+              "end of each tick (protocol 1.1), so their extremes are sampled, within the "
+              "reference's extremes.", ""]
     lines += ["## Fig. 6", "",
               "The stance leg rotates forward after the impact (θ1 from -0.25 to %.3f rad) and "
               "reverses at %.3f s under the swing leg's counter-torque, then swings forward "
@@ -655,7 +654,7 @@ def main(argv=None):
     args.out.mkdir(parents=True, exist_ok=True)
     tasks = ["table2", "fig3a", "fig3b", "fig4", "fig5", "fig6", "fig7", "report"]
     progress = Progress(tasks)
-    client = wheelgait.Client(args.endpoint, timeout_ms=600000, retries=0)
+    client = wheelgait.Client(args.endpoint, request_timeout=600)  # a 12,000-point sweep: ~30 s
     numbers = {"quick": args.quick, "server_version": client.server_version}
     try:
         numbers["table2"] = table2(client, args.seed)

@@ -10,6 +10,8 @@ import sys
 
 import pytest
 
+import wheelgait
+
 PYTHON_DIR = pathlib.Path(__file__).resolve().parents[1]
 EXAMPLES = PYTHON_DIR / "examples"
 FIGURES = PYTHON_DIR.parents[1] / "docs" / "figures"
@@ -18,9 +20,10 @@ PROGRESS = re.compile(r"^\[\s*\d+\.\d s\] .*left: ", re.M)
 
 
 def run_example(script, endpoint, *args):
+    # The examples import the wheelgait this test imported (installed, or the checkout's).
+    package_root = str(pathlib.Path(wheelgait.__file__).resolve().parents[1])
     env = dict(os.environ)
-    env["PYTHONPATH"] = os.pathsep.join(p for p in (str(PYTHON_DIR), env.get("PYTHONPATH"))
-                                        if p)
+    env["PYTHONPATH"] = os.pathsep.join(p for p in (package_root, env.get("PYTHONPATH")) if p)
     proc = subprocess.run([sys.executable, str(EXAMPLES / script), "--endpoint", endpoint,
                            "--quick", *args], capture_output=True, text=True, timeout=900,
                           env=env)
