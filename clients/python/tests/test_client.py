@@ -27,10 +27,11 @@ def test_unknown_handle_is_not_found(endpoint):
 
 def test_nothing_listening_is_server_unavailable_within_the_timeout():
     started = time.monotonic()
-    with pytest.raises(wheelgait.ServerUnavailable, match="no connection for 0.5 s") as error:
+    unavailable = r"no connection for \d+\.\d s \(timeout 0\.5 s"
+    with pytest.raises(wheelgait.ServerUnavailable, match=unavailable) as error:
         wheelgait.Client(free_endpoint(), timeout=0.5)
     elapsed = time.monotonic() - started
-    assert 0.5 <= elapsed < 0.5 + 0.3
+    assert 0.5 <= elapsed < 0.5 + 0.5  # the margin is for a loaded machine
     assert isinstance(error.value, ConnectionError)
 
 

@@ -228,8 +228,9 @@ class Client:
                 if not self._up:
                     if now >= self._unavailable_deadline():
                         raise ServerUnavailable(
-                            "%s: no connection for %.1f s (%s) while waiting for the %s reply" %
-                            (self.endpoint, now - self._down_since, self._last_event, field))
+                            "%s: no connection for %.1f s (timeout %.1f s; %s) while waiting for"
+                            " the %s reply" % (self.endpoint, now - self._down_since,
+                                               self.timeout, self._last_event, field))
                 elif epoch != self._epoch:  # the connection came back: send again
                     socket.send(body, copy=len(body) < 65536)
                     epoch = self._epoch
