@@ -64,10 +64,10 @@ def test_slow_server_is_waited_for(servers):
     server = servers("--threads", "1")
     with wheelgait.Client(server.endpoint, timeout=0.25) as client:
         started = time.monotonic()
-        reply = client.call("sweep", _sweep(80, 40, tol=1e-10))  # about 1.4 s on one thread
+        reply = client.call("sweep", _sweep(160, 80, tol=1e-12))  # about 2 s on one thread
         elapsed = time.monotonic() - started
         assert elapsed > 3 * 0.25, "the sweep was too quick to show anything (%.2f s)" % elapsed
-        assert len(reply.difference) == 80 * 40
+        assert len(reply.difference) == 160 * 80
 
 
 def test_request_timeout_on_a_live_server(servers):
@@ -75,7 +75,7 @@ def test_request_timeout_on_a_live_server(servers):
     with wheelgait.Client(server.endpoint, timeout=2.0, request_timeout=0.2) as client:
         started = time.monotonic()
         with pytest.raises(wheelgait.ServerTimeout, match="alive but sent no sweep reply"):
-            client.call("sweep", _sweep(80, 40, tol=1e-10))
+            client.call("sweep", _sweep(160, 80, tol=1e-12))
         assert time.monotonic() - started < 0.2 + 0.3
         # The session is still busy with the sweep: the next request waits for it, then the
         # sweep's late reply is recognised as stale and dropped, and the session goes on.

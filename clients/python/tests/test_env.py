@@ -282,7 +282,7 @@ def test_the_resolved_config_is_echoed(endpoint):
         cfg = env.config
         assert cfg.dt == 0.02 and cfg.reward.failure == 3.0  # as asked
         assert cfg.max_strides == 100 and cfg.u_max == 5.0 and cfg.parameters.phi == 0.05
-        assert cfg.simulation.rtol == 1e-6 and cfg.parameters.gait == "wheel"
+        assert cfg.simulation.rtol == 1e-8 and cfg.parameters.gait == "wheel"
         assert cfg.reward.torque == 0.001 and cfg.T_set_bounds == (0.5, 2.0)
         assert env.reward_range == (-np.inf, np.inf)
 
