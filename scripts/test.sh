@@ -9,6 +9,7 @@ bash scripts/build.sh
 # pytest from outside the source tree so that the installed package is the one imported.
 if compgen -G "clients/python/tests/test_*.py" >/dev/null; then
   venv="$PWD/build/python-venv"
+  export PYTHONNOUSERSITE=1  # Debian's packages and the venv only, never a user's ~/.local
   /usr/bin/python3 -m venv --system-site-packages "$venv"
   rm -rf clients/python/build clients/python/wheelgait.egg-info
   "$venv/bin/pip" install --no-build-isolation --no-index --quiet ./clients/python

@@ -20,7 +20,7 @@ leg's rate ± 0.05 rad/s more, uniform) in stride mode until each fails or reach
 It prints and writes the median, quartiles and the outcomes that ended the walks as a Markdown
 table (--out DIR: baseline.md, baseline.json) and a survival plot (--plot, default
 DIR/baseline.png). Simulation tolerance 1e-10 (the analysis default; at the environment's
-default 1e-6 the printed T_set fails in stride 11 rather than the reference's 10).
+former default 1e-6 the printed T_set failed in stride 11 rather than the reference's 10).
 
 Usage (a server from the README running):
   /usr/bin/python3 clients/python/examples/baseline.py [--endpoint tcp://127.0.0.1:5555]

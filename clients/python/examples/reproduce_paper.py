@@ -50,7 +50,7 @@ FIG3_PANELS = {  # Fig. 3 (a) and (b): the slopes and the α ranges of the text
     "fig3a": (0.05, (0.40, 0.45, 0.50, 0.55)),
     "fig3b": (0.07, (0.50, 0.55, 0.60)),
 }
-ANALYSIS_TOL = 1e-10  # the analysis default; the environment's 1e-6 shifts the failing stride
+ANALYSIS_TOL = 1e-10  # the analysis default (the env's former 1e-6 shifted the failing stride)
 LIFT_OFF = {True: "fail", False: "ignore"}  # the stance tip's Fz > 0 checked, or held as a pin
 EARLY = {True: "fail", False: "impact"}  # a landing before T_set: failure (condition iii) or not
 

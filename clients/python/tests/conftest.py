@@ -60,13 +60,16 @@ class Server:
         self.endpoint = free_endpoint()
         self.args = list(args)
         self.process = None
+        # The server's stderr goes to a file: a pipe nobody reads would block the server once
+        # its buffer filled.
+        self._log = tempfile.TemporaryFile()
         self.start()
 
     def start(self):
         self.process = subprocess.Popen(
             [str(SERVER), "--bind", self.endpoint, "--log-level", "warn"] + _state_key_args() +
             self.args,
-            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+            stdout=subprocess.DEVNULL, stderr=self._log)
         deadline = time.monotonic() + 10
         while True:
             try:
@@ -75,7 +78,8 @@ class Server:
             except wheelgait.ServerUnavailable:
                 if time.monotonic() > deadline or self.process.poll() is not None:
                     self.process.kill()
-                    pytest.fail("server did not start: %s" % self.process.stderr.read().decode())
+                    self._log.seek(0)
+                    pytest.fail("server did not start: %s" % self._log.read().decode())
 
     def kill(self):
         """SIGKILL: the process dies without closing anything."""

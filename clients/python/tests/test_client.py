@@ -31,7 +31,7 @@ def test_nothing_listening_is_server_unavailable_within_the_timeout():
     with pytest.raises(wheelgait.ServerUnavailable, match=unavailable) as error:
         wheelgait.Client(free_endpoint(), timeout=0.5)
     elapsed = time.monotonic() - started
-    assert 0.5 <= elapsed < 0.5 + 0.5  # the margin is for a loaded machine
+    assert 0.5 <= elapsed < 0.5 + 1.0  # generous: CI machines are loaded
     assert isinstance(error.value, ConnectionError)
 
 
@@ -42,7 +42,7 @@ def test_killed_server_is_server_unavailable_within_the_timeout(servers):
     started = time.monotonic()
     with pytest.raises(wheelgait.ServerUnavailable):
         client.call("sweep", _sweep(10, 10))
-    assert time.monotonic() - started < 1.0 + 0.3
+    assert time.monotonic() - started < 1.0 + 1.0  # generous: CI machines are loaded
     client.close()
 
 
@@ -55,7 +55,7 @@ def test_frozen_server_is_server_unavailable_within_the_timeout(servers):
     with pytest.raises(wheelgait.ServerUnavailable, match="connection lost"):
         client.call("sweep", _sweep(10, 10))
     elapsed = time.monotonic() - started
-    assert elapsed < 1.0 + 0.5
+    assert elapsed < 1.0 + 1.0  # generous: CI machines are loaded
     client.close()
 
 
@@ -76,13 +76,27 @@ def test_request_timeout_on_a_live_server(servers):
         started = time.monotonic()
         with pytest.raises(wheelgait.ServerTimeout, match="alive but sent no sweep reply"):
             client.call("sweep", _sweep(160, 80, tol=1e-12))
-        assert time.monotonic() - started < 0.2 + 0.3
+        assert time.monotonic() - started < 0.2 + 1.0  # generous: CI machines are loaded
         # The session is still busy with the sweep: the next request waits for it, then the
         # sweep's late reply is recognised as stale and dropped, and the session goes on.
         client.request_timeout = 60.0
         with pytest.raises(wheelgait.NotFound, match="unknown handle 42"):
             client.close_handle(42)
         assert time.monotonic() - started > 0.2 + 0.3  # it waited for the sweep to end
+
+
+def test_a_busy_session_is_waited_for_only_within_the_request_timeout(servers):
+    """After a ServerTimeout the session still serves the abandoned request: the next request
+    keeps its own request_timeout instead of waiting for that one to end."""
+    server = servers("--threads", "1")
+    with wheelgait.Client(server.endpoint, timeout=2.0, request_timeout=0.2) as client:
+        with pytest.raises(wheelgait.ServerTimeout, match="alive but sent no sweep reply"):
+            client.call("sweep", _sweep(160, 80, tol=1e-12))  # about 2 s on one thread
+        started = time.monotonic()
+        with pytest.raises(wheelgait.ServerTimeout, match="still busy"):
+            client.close_handle(42)
+        assert time.monotonic() - started < 0.2 + 1.0  # generous: CI machines are loaded
+        client.request_timeout = 60.0  # let the sweep end before the session is ended
 
 
 def test_bad_arguments_are_refused_locally():

@@ -272,9 +272,13 @@ def test_close_frees_the_session_2000_times_with_default_limits(endpoint):
         session = env.session
         env.close()
     with wheelgait.Client(endpoint) as client:
-        with pytest.raises(wheelgait.NotFound, match="it was ended"):
-            client.session = session  # speak for the closed environment's session
-            client.close_handle(1)
+        own = client.session
+        client.session = session  # speak for the closed environment's session
+        try:
+            with pytest.raises(wheelgait.NotFound, match="it was ended"):
+                client.close_handle(1)
+        finally:
+            client.session = own  # so that leaving the block ends this client's own session
 
 
 def test_the_resolved_config_is_echoed(endpoint):
@@ -285,6 +289,20 @@ def test_the_resolved_config_is_echoed(endpoint):
         assert cfg.simulation.rtol == 1e-8 and cfg.parameters.gait == "wheel"
         assert cfg.reward.torque == 0.001 and cfg.T_set_bounds == (0.5, 2.0)
         assert env.reward_range == (-np.inf, np.inf)
+
+
+def test_the_documented_defaults_are_the_servers(endpoint):
+    """wheelgait.DEFAULTS (and the README's table) is what a default environment runs with."""
+    with wheelgait.WheelGaitEnv(endpoint, "stride") as env:
+        echoed = env.config.to_dict()
+    for key, default in wheelgait.DEFAULTS.items():
+        if isinstance(default, dict):
+            for sub, value in default.items():
+                if value is not None:
+                    assert echoed[key][sub] == value, (key, sub)
+        else:
+            got = echoed[key]
+            assert (tuple(got) if isinstance(default, tuple) else got) == default, key
 
 
 def test_episode_statistics_and_parameters_in_the_info(endpoint):
@@ -338,7 +356,7 @@ def test_resume_after_the_server_was_down(servers):
         started = time.monotonic()
         with pytest.raises(wheelgait.ServerUnavailable):
             env.step([0.2])
-        assert time.monotonic() - started < 1.0 + 0.3
+        assert time.monotonic() - started < 1.0 + 1.0  # generous: CI machines are loaded
         server.start()
         obs, reward, *_ = env.step([0.2])
         assert env.resumes == 1

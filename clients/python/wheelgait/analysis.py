@@ -3,7 +3,7 @@
 Each function takes a server (an endpoint string, or an open wheelgait.Client to reuse its
 session) and keyword arguments; `parameters` and `simulation` are dicts (or
 wheelgait.config.Parameters / Simulation) validated like the environment config. Unset values
-take Table I / II and the analysis tolerance 1e-10 (not the environment's 1e-6).
+take Table I / II and the analysis tolerance 1e-10 (not the environment's 1e-8).
 
     fp = fixed_point("tcp://127.0.0.1:5555", solve_T_set=True, dtheta_minus=1.5)
     fp.T_set            # 1.1284205476...

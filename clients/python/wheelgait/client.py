@@ -11,6 +11,7 @@ request is sent again with the same sequence, and the server answers a repeated 
 its reply cache, so a retried step steps once.
 """
 import itertools
+import math
 import secrets
 import time
 
@@ -210,7 +211,14 @@ class Client:
                     result = self._parse(frame.buffer, request_id, field, fast)
                     if result is _BUSY:
                         # The session still serves an earlier request that we gave up on
-                        # (ServerTimeout): ask again shortly.
+                        # (ServerTimeout): ask again shortly, within this request's limit.
+                        waited = time.monotonic() - started
+                        most = min(x for x in (limit, self.request_timeout, math.inf)
+                                   if x is not None)
+                        if waited >= most:
+                            raise ServerTimeout("%s: the session was still busy after %.1f s"
+                                                " (the %s request was not served)" %
+                                                (self.endpoint, waited, field))
                         time.sleep(0.02)
                         socket.send(body, copy=len(body) < 65536)
                     elif result is not _STALE:

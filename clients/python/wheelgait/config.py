@@ -49,8 +49,8 @@ class Parameters:
 class Simulation:
     """Integration and event options of the environment."""
 
-    rtol: Optional[float] = None  #: relative tolerance, default 1e-6
-    atol: Optional[float] = None  #: absolute tolerance, default 1e-6
+    rtol: Optional[float] = None  #: relative tolerance, default 1e-8
+    atol: Optional[float] = None  #: absolute tolerance, default 1e-8
     h_max: Optional[float] = None  #: largest step [s], default 0.05
     t_max: Optional[float] = None  #: stride timeout [s], default 10
     early_contact: Optional[str] = None  #: "impact" (default) or "fail"
@@ -139,7 +139,7 @@ DEFAULTS = {
     "parameters": {"m_H": 1.0, "m_L": 0.5, "a": 0.5, "b": 0.5, "g": 9.81, "phi": 0.05,
                    "k_p": 2500.0, "k_d": 100.0, "alpha": 0.5, "T_set": 1.12842,
                    "gait": "wheel", "controller": "baseline"},
-    "simulation": {"rtol": 1e-6, "atol": 1e-6, "h_max": 0.05, "t_max": 10.0,
+    "simulation": {"rtol": 1e-8, "atol": 1e-8, "h_max": 0.05, "t_max": 10.0,
                    "early_contact": "impact", "lift_off": "fail", "mu": 0.0},
     "stride_action_alpha": False, "T_set_bounds": (0.5, 2.0), "alpha_bounds": (0.2, 1.2),
     "dt": 0.01, "u_max": 5.0, "dtheta_minus": 1.5,
