@@ -3,7 +3,9 @@
 set -euo pipefail
 packages=(build-essential cmake pkg-config libeigen3-dev libzmq3-dev cppzmq-dev libprotobuf-dev
   protobuf-compiler libgtest-dev libgmock-dev libbenchmark-dev libboost-dev python3-zmq
-  python3-protobuf python3-numpy python3-matplotlib python3-pytest)
+  python3-protobuf python3-numpy python3-matplotlib python3-pytest libsodium-dev)
+# scripts/fuzz.sh also needs clang and its runtime (libFuzzer).
+if [ "${WHEELGAIT_DEPS_FUZZ:-0}" = 1 ]; then packages+=(clang-14 libclang-rt-14-dev); fi
 missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

@@ -1,12 +1,15 @@
 # The ZeroMQ server: everything but main in `wheelgait::server_lib`, and `wheelgait-server`.
 find_package(cppzmq REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(SODIUM REQUIRED IMPORTED_TARGET libsodium)
 
 add_library(wheelgait_server_lib STATIC
-  codec.cc curve.cc dispatch.cc logging.cc options.cc server.cc session.cc worker.cc)
+  bounded_parse.cc codec.cc curve.cc dispatch.cc logging.cc options.cc server.cc session.cc
+  state_mac.cc worker.cc)
 add_library(wheelgait::server_lib ALIAS wheelgait_server_lib)
 target_include_directories(wheelgait_server_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(wheelgait_server_lib PUBLIC wheelgait::env wheelgait::proto cppzmq
-                      Threads::Threads PRIVATE wheelgait_warnings)
+                      Threads::Threads PRIVATE PkgConfig::SODIUM wheelgait_warnings)
 
 add_executable(wheelgait-server main.cc)
 target_link_libraries(wheelgait-server PRIVATE wheelgait_server_lib wheelgait_warnings)

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <functional>
 #include <new>
 #include <stdexcept>
 
@@ -20,7 +21,26 @@ struct Dispatcher::Entry {
 };
 
 Dispatcher::Dispatcher(const ServerOptions& options, const std::atomic<bool>* cancel)
-    : options_(options), cancel_(cancel) {}
+    : mac_(std::make_unique<StateMac>(options.state_mac_key.empty() ? StateMac::random_key()
+                                                                    : options.state_mac_key)),
+      options_(options),
+      cancel_(cancel) {}
+
+bool Dispatcher::should_stop() const {
+  return (cancel_ && cancel_->load(std::memory_order_relaxed)) ||
+         std::chrono::steady_clock::now() >= deadline_;
+}
+
+void Dispatcher::throw_stopped() const {
+  if (cancel_ && cancel_->load(std::memory_order_relaxed)) {
+    throw StatusError(v1::STATUS_CODE_UNAVAILABLE,
+                      "the server is shutting down; the request changed nothing");
+  }
+  throw StatusError(v1::STATUS_CODE_RESOURCE_EXHAUSTED,
+                    "the request exceeded the deadline of " +
+                        std::to_string(options_.limits.request_deadline_ms) +
+                        " ms (ServerLimits.request_deadline_ms) and changed nothing");
+}
 Dispatcher::~Dispatcher() = default;
 
 std::vector<std::string> Dispatcher::capabilities() {
@@ -56,7 +76,15 @@ void Dispatcher::run(Job* job) {
     return;
   }
   v1::Response response;
-  serve(job->request, job->new_handle, &response);
+  if (cancel_ && cancel_->load(std::memory_order_relaxed)) {  // queued when the server stopped
+    response.set_request_id(job->request.request_id());
+    response.set_session(job->request.session());
+    response.set_sequence(job->request.sequence());
+    set_error(&response, v1::STATUS_CODE_UNAVAILABLE,
+              "the server is shutting down; the request was not started");
+  } else {
+    serve(job->request, job->new_handle, &response);
+  }
   job->ok = !response.has_error();
   job->reply = response.SerializeAsString();
 }
@@ -65,6 +93,8 @@ void Dispatcher::serve(const v1::Request& q, std::uint64_t new_handle, v1::Respo
   r->set_request_id(q.request_id());
   r->set_session(q.session());
   r->set_sequence(q.sequence());
+  deadline_ = std::chrono::steady_clock::now() +
+              std::chrono::milliseconds(options_.limits.request_deadline_ms);
   try {
     switch (q.payload_case()) {
       case v1::Request::kCreate:
@@ -161,7 +191,12 @@ void Dispatcher::reset(const v1::ResetRequest& m, v1::ResetResponse* out) {
 void Dispatcher::step(const v1::StepRequest& m, v1::StepResponse* out) {
   Entry& e = find(m.handle());
   codec::check_action_count(m, e.env->num_envs(), e.env->action_size());
-  e.env->step(m.actions().data(), static_cast<std::size_t>(m.actions_size()), &e.buffer);
+  try {
+    e.env->step(m.actions().data(), static_cast<std::size_t>(m.actions_size()), &e.buffer,
+                [this] { return should_stop(); });
+  } catch (const StepInterrupted&) {
+    throw_stopped();
+  }
   codec::encode_step(e.buffer, e.env->autoreset_mode() == AutoresetMode::kSameStep, e.full_info,
                      out);
 }
@@ -169,7 +204,7 @@ void Dispatcher::step(const v1::StepRequest& m, v1::StepResponse* out) {
 void Dispatcher::get_state(const v1::GetStateRequest& m, v1::GetStateResponse* out) {
   Entry& e = find(m.handle());
   for (std::size_t i = 0; i < e.env->num_envs(); ++i) {
-    out->add_states(e.env->get_state(i));
+    out->add_states(mac_->seal(e.env->get_state(i)));
     out->add_checksums(e.env->env(i).state_checksum());
   }
 }
@@ -182,28 +217,34 @@ void Dispatcher::set_state(const v1::SetStateRequest& m, v1::SetStateResponse* o
                       "states has " + std::to_string(m.states_size()) +
                           " blobs; expected one per sub-environment (" + std::to_string(n) + ")");
   }
-  // All or nothing: keep the current states and put them back if any blob is refused.
-  std::vector<std::string> saved(n);
-  for (std::size_t i = 0; i < n; ++i) saved[i] = e.env->get_state(i);
-  std::size_t i = 0;
+  // Every MAC first (a forged or foreign blob never reaches an environment), then all or nothing.
+  std::vector<std::string_view> blobs(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    const std::string& sealed = m.states(static_cast<int>(i));
+    try {
+      blobs[i] = mac_->open(sealed);
+    } catch (const std::invalid_argument& ex) {
+      throw StatusError(v1::STATUS_CODE_INVALID_ARGUMENT,
+                        "states[" + std::to_string(i) + "]: " + ex.what());
+    }
+  }
   try {
-    for (; i < n; ++i) e.env->set_state(i, m.states(static_cast<int>(i)));
+    e.env->set_states(blobs);
   } catch (const std::invalid_argument& ex) {
-    for (std::size_t j = 0; j < i; ++j) e.env->set_state(j, saved[j]);
-    throw StatusError(v1::STATUS_CODE_INVALID_ARGUMENT,
-                      "states[" + std::to_string(i) + "]: " + ex.what());
+    throw StatusError(v1::STATUS_CODE_INVALID_ARGUMENT, std::string("states: ") + ex.what());
   }
   for (std::size_t j = 0; j < n; ++j) out->add_checksums(e.env->env(j).state_checksum());
 }
 
 namespace {
 
-Orbit solve(const v1::FixedPointRequest& m) {
+Orbit solve(const v1::FixedPointRequest& m, const std::function<void()>& interrupt) {
   const Parameters p = codec::decode(m.parameters());
   const SimulationOptions sim = codec::decode(m.simulation(), SimulationOptions{});
   const NewtonOptions newton = codec::decode(m.newton());
   p.validate();
-  const ReturnMap map(Model(p), sim);
+  ReturnMap map(Model(p), sim);
+  map.set_interrupt(interrupt);
   const int period = m.period() == 0 ? 1 : static_cast<int>(m.period());
   if (period > 16) throw std::invalid_argument("period = " + std::to_string(period) + ": max 16");
   if (m.solve_t_set()) {
@@ -221,11 +262,18 @@ Orbit solve(const v1::FixedPointRequest& m) {
 }  // namespace
 
 void Dispatcher::fixed_point(const v1::FixedPointRequest& m, v1::FixedPointResponse* out) {
-  codec::encode(solve(m), out);
+  codec::encode(solve(m,
+                      [this] {
+                        if (should_stop()) throw_stopped();
+                      }),
+                out);
 }
 
 void Dispatcher::multipliers(const v1::MultipliersRequest& m, v1::MultipliersResponse* out) {
-  const Orbit orbit = solve(m.orbit());
+  const auto interrupt = [this] {
+    if (should_stop()) throw_stopped();
+  };
+  const Orbit orbit = solve(m.orbit(), interrupt);
   codec::encode(orbit, out->mutable_orbit());
   if (!orbit.converged()) {
     throw StatusError(v1::STATUS_CODE_FAILED_PRECONDITION,
@@ -233,9 +281,12 @@ void Dispatcher::multipliers(const v1::MultipliersRequest& m, v1::MultipliersRes
   }
   const Parameters p = codec::decode(m.orbit().parameters());
   const SimulationOptions sim = codec::decode(m.orbit().simulation(), SimulationOptions{});
-  const ReturnMap map(Model(p), sim);
+  ReturnMap map(Model(p), sim);
+  map.set_interrupt(interrupt);
   try {
     codec::encode(orbit_multipliers(map, orbit, m.fd_step() > 0 ? m.fd_step() : 1e-6), out);
+  } catch (const StatusError&) {
+    throw;  // the deadline or shutdown
   } catch (const std::runtime_error& e) {
     throw StatusError(v1::STATUS_CODE_FAILED_PRECONDITION, e.what());
   }
@@ -253,12 +304,13 @@ void Dispatcher::sweep(const v1::SweepRequest& m, v1::SweepResponse* out) {
   const SweepGrid grid = codec::decode(m);
   const Parameters p = codec::decode(m.parameters());
   p.validate();
-  const ReturnMap map(Model(p), codec::decode(m.simulation(), SimulationOptions{}));
-  // The progress callback aborts the sweep (every chunk stops at its next point) on shutdown.
+  ReturnMap map(Model(p), codec::decode(m.simulation(), SimulationOptions{}));
+  // Every stride checks the deadline and shutdown (every chunk stops at its next point).
+  map.set_interrupt([this] {
+    if (should_stop()) throw_stopped();
+  });
   const auto progress = [this](std::size_t, std::size_t) {
-    if (cancel_ && cancel_->load(std::memory_order_relaxed)) {
-      throw StatusError(v1::STATUS_CODE_UNAVAILABLE, "the server is shutting down");
-    }
+    if (should_stop()) throw_stopped();
   };
   codec::encode(sweep_first_return(map, grid, pool(), progress), out);
 }

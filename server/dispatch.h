@@ -2,6 +2,7 @@
 #pragma once
 
 #include <atomic>
+#include <chrono>
 #include <cstdint>
 #include <memory>
 #include <string>
@@ -9,6 +10,7 @@
 #include <vector>
 
 #include "options.h"
+#include "state_mac.h"
 #include "wheelgait/v1/wheelgait.pb.h"
 
 namespace wheelgait {
@@ -67,6 +69,11 @@ class Dispatcher {
   void multipliers(const v1::MultipliersRequest& m, v1::MultipliersResponse* out);
   void sweep(const v1::SweepRequest& m, v1::SweepResponse* out);
   ThreadPool& pool();
+  // Hardening: the per-request deadline (set when a request starts) and the state-blob MAC.
+  bool should_stop() const;
+  [[noreturn]] void throw_stopped() const;
+  std::chrono::steady_clock::time_point deadline_{};
+  std::unique_ptr<StateMac> mac_;
 
   ServerOptions options_;
   const std::atomic<bool>* cancel_;

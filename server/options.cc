@@ -60,6 +60,10 @@ void ServerOptions::validate() const {
         "--max-message-bytes = " + std::to_string(limits.max_message_bytes) + ": must be >= 1024");
   }
   if (limits.idle_timeout_ms == 0) throw std::invalid_argument("--idle-timeout must be positive");
+  if (limits.request_deadline_ms == 0)
+    throw std::invalid_argument("--request-deadline must be positive");
+  if (limits.max_queued_per_peer == 0)
+    throw std::invalid_argument("--max-queued-per-peer must be positive");
   if (curve_secret_key_file.empty() != curve_allow_file.empty()) {
     throw std::invalid_argument("CURVE needs both --curve-secret-key and --curve-allow");
   }
@@ -91,6 +95,11 @@ Options:
   --max-message-bytes N        largest frame accepted; larger ones drop the peer (default 16 MiB)
   --idle-timeout SECONDS       close sessions idle this long (default 600)
   --max-sweep-points N         grid points per sweep request (default 100000)
+  --request-deadline MS         worker time one request may take; then it stops, changes
+                               nothing and is answered DEADLINE_EXCEEDED (default 60000)
+  --max-queued-per-peer N      requests of one peer on the workers at once (default 8)
+  --state-key FILE             key state blobs' MAC with FILE (>= 32 secret bytes) so blobs
+                               survive a restart (default: a random key per server)
   --curve-secret-key FILE      enable CurveZMQ with this server secret key (Z85 text)
   --curve-allow FILE           allowed client public keys, Z85, one per line ('#' comments)
   --insecure                   allow a non-loopback bind without CURVE
@@ -139,6 +148,12 @@ CommandLine parse_command_line(const std::vector<std::string>& args) {
           static_cast<std::uint32_t>(parse_unsigned(a, value(), kU32 / 1000) * 1000);
     } else if (a == "--max-sweep-points") {
       o.limits.max_sweep_points = static_cast<std::uint32_t>(parse_unsigned(a, value(), kU32));
+    } else if (a == "--request-deadline") {
+      o.limits.request_deadline_ms = static_cast<std::uint32_t>(parse_unsigned(a, value(), kU32));
+    } else if (a == "--max-queued-per-peer") {
+      o.limits.max_queued_per_peer = static_cast<std::uint32_t>(parse_unsigned(a, value(), kU32));
+    } else if (a == "--state-key") {
+      o.state_key_file = value();
     } else if (a == "--curve-secret-key") {
       o.curve_secret_key_file = value();
     } else if (a == "--curve-allow") {

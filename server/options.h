@@ -17,6 +17,10 @@ struct Limits {
   std::uint32_t idle_timeout_ms = 10 * 60 * 1000;  ///< idle sessions are closed
   std::uint32_t max_sweep_points = 100000;         ///< grid points of one SweepRequest
   std::uint64_t max_total_environments = 65536;    ///< sub-environments over all sessions
+  // Work and memory per request (hardening).
+  std::uint32_t request_deadline_ms = 60000;  ///< worker time of one request; then it stops
+  std::uint32_t max_queued_per_peer = 8;      ///< requests of one peer on the workers at once
+  std::uint32_t max_state_bytes = 64 << 10;   ///< one state blob
 };
 
 /// Everything the server is configured with.
@@ -34,6 +38,12 @@ struct ServerOptions {
   std::string curve_allow_file;       ///< allowed client public keys (Z85, one per line)
   bool insecure = false;              ///< allow a non-loopback bind without CURVE
   std::string log_level = "info";
+  /// File whose contents (>= 32 bytes, hashed with BLAKE2b) key the MAC of state blobs, so blobs
+  /// survive a restart; empty: a random key per server (blobs of another server are refused).
+  std::string state_key_file;
+  /// The MAC key itself (crypto_auth_KEYBYTES bytes), shared by the workers; the Server fills it
+  /// from state_key_file, or at random, when it is empty.
+  std::string state_mac_key;
 
   /// Throws std::invalid_argument naming the offending option: threads < 1, zero limits, CURVE
   /// half configured, or a non-loopback bind without CURVE or --insecure.

@@ -1,14 +1,18 @@
 #include "server.h"
 
+#include <malloc.h>
+
 #include <cerrno>
 #include <chrono>
 #include <sstream>
 #include <stdexcept>
 
+#include "bounded_parse.h"
 #include "curve.h"
 #include "dispatch.h"
 #include "logging.h"
 #include "session.h"
+#include "state_mac.h"
 #include "status.h"
 #include "wheelgait/v1/wheelgait.pb.h"
 #include "worker.h"
@@ -20,6 +24,9 @@ constexpr std::uint32_t kProtocolVersion = 1;
 constexpr int kPollMs = 50;     // bounds the stop latency
 constexpr int kMaxBurst = 256;  // messages read per poll round before serving workers
 constexpr auto kExpiryPeriod = std::chrono::milliseconds(500);
+constexpr std::size_t kMaxFrames = 3;                      // routing id, delimiter, body
+constexpr std::size_t kTrimAfterBytes = 1u << 20;          // malloc_trim after larger requests
+constexpr auto kShutdownDrain = std::chrono::seconds(10);  // for Jobs still on the workers
 
 std::string hex(std::uint64_t v) {
   std::ostringstream s;
@@ -63,6 +70,12 @@ bool names_handle(const v1::Request& q) {
 Server::Server(ServerOptions options) : options_(std::move(options)), context_(1) {
   options_.validate();
   set_log_level(parse_log_level(options_.log_level));
+  route_protobuf_logs();
+  if (options_.state_mac_key.empty()) {
+    options_.state_mac_key = options_.state_key_file.empty()
+                                 ? StateMac::random_key()
+                                 : StateMac::key_from_file(options_.state_key_file);
+  }
   if (options_.curve()) {
     secret_key_ = read_key_file(options_.curve_secret_key_file);
     public_key_ = public_key_of(secret_key_);
@@ -139,17 +152,8 @@ void Server::run() {
       if (items[0].revents & ZMQ_POLLIN) {
         for (int n = 0; n < kMaxBurst; ++n) {
           std::vector<zmq::message_t> frames;
-          zmq::message_t frame;
-          if (!router_->recv(frame, zmq::recv_flags::dontwait)) break;
-          bool more = frame.more();
-          frames.push_back(std::move(frame));
-          while (more) {
-            zmq::message_t next;
-            (void)router_->recv(next, zmq::recv_flags::none);
-            more = next.more();
-            frames.push_back(std::move(next));
-          }
-          on_message(frames);
+          if (!receive_message(&frames)) break;
+          if (!frames.empty()) on_message(frames);
         }
       }
       if (Clock::now() >= next_expiry) {
@@ -164,7 +168,7 @@ void Server::run() {
       Log(LogLevel::kError) << "router: " << e.what();
     }
   }
-  // Workers finish their current Job; Jobs still queued are discarded with their replies.
+  drain_at_shutdown();
   for (auto& w : workers_) {
     try {
       w->request_stop();
@@ -172,8 +176,66 @@ void Server::run() {
     }
   }
   workers_.clear();
+  // Let the last replies (UNAVAILABLE) leave before the socket closes.
+  router_->set(zmq::sockopt::linger, 1000);
   router_.reset();
   Log(LogLevel::kInfo) << "wheelgait-server stopped";
+}
+
+bool Server::receive_message(std::vector<zmq::message_t>* frames) {
+  // All frames of one message are read, but at most kMaxFrames are kept: the frames of a
+  // message with more, or with more bytes in all than max_message_bytes, are freed as they are
+  // read and the peer gets RESOURCE_EXHAUSTED.
+  zmq::message_t frame;
+  if (!router_->recv(frame, zmq::recv_flags::dontwait)) return false;
+  std::size_t count = 0, bytes = 0;
+  for (;;) {
+    const bool more = frame.more();
+    ++count;
+    bytes += frame.size();
+    if (frames->size() < kMaxFrames) frames->push_back(std::move(frame));
+    if (!more) break;
+    frame = zmq::message_t();
+    (void)router_->recv(frame, zmq::recv_flags::none);
+  }
+  if (count > kMaxFrames || bytes > options_.limits.max_message_bytes) {
+    ++stats_.requests;
+    Route route;
+    route.routing_id = (*frames)[0].to_string();
+    route.delimiter = frames->size() >= 2 && (*frames)[1].size() == 0;
+    frames->clear();
+    reply_error(route, 0, 0, 0,
+                bytes > options_.limits.max_message_bytes ? v1::STATUS_CODE_RESOURCE_EXHAUSTED
+                                                          : v1::STATUS_CODE_MALFORMED,
+                "a message of " + std::to_string(count) + " frames and " + std::to_string(bytes) +
+                    " bytes: at most " + std::to_string(kMaxFrames) + " frames and " +
+                    std::to_string(options_.limits.max_message_bytes) +
+                    " bytes in all (ServerLimits.max_message_bytes)");
+  }
+  return true;
+}
+
+void Server::drain_at_shutdown() {
+  // Jobs still on the workers come back (queued ones UNAVAILABLE at once, the running one at its
+  // next stop check) and are answered; what is left after kShutdownDrain is answered
+  // UNAVAILABLE here. Nothing leaks: every returned Job is freed.
+  const auto until = Clock::now() + kShutdownDrain;
+  std::vector<zmq::pollitem_t> items;
+  for (auto& w : workers_) items.push_back({w->socket().handle(), 0, ZMQ_POLLIN, 0});
+  while (outstanding_ > 0 && Clock::now() < until) {
+    try {
+      zmq::poll(items.data(), items.size(), std::chrono::milliseconds(kPollMs));
+      for (std::size_t w = 0; w < workers_.size(); ++w) {
+        while (Job* job = workers_[w]->take()) on_done(static_cast<int>(w), job);
+      }
+    } catch (const zmq::error_t& e) {
+      if (e.num() != EINTR) break;
+    }
+  }
+  for (Session* s : sessions_->in_flight()) {
+    reply_error(s->in_flight_route, 0, s->id, s->in_flight_sequence, v1::STATUS_CODE_UNAVAILABLE,
+                "the server is shutting down");
+  }
 }
 
 void Server::on_message(std::vector<zmq::message_t>& frames) {
@@ -202,6 +264,18 @@ void Server::on_message(std::vector<zmq::message_t>& frames) {
 void Server::on_request(const Route& route, const std::string& user, zmq::message_t& body) {
   auto job = std::make_unique<Job>();
   v1::Request& q = job->request;
+  // Bounded parsing: the wire format is scanned against the limits before anything is parsed.
+  ParseBounds bounds;
+  bounds.max_repeated_objects = options_.limits.max_batch_size;
+  bounds.max_string_bytes = options_.limits.max_state_bytes;
+  const WireScan scan = scan_wire(v1::Request::descriptor(), body.data(), body.size(), bounds);
+  if (!scan.ok) {
+    reply_error(route, 0, 0, 0,
+                scan.malformed ? v1::STATUS_CODE_MALFORMED : v1::STATUS_CODE_RESOURCE_EXHAUSTED,
+                "request of " + std::to_string(body.size()) +
+                    " bytes refused before parsing: " + scan.error);
+    return;
+  }
   if (body.size() > static_cast<std::size_t>(INT32_MAX) ||
       !q.ParseFromArray(body.data(), static_cast<int>(body.size()))) {
     reply_error(
@@ -225,7 +299,7 @@ void Server::on_request(const Route& route, const std::string& user, zmq::messag
                       " is not supported; this server speaks version 1");
       return;
     }
-    Session* s = sessions_->open(user, h.client_name(), next_worker_, now);
+    Session* s = sessions_->open(user, clip(h.client_name()), next_worker_, now);
     if (!s) {
       reply_error(route, id, 0, seq, v1::STATUS_CODE_RESOURCE_EXHAUSTED,
                   "the server has its maximum of " + std::to_string(options_.limits.max_sessions) +
@@ -252,7 +326,7 @@ void Server::on_request(const Route& route, const std::string& user, zmq::messag
     l->set_threads(static_cast<std::uint32_t>(options_.threads));
     l->set_max_total_environments(options_.limits.max_total_environments);
     out->set_server_version("wheelgait-server 0.1.0");
-    Log(LogLevel::kInfo) << "session " << hex(s->id) << " opened by '" << h.client_name()
+    Log(LogLevel::kInfo) << "session " << hex(s->id) << " opened by '" << s->client_name
                          << "' on worker " << s->worker;
     reply(route, r.SerializeAsString());
     return;
@@ -270,6 +344,7 @@ void Server::on_request(const Route& route, const std::string& user, zmq::messag
                 "session " + hex(q.session()) + " belongs to another client key");
     return;
   }
+  s->last_seen = now;  // every request of the owner, refused or not, keeps its session alive
   switch (SessionTable::classify(*s, seq)) {
     case SequenceDecision::kReplay:
       ++stats_.replays;
@@ -332,6 +407,18 @@ void Server::on_request(const Route& route, const std::string& user, zmq::messag
     job->reserved_envs = n;
     job->new_handle = sessions_->next_handle();
   }
+  std::uint32_t& queued = peer_queued_[route.routing_id];
+  if (queued >= options_.limits.max_queued_per_peer) {
+    reply_error(route, id, q.session(), seq, v1::STATUS_CODE_RESOURCE_EXHAUSTED,
+                "this peer already has " + std::to_string(queued) +
+                    " requests on the workers (ServerLimits.max_queued_per_peer)");
+    if (q.has_create()) total_envs_ -= job->reserved_envs;
+    return;
+  }
+  ++queued;
+  s->queued_peer = route.routing_id;
+  s->in_flight_bytes = body.size();
+  ++outstanding_;
   job->session = s->id;
   SessionTable::begin(s, seq, route, now);
   workers_[static_cast<std::size_t>(s->worker)]->submit(job.release());
@@ -339,6 +426,7 @@ void Server::on_request(const Route& route, const std::string& user, zmq::messag
 
 void Server::on_done(int /*worker*/, Job* raw) {
   std::unique_ptr<Job> job(raw);
+  --outstanding_;
   if (job->kind != Job::Kind::kRequest) return;
   ++stats_.served;
   stats_.worker_ns += job->busy_ns;
@@ -359,8 +447,14 @@ void Server::on_done(int /*worker*/, Job* raw) {
     release_handle(q.close().handle());
   }
   const Route route = s->in_flight_route;
+  const auto peer = peer_queued_.find(s->queued_peer);
+  if (peer != peer_queued_.end() && --peer->second == 0) peer_queued_.erase(peer);
   SessionTable::complete(s, std::move(job->reply), Clock::now());
   reply(route, s->cached_reply);
+  if (s->in_flight_bytes > kTrimAfterBytes) {
+    job.reset();
+    malloc_trim(0);  // give a large request's memory back to the system
+  }
 }
 
 void Server::expire_sessions() {
@@ -372,6 +466,7 @@ void Server::expire_sessions() {
       auto job = std::make_unique<Job>();
       job->kind = Job::Kind::kCloseHandles;
       job->handles.assign(s.handles.begin(), s.handles.end());
+      ++outstanding_;
       workers_[static_cast<std::size_t>(s.worker)]->submit(job.release());
     }
   }

@@ -84,6 +84,12 @@ class Server {
   std::unordered_map<std::uint64_t, std::uint32_t> handle_envs_;
   std::uint64_t total_envs_ = 0;
   void release_handle(std::uint64_t handle);
+  // Hardening (router thread only): requests on the workers per peer routing id, Jobs not yet
+  // returned by the workers, and the shutdown drain.
+  std::unordered_map<std::string, std::uint32_t> peer_queued_;
+  std::size_t outstanding_ = 0;
+  bool receive_message(std::vector<zmq::message_t>* frames);
+  void drain_at_shutdown();
 };
 
 }  // namespace wheelgait::server

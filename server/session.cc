@@ -1,22 +1,41 @@
 #include "session.h"
 
+#include <sys/random.h>
+
+#include <cerrno>
+#include <cstring>
+#include <stdexcept>
+
 namespace wheelgait::server {
 
-SessionTable::SessionTable(std::uint32_t max_sessions, std::chrono::milliseconds idle_timeout,
-                           std::uint64_t seed)
-    : max_sessions_(max_sessions), idle_timeout_(idle_timeout) {
-  if (seed == 0) {
-    std::random_device rd;
-    seed = (static_cast<std::uint64_t>(rd()) << 32) ^ rd();
+namespace {
+
+/// 64 bits from the kernel's CSPRNG (blocks only before the pool is first initialized at boot).
+std::uint64_t random_id() {
+  std::uint64_t v = 0;
+  auto* p = reinterpret_cast<unsigned char*>(&v);
+  std::size_t got = 0;
+  while (got < sizeof v) {
+    const ssize_t n = getrandom(p + got, sizeof v - got, 0);
+    if (n < 0) {
+      if (errno == EINTR) continue;
+      throw std::runtime_error(std::string("getrandom: ") + std::strerror(errno));
+    }
+    got += static_cast<std::size_t>(n);
   }
-  rng_.seed(seed);
+  return v;
 }
+
+}  // namespace
+
+SessionTable::SessionTable(std::uint32_t max_sessions, std::chrono::milliseconds idle_timeout)
+    : max_sessions_(max_sessions), idle_timeout_(idle_timeout) {}
 
 Session* SessionTable::open(const std::string& owner_key, const std::string& client_name,
                             int worker, Clock::time_point now) {
   if (sessions_.size() >= max_sessions_) return nullptr;
   std::uint64_t id = 0;
-  while (id == 0 || sessions_.count(id)) id = rng_();
+  while (id == 0 || sessions_.count(id)) id = random_id();
   Session& s = sessions_[id];
   s.id = id;
   s.owner_key = owner_key;
@@ -79,6 +98,14 @@ std::vector<Session> SessionTable::expire(Clock::time_point now) {
   }
   std::vector<Session> out;
   for (std::uint64_t id : ids) out.push_back(close(id));
+  return out;
+}
+
+std::vector<Session*> SessionTable::in_flight() {
+  std::vector<Session*> out;
+  for (auto& [id, s] : sessions_) {
+    if (s.in_flight) out.push_back(&s);
+  }
   return out;
 }
 

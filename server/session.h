@@ -5,7 +5,6 @@
 #include <chrono>
 #include <cstdint>
 #include <map>
-#include <random>
 #include <set>
 #include <string>
 #include <unordered_map>
@@ -33,7 +32,9 @@ struct Session {
   bool has_cached = false;
   bool in_flight = false;
   std::uint64_t in_flight_sequence = 0;
-  Route in_flight_route;  ///< the latest route of the in-flight request (retries update it)
+  Route in_flight_route;    ///< the latest route of the in-flight request (retries update it)
+  std::string queued_peer;  ///< routing id the in-flight request is counted against
+  std::size_t in_flight_bytes = 0;  ///< its size on the wire
   std::set<std::uint64_t> handles;
 };
 
@@ -51,9 +52,9 @@ enum class HandleAccess { kOwned, kNotFound, kOtherSession };
 
 class SessionTable {
  public:
-  /// `seed` seeds the session-id generator (0: from std::random_device).
-  SessionTable(std::uint32_t max_sessions, std::chrono::milliseconds idle_timeout,
-               std::uint64_t seed = 0);
+  /// Session ids are 64 random bits from the operating system's CSPRNG (getrandom(2)), drawn
+  /// afresh for every session: no id can be predicted or derived from other ids.
+  SessionTable(std::uint32_t max_sessions, std::chrono::milliseconds idle_timeout);
 
   /// Opens a session owned by `owner_key` on `worker`; nullptr when max_sessions are open.
   Session* open(const std::string& owner_key, const std::string& client_name, int worker,
@@ -78,13 +79,14 @@ class SessionTable {
   /// Removes the sessions idle for longer than the timeout that have nothing in flight, and
   /// returns them (with their handles, which the caller must close on their workers).
   std::vector<Session> expire(Clock::time_point now);
+  /// The sessions with a request in flight.
+  std::vector<Session*> in_flight();
   /// Removes one session (and its handles from the ownership map); returns it.
   Session close(std::uint64_t id);
 
  private:
   std::uint32_t max_sessions_;
   std::chrono::milliseconds idle_timeout_;
-  std::mt19937_64 rng_;
   std::unordered_map<std::uint64_t, Session> sessions_;
   std::unordered_map<std::uint64_t, std::uint64_t> handle_owner_;  ///< handle -> session id
   std::uint64_t last_handle_ = 0;

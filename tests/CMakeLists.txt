@@ -24,6 +24,7 @@ wheelgait_add_tests(env LIBS wheelgait::env)
 wheelgait_add_tests(cli LIBS wheelgait_cli)
 if(TARGET wheelgait::server_lib)
   wheelgait_add_tests(server LIBS wheelgait::server_lib wheelgait::client)
+  add_subdirectory(fuzz)
 endif()
 
 if(WHEELGAIT_BUILD_BENCHMARKS)

@@ -90,6 +90,15 @@ void EnvConfig::validate() const {
   sim.validate();
   require(sim.record_interval == 0, "sim.record_interval", sim.record_interval,
           "must be 0 in an environment");
+  // The work of one step is bounded by these (with the parameter ranges and the step cap).
+  require(sim.rtol >= 1e-12 && sim.rtol <= 1e-2, "sim.rtol", sim.rtol,
+          "must be in [1e-12, 1e-2] in an environment");
+  require(sim.atol >= 1e-12 && sim.atol <= 1e-2, "sim.atol", sim.atol,
+          "must be in [1e-12, 1e-2] in an environment");
+  require(sim.h_max >= 1e-4 && sim.h_max <= 1, "sim.h_max", sim.h_max,
+          "must be in [1e-4, 1] s in an environment");
+  require(sim.t_max >= 0.01 && sim.t_max <= 100, "sim.t_max", sim.t_max,
+          "must be in [0.01, 100] s in an environment");
   require_range("T_set_bounds", T_set_bounds);
   require(T_set_bounds.low > 0, "T_set_bounds.low", T_set_bounds.low, "must be > 0");
   require_range("alpha_bounds", alpha_bounds);

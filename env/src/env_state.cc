@@ -4,6 +4,8 @@
 //   magic "WGENVST\0" (8) | version u32 | mode u32 | config hash u64 | payload size u64 |
 //   payload | FNV-1a of everything before it u64.
 // The payload writes every mutable field, one by one, in the order of write_payload below.
+#include <algorithm>
+#include <cmath>
 #include <cstring>
 #include <stdexcept>
 #include <type_traits>
@@ -164,6 +166,45 @@ void check_enum(T v, int count, const char* name) {
                                 std::to_string(i));
 }
 
+// Cheap field-by-field checks that a restored episode is one the simulator could have reached
+// (a blob with a recomputed checksum must not step into garbage).
+void check_reachable(const EnvData& d, const Parameters& p, const Walker::Data& wd) {
+  auto fail = [](const std::string& what) {
+    throw std::invalid_argument("invalid environment state: " + what);
+  };
+  const EnvConfig& c = d.config;
+  const DomainRandomization& r = c.randomization;
+  auto same_or_in = [&](const char* name, double v, double configured,
+                        const std::optional<Range>& range) {
+    if (range ? !(v >= range->low && v <= range->high) : v != configured)
+      fail(std::string("parameter ") + name + " is neither the configured one nor in its range");
+  };
+  same_or_in("m_H", p.m_H, c.params.m_H, r.m_H);
+  same_or_in("m_L", p.m_L, c.params.m_L, r.m_L);
+  same_or_in("a", p.a, c.params.a, r.a);
+  same_or_in("b", p.b, c.params.b, r.b);
+  same_or_in("phi", p.phi, c.params.phi, r.phi);
+  if (p.g != c.params.g || p.k_p != c.params.k_p || p.k_d != c.params.k_d ||
+      p.gait != c.params.gait || p.controller != c.params.controller)
+    fail("g, gains, gait or controller differ from the configuration");
+  if (!(d.time >= 0 && d.time < 1e9) || d.ticks < 0 || d.info.strides < 0)
+    fail("negative or non-finite episode time or counters");
+  if (!d.post.allFinite() || !std::isfinite(d.stance_x) || !std::isfinite(d.hip_x) ||
+      !std::isfinite(d.hip_x0))
+    fail("non-finite state");
+  if (d.running) {
+    // A running episode's observation is inside the declared bounds (else it had ended), and so,
+    // within a factor of 2, is the integrator's state.
+    if (!d.observation_spec.contains(d.obs.data())) fail("a running episode out of bounds");
+    const auto& y = wd.stepper.y();
+    for (int k = 0; k < 4; ++k) {
+      const double bound =
+          2 * std::max(std::abs(d.observation_spec.low[k]), std::abs(d.observation_spec.high[k]));
+      if (!(std::abs(y[k]) <= bound)) fail("the integrator state is out of bounds");
+    }
+  }
+}
+
 }  // namespace
 
 std::string serialize(const EnvData& d) {
@@ -239,6 +280,7 @@ void deserialize(std::string_view blob, EnvData* d) {
     throw std::invalid_argument("invalid environment state: a running tick episode has no stride");
   if (d->running && !d->has_episode)
     throw std::invalid_argument("invalid environment state: running without an episode");
+  check_reachable(*d, p, wd);
   d->walker = Walker(Model(p), d->config.sim);
   d->walker.set_data(wd);
   d->params = p;

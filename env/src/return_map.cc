@@ -41,6 +41,7 @@ ReturnMap::ReturnMap(const Model& model, const SimulationOptions& options)
 
 StrideResult ReturnMap::stride(const State& post, double T_set) const {
   check_T_set(T_set);
+  if (interrupt_) interrupt_();
   Walker walker(model_, options_);
   walker.begin_stride(post, T_set, model_.parameters().alpha);
   walker.advance(kInf);

@@ -1,5 +1,6 @@
 #include "wheelgait/vector_env.h"
 
+#include <atomic>
 #include <stdexcept>
 
 namespace wheelgait {
@@ -79,6 +80,22 @@ void VectorEnvironment::set_state(std::size_t i, std::string_view blob) {
   envs_[i].set_state(blob);
 }
 
+void VectorEnvironment::set_states(const std::vector<std::string_view>& blobs) {
+  if (blobs.size() != envs_.size())
+    throw std::invalid_argument("invalid set_states of " + std::to_string(blobs.size()) +
+                                " blobs: expected " + std::to_string(envs_.size()));
+  // Restored into copies, committed only when every blob was accepted.
+  std::vector<Environment> restored = envs_;
+  for (std::size_t i = 0; i < blobs.size(); ++i) {
+    try {
+      restored[i].set_state(blobs[i]);
+    } catch (const std::exception& e) {
+      throw std::invalid_argument("env " + std::to_string(i) + ": " + e.what());
+    }
+  }
+  envs_ = std::move(restored);
+}
+
 void VectorEnvironment::resize(VectorStepResult* out) const {
   const std::size_t n = envs_.size(), o = observation_size();
   out->observations.resize(n * o);
@@ -147,6 +164,11 @@ void VectorEnvironment::reset(const std::vector<std::optional<std::uint64_t>>& s
 }
 
 void VectorEnvironment::step(const double* actions, std::size_t size, VectorStepResult* out) {
+  step(actions, size, out, {});
+}
+
+void VectorEnvironment::step(const double* actions, std::size_t size, VectorStepResult* out,
+                             const std::function<bool()>& stop) {
   const std::size_t n = envs_.size(), a = action_size(), o = observation_size();
   if (size != n * a)
     throw std::invalid_argument("invalid actions of size " + std::to_string(size) + ": expected " +
@@ -167,9 +189,18 @@ void VectorEnvironment::step(const double* actions, std::size_t size, VectorStep
   resize(out);
   const ResetOptions none;
   const AutoresetMode mode = autoreset_;
+  // Each sub-environment is copied just before it changes, to be put back if `stop` stops the
+  // step (the copies are made on the pool's threads, in parallel like the steps).
+  std::vector<std::optional<Environment>> before(stop ? n : 0);
+  std::atomic<bool> stopped{false};
   pool_.parallel_for(n, [&](std::size_t begin, std::size_t end) {
     for (std::size_t i = begin; i < end; ++i) {
+      if (stop && (stopped.load(std::memory_order_relaxed) || stop())) {
+        stopped = true;
+        return;
+      }
       Environment& e = envs_[i];
+      if (stop) before[i].emplace(e);
       double* obs = out->observations.data() + i * o;
       StepInfo& info = out->infos[i];
       if (!e.running()) {  // next-step (or same-step after a reset that ended at once)
@@ -193,6 +224,12 @@ void VectorEnvironment::step(const double* actions, std::size_t size, VectorStep
       }
     }
   });
+  if (stopped) {
+    for (std::size_t i = 0; i < before.size(); ++i) {
+      if (before[i]) envs_[i] = std::move(*before[i]);
+    }
+    throw StepInterrupted();
+  }
 }
 
 }  // namespace wheelgait

@@ -48,6 +48,31 @@ TEST(EnvConfigTest, ValidateNamesTheValue) {
   EXPECT_THROW(Environment{c1}, std::invalid_argument);
 }
 
+TEST(EnvConfigTest, SimulationOptionsThatPinAWorkerAreRefused) {
+  // Finding 2: h_max = 1e-6 cost 0.58 s per sub-environment stride; t_max had no upper bound.
+  auto message = [](void (*change)(EnvConfig&)) -> std::string {
+    EnvConfig c;
+    change(c);
+    try {
+      c.validate();
+    } catch (const std::invalid_argument& e) {
+      return e.what();
+    }
+    return "";
+  };
+  EXPECT_NE(
+      message([](EnvConfig& c) { c.sim.h_max = 1e-6; }).find("sim.h_max = 9.9999999999999995e-07"),
+      std::string::npos);
+  EXPECT_NE(message([](EnvConfig& c) { c.sim.t_max = 1000; }).find("sim.t_max = 1000"),
+            std::string::npos);
+  EXPECT_NE(message([](EnvConfig& c) { c.sim.rtol = 1e-14; }).find("sim.rtol"), std::string::npos);
+  EXPECT_NE(message([](EnvConfig& c) { c.sim.atol = 0.5; }).find("sim.atol = 0.5"),
+            std::string::npos);
+  EXPECT_NE(message([](EnvConfig& c) { c.params.k_d = 1e7; }).find("k_d = 10000000"),
+            std::string::npos);
+  EXPECT_EQ(message([](EnvConfig& c) { c.sim.rtol = c.sim.atol = 1e-11, c.sim.h_max = 1e-4; }), "");
+}
+
 TEST(EnvironmentTest, SpecsDeclaredOnce) {
   EnvConfig c;
   c.stride_action_alpha = true;

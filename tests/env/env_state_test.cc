@@ -131,5 +131,48 @@ TEST(EnvironmentTest, ForgedBlobsNeverCrash) {
   }
 }
 
+/// `blob` with the 8 bytes of `from` (found once, after the header) replaced by `to`, checksum
+/// recomputed: what an attacker who knows the layout can craft.
+std::string craft(std::string blob, double from, double to) {
+  std::size_t at = std::string::npos;
+  for (std::size_t i = 32; i + 16 <= blob.size(); ++i) {
+    if (std::memcmp(&blob[i], &from, 8) == 0) {
+      at = i;
+      break;
+    }
+  }
+  EXPECT_NE(at, std::string::npos);
+  if (at == std::string::npos) return blob;
+  std::memcpy(&blob[at], &to, 8);
+  const std::uint64_t sum = env_detail::fnv1a(blob.data(), blob.size() - 8);
+  std::memcpy(&blob[blob.size() - 8], &sum, 8);
+  return blob;
+}
+
+TEST(EnvironmentTest, CraftedBlobsOfUnreachableStatesAreRefused) {
+  // Finding 6: a crafted tick-mode blob was accepted and stepped to an observation of 1.4e163.
+  Environment env(tick_config());
+  env.reset(7);
+  for (int k = 0; k < 20; ++k) env.step({0.2});
+  ASSERT_TRUE(env.running());
+  const std::string blob = env.get_state();
+  const std::vector<double> obs = env.observation();
+  auto error = [&](const std::string& forged) -> std::string {
+    Environment victim = env;
+    try {
+      victim.set_state(forged);
+    } catch (const std::invalid_argument& e) {
+      return e.what();
+    }
+    return "";
+  };
+  EXPECT_NE(error(craft(blob, obs[2], 1.4e163)).find("out of bounds"), std::string::npos);
+  // The parameters of the episode must be those configured (no randomization here).
+  EXPECT_NE(error(craft(blob, env.config().params.k_d, 90.0)).find("gains"), std::string::npos);
+  EXPECT_NE(error(craft(blob, env.config().params.m_H, 1.5)).find("parameter m_H"),
+            std::string::npos);
+  EXPECT_EQ(error(blob), "");
+}
+
 }  // namespace
 }  // namespace wheelgait

@@ -68,5 +68,30 @@ TEST(Parameters, NamesRoundTrip) {
   EXPECT_THROW(parse_controller("pid"), std::invalid_argument);
 }
 
+TEST(Parameters, DegenerateValuesThatPinAWorkerAreRefused) {
+  // Finding 2: each of these was accepted and one stride took seconds to minutes.
+  EXPECT_NE(error_of([](Parameters& p) {
+              p.m_H = 3.05e-5;
+            }).find("invalid m_H = 3.0499999999999999e-05: must be in [0.01, 100] kg"),
+            std::string::npos);
+  EXPECT_NE(error_of([](Parameters& p) { p.b = 4.1e-25; }).find("invalid b = 4."),
+            std::string::npos);
+  EXPECT_NE(error_of([](Parameters& p) { p.k_d = 1e7; }).find("k_d = 10000000"), std::string::npos);
+  EXPECT_NE(error_of([](Parameters& p) { p.k_p = 1e9; }).find("k_p = 1000000000"),
+            std::string::npos);
+  EXPECT_NE(error_of([](Parameters& p) { p.g = 1000; }).find("g = 1000"), std::string::npos);
+  EXPECT_NE(error_of([](Parameters& p) { p.m_L = 1e3; }).find("m_L = 1000"), std::string::npos);
+  EXPECT_NE(error_of([](Parameters& p) { p.a = 0.01, p.b = 5; }).find("a / b = 0.002"),
+            std::string::npos);
+  EXPECT_NE(error_of([](Parameters& p) { p.m_H = 50, p.m_L = 0.1; }).find("m_H / m_L = 500"),
+            std::string::npos);
+  EXPECT_NE(error_of([](Parameters& p) { p.T_set = 1e6; }).find("T_set = 1000000"),
+            std::string::npos);
+  // The ends of the ranges are allowed.
+  EXPECT_EQ(error_of([](Parameters& p) { p.m_H = 100, p.m_L = 1; }), "");
+  EXPECT_EQ(error_of([](Parameters& p) { p.g = 1.62; }), "");  // the Moon
+  EXPECT_EQ(error_of([](Parameters& p) { p.k_p = 1e5, p.k_d = 1e3; }), "");
+}
+
 }  // namespace
 }  // namespace wheelgait

@@ -3,6 +3,7 @@
 
 #include <gtest/gtest.h>
 
+#include <atomic>
 #include <cmath>
 #include <cstring>
 #include <random>
@@ -243,6 +244,60 @@ TEST(VectorEnvTest, PerEnvConfigsAndState) {
   EXPECT_EQ(parse_autoreset_mode("same_step"), AutoresetMode::kSameStep);
   EXPECT_EQ(to_string(AutoresetMode::kDisabled), "disabled");
   EXPECT_THROW(parse_autoreset_mode("sometimes"), std::invalid_argument);
+}
+
+// Hardening (issue 12): a stopped step and a refused batch restore change nothing.
+std::vector<std::uint64_t> checksums(const VectorEnvironment& v) {
+  std::vector<std::uint64_t> out;
+  for (std::size_t i = 0; i < v.num_envs(); ++i) out.push_back(v.env(i).state_checksum());
+  return out;
+}
+
+TEST(VectorEnvironmentTest, AStoppedStepPutsEverySubEnvironmentBack) {
+  for (int threads : {1, 3}) {
+    VectorEnvironment v(tick_config(), 8, AutoresetMode::kSameStep, threads);
+    VectorStepResult out;
+    v.reset(std::optional<std::uint64_t>(5), &out);
+    const auto before = checksums(v);
+    std::atomic<int> polls{0};
+    const std::vector<double> actions(8, 0.1);
+    // Stops after 5 sub-environments have been stepped.
+    EXPECT_THROW(v.step(actions.data(), actions.size(), &out, [&] { return ++polls > 5; }),
+                 StepInterrupted);
+    EXPECT_EQ(checksums(v), before) << threads << " threads";
+    // Never stopped: the same as step() without a check.
+    VectorEnvironment w(tick_config(), 8, AutoresetMode::kSameStep, threads);
+    VectorStepResult a, b;
+    w.reset(std::optional<std::uint64_t>(5), &a);
+    v.step(actions.data(), actions.size(), &a, [] { return false; });
+    w.step(actions, &b);
+    EXPECT_EQ(flatten(a), flatten(b));
+    EXPECT_EQ(checksums(v), checksums(w));
+  }
+}
+
+TEST(VectorEnvironmentTest, SetStatesIsAllOrNothing) {
+  VectorEnvironment v(tick_config(), 2);
+  VectorStepResult out;
+  v.reset(std::optional<std::uint64_t>(1), &out);
+  const std::string start0 = v.get_state(0), start1 = v.get_state(1);
+  v.step(std::vector<double>{0.1, 0.1}, &out);
+  const auto stepped = checksums(v);
+  std::string corrupt = start1;
+  corrupt[corrupt.size() / 2] ^= 0x40;  // checksum mismatch
+  try {
+    v.set_states({start0, corrupt});
+    ADD_FAILURE() << "a corrupt blob was accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("env 1: invalid environment state"), std::string::npos)
+        << e.what();
+  }
+  EXPECT_EQ(checksums(v), stepped);
+  EXPECT_THROW(v.set_states({start0}), std::invalid_argument);
+  v.set_states({start0, start1});
+  VectorEnvironment fresh(tick_config(), 2);
+  fresh.reset(std::optional<std::uint64_t>(1), &out);
+  EXPECT_EQ(checksums(v), checksums(fresh));
 }
 
 }  // namespace

@@ -4,6 +4,9 @@
 
 #include <gtest/gtest.h>
 
+#include <atomic>
+
+#include "state_mac.h"
 #include "wheelgait/vector_env.h"
 
 namespace wheelgait::server {
@@ -123,6 +126,132 @@ TEST_F(DispatchTest, SweepLimitAndBadAnalysisInput) {
   v1::Request f;
   f.mutable_fixed_point()->add_guess(1.0);  // needs three
   EXPECT_EQ(serve(f).error().code(), v1::STATUS_CODE_INVALID_ARGUMENT);
+}
+
+// Hardening (issue 12): the deadline, shutdown and authenticated, all-or-nothing state restore.
+
+/// A dispatcher of its own options with one handle (id 1) of `n` reset stride environments.
+struct Fixture {
+  explicit Fixture(ServerOptions o, unsigned n = 2, const std::atomic<bool>* cancel = nullptr)
+      : options(std::move(o)), d(options, cancel) {
+    v1::Request q;
+    q.mutable_create()->set_num_envs(n);
+    serve(q, 1);
+    v1::Request r;
+    r.mutable_reset()->set_handle(1);
+    for (unsigned i = 0; i < n; ++i) r.mutable_reset()->add_seeds(i + 1);
+    EXPECT_TRUE(serve(r).has_reset());
+  }
+  v1::Response serve(const v1::Request& q, std::uint64_t handle = 0) {
+    v1::Response r;
+    d.serve(q, handle, &r);
+    return r;
+  }
+  v1::GetStateResponse state() {
+    v1::Request q;
+    q.mutable_get_state()->set_handle(1);
+    return serve(q).get_state();
+  }
+  v1::Response set(const std::vector<std::string>& blobs) {
+    v1::Request q;
+    q.mutable_set_state()->set_handle(1);
+    for (const auto& b : blobs) q.mutable_set_state()->add_states(b);
+    return serve(q);
+  }
+  v1::Response step(unsigned n) {
+    v1::Request q;
+    q.mutable_step()->set_handle(1);
+    for (unsigned i = 0; i < n; ++i) q.mutable_step()->add_actions(1.12842);
+    return serve(q);
+  }
+  static std::vector<std::uint64_t> sums(const v1::GetStateResponse& s) {
+    return {s.checksums().begin(), s.checksums().end()};
+  }
+  ServerOptions options;
+  Dispatcher d;
+};
+
+TEST(DispatchHardening, AStepPastTheDeadlineStopsAndChangesNothing) {
+  // Finding 2: one step request could pin a worker for minutes.
+  ServerOptions o;
+  o.limits.request_deadline_ms = 1;
+  Fixture f(o, 256);
+  const auto before = Fixture::sums(f.state());
+  const v1::Response r = f.step(256);  // 256 strides take far longer than 1 ms
+  ASSERT_TRUE(r.has_error()) << "256 strides within 1 ms?";
+  EXPECT_EQ(r.error().code(), v1::STATUS_CODE_RESOURCE_EXHAUSTED);
+  EXPECT_NE(r.error().message().find("deadline of 1 ms"), std::string::npos) << r.error().message();
+  EXPECT_EQ(Fixture::sums(f.state()), before);
+}
+
+TEST(DispatchHardening, AnalysisStopsAtTheDeadline) {
+  ServerOptions o;
+  o.limits.request_deadline_ms = 1;
+  Fixture f(o, 1);
+  v1::Request q;
+  auto* sw = q.mutable_sweep();
+  sw->mutable_dtheta1_first()->set_min(1.0), sw->mutable_dtheta1_first()->set_max(1.3);
+  sw->mutable_dtheta1_first()->set_n(40);
+  sw->mutable_t_set()->set_min(1.0), sw->mutable_t_set()->set_max(1.2),
+      sw->mutable_t_set()->set_n(40);
+  const auto r = f.serve(q);
+  EXPECT_EQ(r.error().code(), v1::STATUS_CODE_RESOURCE_EXHAUSTED) << r.ShortDebugString();
+  EXPECT_NE(r.error().message().find("deadline"), std::string::npos);
+  v1::Request fp;
+  fp.mutable_fixed_point()->set_solve_t_set(true);
+  fp.mutable_fixed_point()->set_dtheta_minus(1.5);
+  fp.mutable_fixed_point()->set_t_set(1.1);
+  const auto g = f.serve(fp);
+  EXPECT_EQ(g.error().code(), v1::STATUS_CODE_RESOURCE_EXHAUSTED) << g.ShortDebugString();
+}
+
+TEST(DispatchHardening, RequestsQueuedAtShutdownAreAnsweredUnavailable) {
+  std::atomic<bool> cancel{false};
+  Fixture f(ServerOptions(), 2, &cancel);
+  cancel = true;
+  Job job;
+  job.request.set_request_id(5);
+  job.request.mutable_get_state()->set_handle(1);
+  f.d.run(&job);
+  v1::Response r;
+  ASSERT_TRUE(r.ParseFromString(job.reply));
+  EXPECT_EQ(r.request_id(), 5u);
+  EXPECT_EQ(r.error().code(), v1::STATUS_CODE_UNAVAILABLE);
+}
+
+TEST(DispatchHardening, BlobsOfAnotherServerAreRefused) {
+  // Finding 6: blobs carried only a checksum anyone can recompute.
+  Fixture a{ServerOptions()}, b{ServerOptions()};
+  a.step(2);
+  const auto theirs = a.state();
+  const auto mine = Fixture::sums(b.state());
+  const auto r = b.set({theirs.states().begin(), theirs.states().end()});
+  EXPECT_EQ(r.error().code(), v1::STATUS_CODE_INVALID_ARGUMENT);
+  EXPECT_NE(r.error().message().find("states[0]: the state blob is not authenticated"),
+            std::string::npos)
+      << r.error().message();
+  EXPECT_EQ(Fixture::sums(b.state()), mine);
+  // Its own blobs it takes back.
+  const auto own = b.state();
+  EXPECT_TRUE(b.set({own.states().begin(), own.states().end()}).has_set_state());
+}
+
+TEST(DispatchHardening, SetStateIsAllOrNothingForAuthenticCorruptBlobs) {
+  // Finding 6: set_state([valid, corrupt]) changed environment 0.
+  ServerOptions o;
+  o.state_mac_key = StateMac::random_key();
+  const StateMac mac(o.state_mac_key);
+  Fixture f(o);
+  const auto start = f.state();
+  ASSERT_TRUE(f.step(2).has_step());
+  const auto after = Fixture::sums(f.state());
+  // Env 0 would go back to its start; env 1's blob is authentic but its content is not valid.
+  std::string bad(mac.open(start.states(1)));
+  bad.resize(bad.size() - 16);
+  const auto r = f.set({start.states(0), mac.seal(bad)});
+  EXPECT_EQ(r.error().code(), v1::STATUS_CODE_INVALID_ARGUMENT);
+  EXPECT_NE(r.error().message().find("env 1"), std::string::npos) << r.error().message();
+  EXPECT_EQ(Fixture::sums(f.state()), after);
 }
 
 }  // namespace

@@ -4,10 +4,12 @@
 
 #include <atomic>
 #include <cmath>
+#include <fstream>
 #include <limits>
 #include <thread>
 
 #include "server_test_util.h"
+#include "state_mac.h"
 #include "wheelgait/vector_env.h"
 
 namespace wheelgait::server {
@@ -369,8 +371,11 @@ TEST(ServerIntegration, RetriedRequestStepsOnce) {
   EXPECT_TRUE(c2.receive().has_value());
   EnvConfig config;
   VectorEnvironment twin(config, 2, AutoresetMode::kNextStep, 1);
-  twin.set_state(0, before.states(0));
-  twin.set_state(1, before.states(1));
+  // The server's blobs carry its MAC after the environment's blob.
+  for (int i = 0; i < 2; ++i) {
+    const std::string& sealed = before.states(i);
+    twin.set_state(i, std::string_view(sealed).substr(0, sealed.size() - StateMac::kTagBytes));
+  }
   VectorStepResult out;
   twin.step({1.12842, 1.12842}, &out);
   twin.step({1.12842, 1.12842}, &out);  // sequences 1000 and 1001, once each
@@ -384,6 +389,152 @@ TEST(ServerIntegration, RetriedRequestStepsOnce) {
   EXPECT_EQ(now.checksums(0), twin.env(0).state_checksum());
   EXPECT_EQ(now.checksums(1), twin.env(1).state_checksum());
   EXPECT_NE(now.checksums(0), before.checksums(0));
+}
+
+// Hardening (issue 12).
+
+/// A raw handshake over `peer`; the session id.
+std::uint64_t raw_handshake(RawPeer& peer, const std::string& name = "raw") {
+  v1::Request h;
+  h.set_request_id(1);
+  h.mutable_handshake()->set_protocol_version(1);
+  h.mutable_handshake()->set_client_name(name);
+  const auto r = peer.call(h);
+  EXPECT_TRUE(r && r->has_handshake());
+  return r ? r->session() : 0;
+}
+
+TEST(ServerIntegration, MessagesOverTheFrameOrByteBoundAreRefusedByTheRouter) {
+  // Finding 4: --max-message-bytes bounded each frame, not a message of many frames.
+  ServerOptions o = test_options();
+  o.limits.max_message_bytes = 2048;
+  auto server = start_server(o);
+  RawPeer peer(server->endpoint());
+  peer.send_frames({"", std::string(1500, 'a'), std::string(1500, 'b')});  // 3000 bytes in all
+  auto body = peer.receive(2000ms);
+  ASSERT_TRUE(body.has_value());
+  v1::Response r;
+  ASSERT_TRUE(r.ParseFromString(*body));
+  EXPECT_EQ(r.error().code(), v1::STATUS_CODE_RESOURCE_EXHAUSTED);
+  EXPECT_NE(r.error().message().find("bytes in all"), std::string::npos) << r.error().message();
+  std::vector<std::string> many(256, std::string(4, 'f'));
+  peer.send_frames(many);
+  body = peer.receive(2000ms);
+  ASSERT_TRUE(body.has_value());
+  ASSERT_TRUE(r.ParseFromString(*body));
+  EXPECT_NE(r.error().message().find("a message of 257 frames"), std::string::npos)
+      << r.error().message();
+  // The same peer is still served.
+  EXPECT_NE(raw_handshake(peer), 0u);
+}
+
+TEST(ServerIntegration, AHugeRequestIsRefusedBeforeParsingAndOthersAreServed) {
+  // Finding 3: 2e6 empty blobs were parsed on the router (2.5 s, 29x the size in memory).
+  auto server = start_server();
+  GoodClient good(*server, 1);
+  RawPeer peer(server->endpoint());
+  v1::Request q;
+  q.set_session(raw_handshake(peer));
+  q.set_sequence(1);
+  q.mutable_set_state()->set_handle(1);
+  for (int i = 0; i < 2000000; ++i) q.mutable_set_state()->add_states("");
+  const auto r = peer.call(q);
+  ASSERT_TRUE(r.has_value());
+  EXPECT_EQ(r->error().code(), v1::STATUS_CODE_RESOURCE_EXHAUSTED);
+  EXPECT_NE(r->error().message().find("refused before parsing"), std::string::npos)
+      << r->error().message();
+  EXPECT_NO_THROW(good.c.step(good.env.handle(), good.actions(1.12842)));
+}
+
+TEST(ServerIntegration, RefusedRequestsKeepTheSessionAlive) {
+  // Finding 8: requests the router refused (unknown handle) did not refresh the idle time.
+  ServerOptions o = test_options();
+  o.limits.idle_timeout_ms = 400;
+  auto server = start_server(o);
+  client::Client c(client_options(*server));
+  c.handshake();
+  for (int i = 0; i < 12; ++i) {  // 1.2 s of refused requests, 3x the idle timeout
+    v1::Request q;
+    q.mutable_get_state()->set_handle(987654);
+    const v1::Response& r = c.call(&q);
+    ASSERT_EQ(r.error().code(), v1::STATUS_CODE_NOT_FOUND) << r.error().message();
+    ASSERT_NE(r.error().message().find("unknown handle"), std::string::npos)
+        << "the session expired: " << r.error().message();
+    std::this_thread::sleep_for(100ms);
+  }
+  EXPECT_NO_THROW(c.create(v1::EnvConfig(), 1));
+}
+
+TEST(ServerIntegration, OnePeerCannotQueueMoreThanItsBound) {
+  // Finding 4: one peer's requests on the workers were bounded only by the sessions it opened.
+  ServerOptions o = test_options();
+  o.limits.max_queued_per_peer = 1;
+  auto server = start_server(o);
+  RawPeer peer(server->endpoint());
+  const std::uint64_t a = raw_handshake(peer), b = raw_handshake(peer);
+  v1::Request sweep;
+  sweep.set_sequence(1);
+  auto* sw = sweep.mutable_sweep();
+  sw->mutable_dtheta1_first()->set_min(1.0), sw->mutable_dtheta1_first()->set_max(1.3);
+  sw->mutable_dtheta1_first()->set_n(100);
+  sw->mutable_t_set()->set_min(1.0), sw->mutable_t_set()->set_max(1.2),
+      sw->mutable_t_set()->set_n(50);
+  sweep.set_session(a);
+  sweep.set_request_id(10);
+  peer.send(sweep);
+  sweep.set_session(b);
+  sweep.set_request_id(11);
+  peer.send(sweep);
+  // The second is refused at once; the first is still running.
+  auto body = peer.receive(2000ms);
+  ASSERT_TRUE(body.has_value());
+  v1::Response r;
+  ASSERT_TRUE(r.ParseFromString(*body));
+  EXPECT_EQ(r.request_id(), 11u);
+  EXPECT_EQ(r.error().code(), v1::STATUS_CODE_RESOURCE_EXHAUSTED);
+  EXPECT_NE(r.error().message().find("max_queued_per_peer"), std::string::npos);
+  // Another peer is served meanwhile.
+  client::Client other(client_options(*server));
+  EXPECT_NO_THROW(other.handshake());
+  server->stop();
+}
+
+TEST(ServerIntegration, StateBlobsOfAnotherServerAreRefusedUnlessTheyShareTheKey) {
+  // Finding 6: a blob carried only an FNV-1a checksum anyone can recompute.
+  auto one = start_server(), two = start_server();
+  GoodClient a(*one, 2), b(*two, 2);
+  const auto blobs = a.c.get_state(a.env.handle());
+  const std::vector<std::string> states(blobs.states().begin(), blobs.states().end());
+  try {
+    b.c.set_state(b.env.handle(), states);
+    ADD_FAILURE() << "a blob of another server was accepted";
+  } catch (const client::StatusError& e) {
+    EXPECT_EQ(e.code(), v1::STATUS_CODE_INVALID_ARGUMENT);
+    EXPECT_NE(std::string(e.what()).find("not authenticated"), std::string::npos) << e.what();
+  }
+  // A restarted server with the same --state-key takes them.
+  const std::string key = std::string(WHEELGAIT_BINARY_DIR) + "/state-key-test";
+  std::ofstream(key) << std::string(48, 'k');
+  ServerOptions o = test_options();
+  o.state_key_file = key;
+  std::vector<std::uint64_t> sums;
+  {
+    auto first = start_server(o);
+    GoodClient c(*first, 2);
+    const auto saved = c.c.get_state(c.env.handle());
+    c.c.set_state(c.env.handle(), {saved.states().begin(), saved.states().end()});
+    sums.assign(saved.checksums().begin(), saved.checksums().end());
+    std::ofstream(key + ".blobs", std::ios::binary) << saved.SerializeAsString();
+  }
+  auto restarted = start_server(o);
+  GoodClient d(*restarted, 2);
+  v1::GetStateResponse saved;
+  std::ifstream in(key + ".blobs", std::ios::binary);
+  ASSERT_TRUE(saved.ParseFromIstream(&in));
+  const auto restored =
+      d.c.set_state(d.env.handle(), {saved.states().begin(), saved.states().end()});
+  EXPECT_EQ(std::vector<std::uint64_t>(restored.checksums().begin(), restored.checksums().end()),
+            sums);
 }
 
 }  // namespace

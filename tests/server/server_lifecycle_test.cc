@@ -127,5 +127,33 @@ TEST(ServerLifecycle, StopsWithinASecondEvenDuringASweep) {
   sweeper.join();
 }
 
+TEST(ServerLifecycle, InFlightRequestsAreAnsweredUnavailableAtShutdown) {
+  // Finding 7: in-flight requests got no reply at shutdown (and their Job leaked).
+  ServerOptions o = test_options(1);
+  auto server = start_server(o);
+  testing::RawPeer peer(server->endpoint());
+  v1::Request h;
+  h.mutable_handshake()->set_protocol_version(1);
+  const auto session = peer.call(h)->session();
+  v1::Request sweep;
+  sweep.set_session(session);
+  sweep.set_sequence(1);
+  sweep.set_request_id(42);
+  auto* sw = sweep.mutable_sweep();
+  sw->mutable_dtheta1_first()->set_min(1.0), sw->mutable_dtheta1_first()->set_max(1.3);
+  sw->mutable_dtheta1_first()->set_n(200);
+  sw->mutable_t_set()->set_min(1.0), sw->mutable_t_set()->set_max(1.2),
+      sw->mutable_t_set()->set_n(100);
+  peer.send(sweep);
+  std::this_thread::sleep_for(300ms);
+  server->stop();
+  const auto body = peer.receive(3000ms);
+  ASSERT_TRUE(body.has_value()) << "no reply at shutdown";
+  v1::Response r;
+  ASSERT_TRUE(r.ParseFromString(*body));
+  EXPECT_EQ(r.request_id(), 42u);
+  EXPECT_EQ(r.error().code(), v1::STATUS_CODE_UNAVAILABLE) << r.ShortDebugString();
+}
+
 }  // namespace
 }  // namespace wheelgait::server

@@ -3,13 +3,18 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <random>
+#include <set>
+#include <sstream>
+
 namespace wheelgait::server {
 namespace {
 
 using namespace std::chrono_literals;
 
 TEST(SessionTable, OpensUniqueNonZeroSessionsUpToTheLimit) {
-  SessionTable t(3, 1000ms, 42);
+  SessionTable t(3, 1000ms);
   const auto now = Clock::now();
   Session* a = t.open("", "a", 0, now);
   Session* b = t.open("", "b", 1, now);
@@ -23,8 +28,57 @@ TEST(SessionTable, OpensUniqueNonZeroSessionsUpToTheLimit) {
   EXPECT_EQ(t.find(12345), nullptr);
 }
 
+/// Inverts MT19937-64's output tempering (y -> state word).
+std::uint64_t untemper(std::uint64_t y) {
+  y ^= y >> 43;
+  y ^= (y << 37) & 0xFFF7EEE000000000ull;
+  std::uint64_t x = y;
+  for (int i = 0; i < 4; ++i) x = y ^ ((x << 17) & 0x71D67FFFEDA60000ull);  // 17 * 4 >= 64
+  y = x;
+  for (int i = 0; i < 3; ++i) x = y ^ ((x >> 29) & 0x5555555555555555ull);  // 29 * 3 >= 64
+  return x;
+}
+
+/// Predicts output 313 of a std::mt19937_64 from its first 312 outputs (its whole state).
+std::uint64_t predict_mt19937_64(const std::vector<std::uint64_t>& first) {
+  std::ostringstream state;
+  for (std::uint64_t y : first) state << untemper(y) << ' ';
+  state << 312;  // libstdc++'s textual form: the words, then the index
+  std::mt19937_64 clone;
+  std::istringstream(state.str()) >> clone;
+  return clone();
+}
+
+TEST(SessionTable, TheAttackOnMersenneTwisterIdsWorks) {
+  // The check of the attack itself: it predicts a std::mt19937_64 exactly.
+  std::mt19937_64 rng(12345);
+  std::vector<std::uint64_t> first(312);
+  for (auto& v : first) v = rng();
+  EXPECT_EQ(predict_mt19937_64(first), rng());
+}
+
+TEST(SessionTable, SessionIdsCannotBePredictedFromEarlierOnes) {
+  // Finding 1: ids from std::mt19937_64 let 312 handshakes predict the next id exactly.
+  SessionTable t(400, 1000ms);
+  const auto now = Clock::now();
+  std::vector<std::uint64_t> ids;
+  for (int i = 0; i < 313; ++i) ids.push_back(t.open("", "", 0, now)->id);
+  const std::uint64_t next = ids.back();
+  ids.pop_back();
+  EXPECT_NE(predict_mt19937_64(ids), next);
+  // 64 random bits each: 313 ids are distinct and use the high and the low bits.
+  EXPECT_EQ(std::set<std::uint64_t>(ids.begin(), ids.end()).size(), ids.size());
+  std::uint64_t all_or = 0, all_and = ~0ull;
+  for (auto v : ids) all_or |= v, all_and &= v;
+  EXPECT_EQ(all_or, ~0ull);
+  EXPECT_EQ(all_and, 0ull);
+  // Two tables (two servers) do not repeat each other's ids.
+  SessionTable u(4, 1000ms);
+  EXPECT_EQ(std::count(ids.begin(), ids.end(), u.open("", "", 0, now)->id), 0);
+}
+
 TEST(SessionTable, SequenceDecisions) {
-  SessionTable t(4, 1000ms, 1);
+  SessionTable t(4, 1000ms);
   const auto now = Clock::now();
   Session* s = t.open("", "", 0, now);
   EXPECT_EQ(SessionTable::classify(*s, 0), SequenceDecision::kStale);
@@ -44,7 +98,7 @@ TEST(SessionTable, SequenceDecisions) {
 }
 
 TEST(SessionTable, HandleOwnership) {
-  SessionTable t(4, 1000ms, 2);
+  SessionTable t(4, 1000ms);
   const auto now = Clock::now();
   Session* a = t.open("", "", 0, now);
   Session* b = t.open("", "", 1, now);
@@ -59,7 +113,7 @@ TEST(SessionTable, HandleOwnership) {
 }
 
 TEST(SessionTable, ExpiresIdleSessionsButNotInFlightOnes) {
-  SessionTable t(4, 100ms, 3);
+  SessionTable t(4, 100ms);
   const auto t0 = Clock::now();
   Session* a = t.open("", "", 0, t0);
   Session* b = t.open("", "", 1, t0);

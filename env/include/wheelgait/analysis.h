@@ -50,6 +50,9 @@ class ReturnMap {
 
   const Model& model() const { return model_; }
   const SimulationOptions& options() const { return options_; }
+  /// Called before every stride (from any thread: it must be thread-safe); it may throw to stop
+  /// the analysis in progress (a server's per-request deadline). Empty: nothing is called.
+  void set_interrupt(std::function<void()> interrupt) { interrupt_ = std::move(interrupt); }
 
   /// One stride from the post-impact state `post` with the settling time T_set [s].
   StrideResult stride(const State& post, double T_set) const;
@@ -68,6 +71,7 @@ class ReturnMap {
  private:
   Model model_;
   SimulationOptions options_;
+  std::function<void()> interrupt_;
 };
 
 /// Options of the Newton solver.

@@ -36,9 +36,20 @@ struct Parameters {
   /// Terminal value of the output: α - 2π for the wheel gait (Sec. III-B), α for the normal gait.
   double y_set() const;
 
-  /// Throws std::invalid_argument naming the first offending value: non-finite values,
-  /// non-positive masses, lengths, g or gains, α outside (0, π), T_set ≤ 0, |φ| ≥ π/2.
+  /// Throws std::invalid_argument naming the first offending value. The ranges are those a real
+  /// robot of this kind can have, and they bound the stiffness (so the work) of a stride:
+  /// masses in [0.01, 100] kg, lengths in [0.01, 10] m, m_H / m_L and a / b in [0.01, 100],
+  /// g in [1, 30] m/s² (the Moon to Jupiter), k_p in (0, 1e5] 1/s², k_d in (0, 1e3] 1/s,
+  /// T_set in (0, 100] s, α in (0, π), |φ| < π/2; NaN and infinities fail every range.
   void validate() const;
+
+  static constexpr double kMassRange[2] = {0.01, 100};   ///< m_H, m_L [kg]
+  static constexpr double kLengthRange[2] = {0.01, 10};  ///< a, b [m]
+  static constexpr double kGravityRange[2] = {1, 30};    ///< g [m/s²]
+  static constexpr double kMaxRatio = 100;               ///< of m_H / m_L and a / b
+  static constexpr double kMaxKp = 1e5;                  ///< [1/s²]
+  static constexpr double kMaxKd = 1e3;                  ///< [1/s]
+  static constexpr double kMaxTset = 100;                ///< [s]
 };
 
 std::string_view to_string(Gait gait);

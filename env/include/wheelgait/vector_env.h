@@ -4,7 +4,9 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <functional>
 #include <optional>
+#include <stdexcept>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -13,6 +15,12 @@
 #include "wheelgait/thread_pool.h"
 
 namespace wheelgait {
+
+/// Thrown by VectorEnvironment::step when its stop check asked it to stop; nothing changed.
+class StepInterrupted : public std::runtime_error {
+ public:
+  StepInterrupted() : std::runtime_error("the step was stopped; no sub-environment changed") {}
+};
 
 /// Gymnasium 1.x `AutoresetMode`.
 enum class AutoresetMode {
@@ -94,6 +102,11 @@ class VectorEnvironment {
   void step(const std::vector<double>& actions, VectorStepResult* out) {
     step(actions.data(), actions.size(), out);
   }
+  /// step(), polling `stop` (from the pool's threads: it must be thread-safe) before each
+  /// sub-environment. Once it returns true the remaining sub-environments are skipped, every
+  /// sub-environment is put back as it was before the call, and StepInterrupted is thrown.
+  void step(const double* actions, std::size_t size, VectorStepResult* out,
+            const std::function<bool()>& stop);
 
   /// Sub-environment i, read-only (its spec, config, current observation, last info).
   const Environment& env(std::size_t i) const;
@@ -103,6 +116,10 @@ class VectorEnvironment {
   /// Environment::set_state on sub-environment i; throws std::invalid_argument (also for i out of
   /// range), nothing changes then.
   void set_state(std::size_t i, std::string_view blob);
+  /// Restores every sub-environment from `blobs` (N of them), all or nothing: if any blob is
+  /// refused (std::invalid_argument "env i: ...", whatever the failure) no sub-environment
+  /// changes.
+  void set_states(const std::vector<std::string_view>& blobs);
 
  private:
   void check_index(std::size_t i) const;
