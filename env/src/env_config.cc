@@ -99,6 +99,8 @@ void EnvConfig::validate() const {
           "must be in [1e-4, 1] s in an environment");
   require(sim.t_max >= 0.01 && sim.t_max <= 100, "sim.t_max", sim.t_max,
           "must be in [0.01, 100] s in an environment");
+  require(sim.max_steps >= 1 && sim.max_steps <= SimulationOptions{}.max_steps, "sim.max_steps",
+          sim.max_steps, "must be in [1, 100000] in an environment");
   require_range("T_set_bounds", T_set_bounds);
   require(T_set_bounds.low > 0, "T_set_bounds.low", T_set_bounds.low, "must be > 0");
   require_range("alpha_bounds", alpha_bounds);

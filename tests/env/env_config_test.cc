@@ -70,6 +70,8 @@ TEST(EnvConfigTest, SimulationOptionsThatPinAWorkerAreRefused) {
             std::string::npos);
   EXPECT_NE(message([](EnvConfig& c) { c.params.k_d = 1e7; }).find("k_d = 10000000"),
             std::string::npos);
+  EXPECT_NE(message([](EnvConfig& c) { c.sim.max_steps = 10000000; }).find("sim.max_steps"),
+            std::string::npos);
   EXPECT_EQ(message([](EnvConfig& c) { c.sim.rtol = c.sim.atol = 1e-11, c.sim.h_max = 1e-4; }), "");
 }
 

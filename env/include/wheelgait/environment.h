@@ -111,7 +111,7 @@ struct EnvConfig {
   /// [1e-4, 0.1]"), including params.validate(), sim.validate() and the parameters at both ends
   /// of every randomization range. An environment's simulation options are bounded tighter than
   /// SimulationOptions::validate()'s, to bound the work of a step: rtol and atol in [1e-12, 1e-2],
-  /// h_max in [1e-4, 1] s, t_max in [0.01, 100] s.
+  /// h_max in [1e-4, 1] s, t_max in [0.01, 100] s, max_steps in [1, 100000] (the default).
   void validate() const;
 };
 
