@@ -57,6 +57,7 @@ class Client(load_test.Conn):
     def open(self, seed=3):
         q = PB.Request()
         q.handshake.protocol_version = 1
+        q.handshake.protocol_minor = 1
         q.request_id = 1
         self.s.send_multipart([b"", q.SerializeToString()])
         r = self.recv(self.timeout_ms)

@@ -115,6 +115,7 @@ def run_client(args, seed, twin, out_queue, index):
     try:
         q = pb.Request()
         q.handshake.protocol_version = 1
+        q.handshake.protocol_minor = 1
         q.handshake.client_name = "load-%d" % index
         conn.next_id += 1
         q.request_id = conn.next_id
@@ -194,6 +195,7 @@ def fresh_client_ms(pb, endpoint):
     try:
         q = pb.Request()
         q.handshake.protocol_version = 1
+        q.handshake.protocol_minor = 1
         c.s.send_multipart([b"", q.SerializeToString()])
         r = c.recv(5000)
         if r is None:
@@ -299,6 +301,7 @@ def abuse(args):
             c = Conn(pb, endpoint, 120000)
             q = pb.Request()
             q.handshake.protocol_version = 1
+            q.handshake.protocol_minor = 1
             c.s.send_multipart([b"", q.SerializeToString()])
             c.session = c.recv(5000).handshake.session
             # Sessions go round-robin over the workers: the fresh client gets the other one.

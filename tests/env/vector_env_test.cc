@@ -262,14 +262,14 @@ TEST(VectorEnvironmentTest, AStoppedStepPutsEverySubEnvironmentBack) {
     std::atomic<int> polls{0};
     const std::vector<double> actions(8, 0.1);
     // Stops after 5 sub-environments have been stepped.
-    EXPECT_THROW(v.step(actions.data(), actions.size(), &out, [&] { return ++polls > 5; }),
+    EXPECT_THROW(v.step(actions.data(), actions.size(), &out, 1, [&] { return ++polls > 5; }),
                  StepInterrupted);
     EXPECT_EQ(checksums(v), before) << threads << " threads";
     // Never stopped: the same as step() without a check.
     VectorEnvironment w(tick_config(), 8, AutoresetMode::kSameStep, threads);
     VectorStepResult a, b;
     w.reset(std::optional<std::uint64_t>(5), &a);
-    v.step(actions.data(), actions.size(), &a, [] { return false; });
+    v.step(actions.data(), actions.size(), &a, 1, [] { return false; });
     w.step(actions, &b);
     EXPECT_EQ(flatten(a), flatten(b));
     EXPECT_EQ(checksums(v), checksums(w));
@@ -298,6 +298,41 @@ TEST(VectorEnvironmentTest, SetStatesIsAllOrNothing) {
   VectorEnvironment fresh(tick_config(), 2);
   fresh.reset(std::optional<std::uint64_t>(1), &out);
   EXPECT_EQ(checksums(v), checksums(fresh));
+}
+
+// Protocol 1.1: a batch's multi-tick step equals each environment stepped alone; reset results
+// carry terminated per sub-environment.
+TEST(VectorEnvTest, MultiTickBatchAndTerminatedResets) {
+  EnvConfig c;
+  c.mode = ActionMode::kTick;
+  VectorEnvironment venv(c, 3, AutoresetMode::kNextStep, 2);
+  VectorStepResult r;
+  venv.reset(std::uint64_t{30}, &r);
+  std::vector<Environment> refs(3, Environment(c));
+  for (std::size_t i = 0; i < 3; ++i) refs[i].reset(30 + i);
+  const std::vector<double> actions = {0.0, 0.2, -0.2};
+  for (int t = 0; t < 8; ++t) {
+    venv.step(actions, &r, 30);
+    for (std::size_t i = 0; i < 3; ++i) {
+      if (r.autoreset[i]) {
+        EXPECT_EQ(r.infos[i].ticks, 0);
+        refs[i].reset();
+        continue;
+      }
+      const StepResult s = refs[i].step({actions[i]}, 30);
+      EXPECT_EQ(r.infos[i].ticks, s.info.ticks);
+      EXPECT_EQ(r.rewards[i], s.reward);
+      EXPECT_TRUE(
+          std::equal(s.observation.begin(), s.observation.end(), r.observations.begin() + 5 * i));
+      EXPECT_EQ(venv.get_state(i), refs[i].get_state());
+    }
+  }
+  EXPECT_THROW(venv.step(actions, &r, 0), std::invalid_argument);
+  std::vector<ResetOptions> opts(3);
+  opts[2].post_impact = State(-0.25, 0.25, 1.2, 99.0);  // |θ̇2| > max_rate
+  venv.reset({}, opts, {}, &r);
+  EXPECT_EQ(r.terminated, (std::vector<std::uint8_t>{0, 0, 1}));
+  EXPECT_TRUE(r.infos[2].out_of_bounds && r.infos[2].reset);
 }
 
 }  // namespace

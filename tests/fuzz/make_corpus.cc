@@ -28,7 +28,12 @@ std::vector<std::pair<std::string, v1::Request>> requests() {
     q.set_sequence(out.size());
     return q;
   };
-  add("handshake").mutable_handshake()->set_protocol_version(1);
+  {
+    auto* h = add("handshake").mutable_handshake();
+    h->set_protocol_version(1);
+    h->set_protocol_minor(1);
+    h->set_nonce(77);
+  }
   {
     auto* c = add("create_stride").mutable_create();
     c->set_num_envs(3);

@@ -54,7 +54,7 @@ TEST_F(DispatchTest, EchoesTheEnvelope) {
   EXPECT_EQ(r.request_id(), 9u);
   EXPECT_EQ(r.session(), 8u);
   EXPECT_EQ(r.sequence(), 7u);
-  EXPECT_EQ(r.error().code(), v1::STATUS_CODE_UNKNOWN_MESSAGE);
+  EXPECT_EQ(r.error().code(), v1::STATUS_CODE_UNIMPLEMENTED);
 }
 
 TEST_F(DispatchTest, StepBeforeResetIsFailedPrecondition) {
@@ -179,7 +179,7 @@ TEST(DispatchHardening, AStepPastTheDeadlineStopsAndChangesNothing) {
   const auto before = Fixture::sums(f.state());
   const v1::Response r = f.step(256);  // 256 strides take far longer than 1 ms
   ASSERT_TRUE(r.has_error()) << "256 strides within 1 ms?";
-  EXPECT_EQ(r.error().code(), v1::STATUS_CODE_RESOURCE_EXHAUSTED);
+  EXPECT_EQ(r.error().code(), v1::STATUS_CODE_DEADLINE_EXCEEDED);
   EXPECT_NE(r.error().message().find("deadline of 1 ms"), std::string::npos) << r.error().message();
   EXPECT_EQ(Fixture::sums(f.state()), before);
 }
@@ -195,14 +195,14 @@ TEST(DispatchHardening, AnalysisStopsAtTheDeadline) {
   sw->mutable_t_set()->set_min(1.0), sw->mutable_t_set()->set_max(1.2),
       sw->mutable_t_set()->set_n(40);
   const auto r = f.serve(q);
-  EXPECT_EQ(r.error().code(), v1::STATUS_CODE_RESOURCE_EXHAUSTED) << r.ShortDebugString();
+  EXPECT_EQ(r.error().code(), v1::STATUS_CODE_DEADLINE_EXCEEDED) << r.ShortDebugString();
   EXPECT_NE(r.error().message().find("deadline"), std::string::npos);
   v1::Request fp;
   fp.mutable_fixed_point()->set_solve_t_set(true);
   fp.mutable_fixed_point()->set_dtheta_minus(1.5);
   fp.mutable_fixed_point()->set_t_set(1.1);
   const auto g = f.serve(fp);
-  EXPECT_EQ(g.error().code(), v1::STATUS_CODE_RESOURCE_EXHAUSTED) << g.ShortDebugString();
+  EXPECT_EQ(g.error().code(), v1::STATUS_CODE_DEADLINE_EXCEEDED) << g.ShortDebugString();
 }
 
 TEST(DispatchHardening, RequestsQueuedAtShutdownAreAnsweredUnavailable) {
@@ -252,6 +252,40 @@ TEST(DispatchHardening, SetStateIsAllOrNothingForAuthenticCorruptBlobs) {
   EXPECT_EQ(r.error().code(), v1::STATUS_CODE_INVALID_ARGUMENT);
   EXPECT_NE(r.error().message().find("env 1"), std::string::npos) << r.error().message();
   EXPECT_EQ(Fixture::sums(f.state()), after);
+}
+
+TEST_F(DispatchTest, BatchOverTheLimitIsResourceExhausted) {
+  v1::Request q;
+  q.mutable_create()->set_num_envs(options_.limits.max_batch_size + 1);
+  const auto r = serve(q, 5);
+  EXPECT_EQ(r.error().code(), v1::STATUS_CODE_RESOURCE_EXHAUSTED);
+  EXPECT_NE(r.error().message().find("max_batch_size"), std::string::npos) << r.error().message();
+  q.mutable_create()->set_num_envs(0);
+  EXPECT_EQ(serve(q, 6).error().code(), v1::STATUS_CODE_INVALID_ARGUMENT);
+  EXPECT_EQ(d_.size(), 0u);
+}
+
+TEST_F(DispatchTest, MultiTickStepsAndTheirLimits) {
+  v1::Request c;
+  c.mutable_create()->set_num_envs(2);
+  c.mutable_create()->set_action_mode(v1::ACTION_MODE_TICK);
+  const auto created = serve(c, 11);
+  ASSERT_TRUE(created.has_create());
+  EXPECT_EQ(created.create().config().dt(), EnvConfig().dt);
+  v1::Request q;
+  q.mutable_reset()->set_handle(11);
+  q.mutable_reset()->add_seeds(1);
+  ASSERT_TRUE(serve(q).has_reset());
+  v1::Request s;
+  s.mutable_step()->set_handle(11);
+  s.mutable_step()->add_actions(0.0);
+  s.mutable_step()->add_actions(0.0);
+  s.mutable_step()->set_ticks(7);
+  const auto r = serve(s);
+  ASSERT_TRUE(r.has_step()) << r.ShortDebugString();
+  EXPECT_EQ(r.step().ticks(0), 7u);
+  EXPECT_EQ(r.step().ticks(1), 7u);
+  EXPECT_NEAR(r.step().info().time(0), 7 * EnvConfig().dt, 1e-12);
 }
 
 }  // namespace
