@@ -44,23 +44,38 @@ class Client(load_test.Conn):
     def __init__(self, timeout_ms=5000):
         super().__init__(PB, ENDPOINT, timeout_ms)
 
+    def matching(self, request_id):
+        """The next reply to `request_id` (late replies to earlier tries are skipped)."""
+        while True:
+            r = self.recv(self.timeout_ms)
+            if r is None or r.request_id == request_id:
+                return r
+
     def call_retry(self, q, tries=10):
-        """Lazy Pirate: resend the same (session, sequence) until a reply comes."""
-        r = self.call(q)
-        for _ in range(tries):
+        """Lazy Pirate: resend the same bytes (session, sequence) until its reply comes."""
+        self.next_id += 1
+        self.sequence += 1
+        q.request_id, q.session, q.sequence = self.next_id, self.session, self.sequence
+        self.s.send_multipart([b"", q.SerializeToString()])
+        for attempt in range(tries + 1):
+            r = self.matching(q.request_id)
             if r is not None:
                 return r
             self.s.send_multipart([b"", q.SerializeToString()])
-            r = self.recv(self.timeout_ms)
-        return r
+        return None
 
     def open(self, seed=3):
         q = PB.Request()
         q.handshake.protocol_version = 1
         q.handshake.protocol_minor = 1
         q.request_id = 1
-        self.s.send_multipart([b"", q.SerializeToString()])
-        r = self.recv(self.timeout_ms)
+        q.handshake.nonce = int.from_bytes(os.urandom(8), "little") | 1  # idempotent retries
+        r = None
+        for _ in range(10):
+            self.s.send_multipart([b"", q.SerializeToString()])
+            r = self.recv(self.timeout_ms)
+            if r is not None:
+                break
         self.session = r.handshake.session
         q = PB.Request()
         q.create.num_envs = 2
@@ -103,6 +118,14 @@ def fresh_client_latency():
 
 
 def stepper(steps, progress, blobs_path=None, result=None):
+    try:
+        stepper_body(steps, progress, blobs_path, result)
+    except Exception as e:  # a server gone mid-call: reported as a timeout
+        if result is not None:
+            result.put(("stopped", progress.value, -1, repr(e)))
+
+
+def stepper_body(steps, progress, blobs_path, result):
     c = Client(2000)
     c.open()
     for k in range(steps):
@@ -168,7 +191,7 @@ def main():
                  for i in range(8)]
         for q in procs:
             q.start()
-        while progs[0].value < 120:
+        while progs[0].value < 120 or min(p.value for p in progs) < 20:
             time.sleep(0.01)
         t0 = time.monotonic()
         server.send_signal(signal.SIGTERM)
