@@ -92,7 +92,10 @@ class Scanner {
         case 0: {
           std::uint64_t v;
           if (!varint(p, end, &v)) return false;
-          if (repeated) out_->estimated_bytes += 2 * scalar_bytes(f);
+          if (repeated) {
+            out_->estimated_bytes += 2 * scalar_bytes(f);
+            if (!count_scalars(f, 1, &objects)) return false;
+          }
           break;
         }
         case 1:
@@ -101,7 +104,10 @@ class Scanner {
           if (static_cast<std::size_t>(end - p) < n)
             return malformed("truncated fixed-width field");
           p += n;
-          if (repeated) out_->estimated_bytes += 2 * scalar_bytes(f);
+          if (repeated) {
+            out_->estimated_bytes += 2 * scalar_bytes(f);
+            if (!count_scalars(f, 1, &objects)) return false;
+          }
           break;
         }
         case 2: {
@@ -117,14 +123,15 @@ class Scanner {
             if (repeated && !count(f, &objects)) return false;
             if (!message(f->message_type(), body, body + len, depth + 1)) return false;
           } else if (f && repeated && f->is_packable()) {
-            std::size_t width = 0;
+            std::size_t width = 0, n = 0;
             if (fixed_width(f, &width)) {
+              n = len / width;
               out_->estimated_bytes += len;  // parsed with one exact reservation
             } else {
-              std::size_t n = 0;
               for (const std::uint8_t* q = body; q < body + len; ++q) n += (*q & 0x80) == 0;
               out_->estimated_bytes += 2 * n * scalar_bytes(f);
             }
+            if (!count_scalars(f, n, &objects)) return false;
           } else {
             // string, bytes, or an unknown field (kept as bytes by the parser).
             if (len > b_.max_string_bytes) {
@@ -146,6 +153,16 @@ class Scanner {
   }
 
  private:
+  bool count_scalars(const FieldDescriptor* f, std::size_t n, std::vector<std::size_t>* counts) {
+    std::size_t& total = (*counts)[static_cast<std::size_t>(f->index())];
+    total += n;
+    if (total > b_.max_repeated_scalars) {
+      return fail(f->full_name() + " has more than " + std::to_string(b_.max_repeated_scalars) +
+                  " elements");
+    }
+    return true;
+  }
+
   bool count(const FieldDescriptor* f, std::vector<std::size_t>* objects) {
     std::size_t& n = (*objects)[static_cast<std::size_t>(f->index())];
     if (++n > b_.max_repeated_objects) {

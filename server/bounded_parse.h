@@ -17,6 +17,8 @@ namespace wheelgait::server {
 struct ParseBounds {
   /// Elements of one repeated string, bytes or message field in one message (e.g. state blobs).
   std::size_t max_repeated_objects = 4096;
+  /// Elements of one repeated scalar field in one message (packed or not).
+  std::size_t max_repeated_scalars = 4 * 4096;
   /// Bytes of one string or bytes value, or one unknown length-delimited field.
   std::size_t max_string_bytes = 64 << 10;
   /// The parsed message's estimated heap size may be at most this factor times the wire size
@@ -34,7 +36,8 @@ struct WireScan {
 };
 
 /// Scans `size` bytes as a `type` message (recursing into known message fields). Refuses: a
-/// repeated string/bytes/message field with more than max_repeated_objects elements, a string
+/// repeated string/bytes/message field with more than max_repeated_objects elements, a repeated
+/// scalar field with more than max_repeated_scalars, a string
 /// or unknown field over max_string_bytes, an estimate over the expansion bound, groups, and
 /// truncated or invalid wire data.
 WireScan scan_wire(const google::protobuf::Descriptor* type, const void* data, std::size_t size,

@@ -295,6 +295,7 @@ void Server::on_request(const Route& route, const std::string& user, zmq::messag
   // Bounded parsing: the wire format is scanned against the limits before anything is parsed.
   ParseBounds bounds;
   bounds.max_repeated_objects = options_.limits.max_batch_size;
+  bounds.max_repeated_scalars = 4 * std::size_t{options_.limits.max_batch_size};
   bounds.max_string_bytes = options_.limits.max_state_bytes;
   const WireScan scan = scan_wire(v1::Request::descriptor(), body.data(), body.size(), bounds);
   if (!scan.ok) {

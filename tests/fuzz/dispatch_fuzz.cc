@@ -46,6 +46,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   static World world;
   ParseBounds bounds;
   bounds.max_repeated_objects = world.options.limits.max_batch_size;
+  bounds.max_repeated_scalars = 4 * std::size_t{world.options.limits.max_batch_size};
   bounds.max_string_bytes = world.options.limits.max_state_bytes;
   if (!scan_wire(wheelgait::v1::Request::descriptor(), data, size, bounds).ok) return 0;
   wheelgait::v1::Request q;

@@ -48,7 +48,23 @@ TEST(BoundedParse, OneByteVarintsThatBecomeEightAreBounded) {
   for (int i = 0; i < 1 << 20; ++i) q.mutable_reset()->add_seeds(1);  // 1 MiB -> 8 MiB+
   const WireScan s = scan(q);
   EXPECT_FALSE(s.ok);
-  EXPECT_NE(s.error.find("would take about"), std::string::npos) << s.error;
+  EXPECT_NE(s.error.find("seeds has more than 16384 elements"), std::string::npos) << s.error;
+  // Without the count, the expansion estimate refuses them.
+  ParseBounds loose;
+  loose.max_repeated_scalars = 1 << 30;
+  const WireScan t = scan(q, loose);
+  EXPECT_FALSE(t.ok);
+  EXPECT_NE(t.error.find("would take about"), std::string::npos) << t.error;
+}
+
+TEST(BoundedParse, RepeatedScalarsAreCounted) {
+  v1::Request q;
+  for (int i = 0; i < 2 * 1024 * 1024; ++i) q.mutable_step()->add_actions(1.0);  // 16 MiB
+  const WireScan s = scan(q);
+  EXPECT_FALSE(s.ok);
+  EXPECT_NE(s.error.find("wheelgait.v1.StepRequest.actions has more than 16384 elements"),
+            std::string::npos)
+      << s.error;
 }
 
 TEST(BoundedParse, LongStringsAndUnknownFieldsAreRefused) {
