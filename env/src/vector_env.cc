@@ -84,16 +84,18 @@ void VectorEnvironment::set_states(const std::vector<std::string_view>& blobs) {
   if (blobs.size() != envs_.size())
     throw std::invalid_argument("invalid set_states of " + std::to_string(blobs.size()) +
                                 " blobs: expected " + std::to_string(envs_.size()));
-  // Restored into copies, committed only when every blob was accepted.
-  std::vector<Environment> restored = envs_;
+  // Every blob is tried on a copy first (one at a time: memory for one sub-environment, not N),
+  // then committed; restoring depends only on the blob and the configuration, so the second
+  // pass cannot fail once the first has passed.
   for (std::size_t i = 0; i < blobs.size(); ++i) {
     try {
-      restored[i].set_state(blobs[i]);
+      Environment probe = envs_[i];
+      probe.set_state(blobs[i]);
     } catch (const std::exception& e) {
       throw std::invalid_argument("env " + std::to_string(i) + ": " + e.what());
     }
   }
-  envs_ = std::move(restored);
+  for (std::size_t i = 0; i < blobs.size(); ++i) envs_[i].set_state(blobs[i]);
 }
 
 void VectorEnvironment::resize(VectorStepResult* out) const {
