@@ -4,7 +4,9 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <functional>
 #include <optional>
+#include <stdexcept>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -13,6 +15,12 @@
 #include "wheelgait/thread_pool.h"
 
 namespace wheelgait {
+
+/// Thrown by VectorEnvironment::step when its stop check asked it to stop; nothing changed.
+class StepInterrupted : public std::runtime_error {
+ public:
+  StepInterrupted() : std::runtime_error("the step was stopped; no sub-environment changed") {}
+};
 
 /// Gymnasium 1.x `AutoresetMode`.
 enum class AutoresetMode {
@@ -92,7 +100,12 @@ class VectorEnvironment {
   /// reset) or, in disabled mode, its episode is over. `max_ticks` > 1 (tick mode) holds each
   /// action for up to that many ticks (Environment::step_unchecked; invalid counts are
   /// std::invalid_argument); infos[i].ticks is what env i took (0 where it was reset instead).
-  void step(const double* actions, std::size_t size, VectorStepResult* out, int max_ticks = 1);
+  ///
+  /// `stop`, if given, is polled (from the pool's threads: it must be thread-safe) before each
+  /// sub-environment. Once it returns true the remaining sub-environments are skipped, every
+  /// sub-environment is put back as it was before the call, and StepInterrupted is thrown.
+  void step(const double* actions, std::size_t size, VectorStepResult* out, int max_ticks = 1,
+            const std::function<bool()>& stop = {});
   void step(const std::vector<double>& actions, VectorStepResult* out, int max_ticks = 1) {
     step(actions.data(), actions.size(), out, max_ticks);
   }
@@ -105,6 +118,10 @@ class VectorEnvironment {
   /// Environment::set_state on sub-environment i; throws std::invalid_argument (also for i out of
   /// range), nothing changes then.
   void set_state(std::size_t i, std::string_view blob);
+  /// Restores every sub-environment from `blobs` (N of them), all or nothing: if any blob is
+  /// refused (std::invalid_argument "env i: ...", whatever the failure) no sub-environment
+  /// changes.
+  void set_states(const std::vector<std::string_view>& blobs);
 
  private:
   void check_index(std::size_t i) const;
