@@ -1,0 +1,380 @@
+#!/usr/bin/env python3
+"""Learn a residual hip torque that keeps the Table II wheel gait walking, in tick mode.
+
+Tick mode adds a residual hip torque u ∈ [-u_max, u_max] (5 N·m) to the paper's controller (fixed
+T_set = 1.12842, α = 0.5), held over each control period dt = 0.01 s. With u = 0 the gait fails in
+stride 9. The learner acts once per hold of --hold ticks through protocol 1.1's multi-tick steps
+(a step holds the action for k ticks or until the stride ends, whichever is first), so a stride
+is --segments actions or fewer, and it sees the exact post-impact state of the stride it is in
+(the step info's post_impact, located by the event finder):
+
+    u = clip(u_max · W[j] @ [(x⁺ - mean) / std, 1], -u_max, u_max)
+
+with x⁺ = [θ1, θ2, θ̇1, θ̇2] the current stride's post-impact state (the reset observation for the
+first stride), mean / std its running statistics, and j the hold's index in the stride (the last
+row of W is kept for any hold after the first --segments - 1). --segments 1 (the default) is one
+torque per stride, held until the impact. W is found by Augmented Random Search (Mania et al.,
+2018, V2-t, as in learn_stride.py) from W = 0 (the zero residual), told nothing of the return map.
+
+PPO (--algo ppo) needs Debian's python3-torch; where torch is not installed the example says so
+and exits with status 0.
+
+Saved policy (DIR/learn_tick.json):
+    {"format": "wheelgait-tick-policy-1", "mode": "tick", "W": [[[...]]] (segments × 1 × 5),
+     "mean": [4], "std": [4], "u_max": 5.0, "hold": ticks, "segments": n, "dt": 0.01}
+    u = clip(u_max * W[min(j, segments - 1)] @ [(post_impact - mean) / std, 1], -u_max, u_max)
+
+Outputs in --out DIR: learn_tick.json, learn_tick_curve.png and learn_tick_results.json (the
+learning curve, the evaluation from the paper's start and --eval-starts unseen noisy starts —
+seeds 2^32 + i, never used in training — against the zero residual, env steps and wall time).
+
+Usage (a server from the README running):
+  /usr/bin/python3 clients/python/examples/learn_tick.py [--endpoint tcp://127.0.0.1:5555]
+      [--seed 0] [--generations 30] [--segments 1] [--hold 1000] [--out DIR] [--quick]
+"""
+import argparse
+import inspect
+import json
+import pathlib
+import sys
+import time
+
+import numpy as np
+
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
+from learn_stride import (EVAL_SEED_BASE, NOISE, RunningStat, connect,  # noqa: E402
+                          make_vector_env, plot_curve)
+
+POLICY_FORMAT = "wheelgait-tick-policy-1"
+
+
+def tick_config(horizon, noise=True):
+    config = {"max_strides": int(horizon)}
+    if noise:
+        config["start_noise"] = dict(NOISE)
+    return config
+
+
+class TickPolicy:
+    """The segment-wise linear residual on the post-impact state (see the module docstring)."""
+
+    def __init__(self, segments, u_max, obs_dim=4):
+        self.segments, self.u_max, self.obs_dim = segments, u_max, obs_dim
+        self.shape = (segments, 1, obs_dim + 1)
+
+    def actions(self, W, post, hold_index, mean, std):
+        """W: (P, seg, 1, 5); post: (P, S, 4); hold_index: (P, S) -> u (P, S, 1)."""
+        z = (post - mean) / std
+        z1 = np.concatenate([z, np.ones(z.shape[:-1] + (1,))], axis=-1)
+        j = np.minimum(hold_index, self.segments - 1)
+        Wj = W[np.arange(W.shape[0])[:, None], j]  # (P, S, 1, 5)
+        u = self.u_max * np.einsum("psao,pso->psa", Wj, z1)
+        return np.clip(u, -self.u_max, self.u_max)
+
+    def export(self, W, mean, std, hold, dt, extra=None):
+        out = {"format": POLICY_FORMAT, "mode": "tick", "W": np.asarray(W).tolist(),
+               "mean": np.asarray(mean).tolist(), "std": np.asarray(std).tolist(),
+               "u_max": self.u_max, "hold": hold, "segments": self.segments, "dt": dt,
+               "observation_names": ["theta1", "theta2", "dtheta1", "dtheta2"],
+               "action_names": ["u_residual"]}
+        out.update(extra or {})
+        return out
+
+
+def load_policy(path):
+    """A saved tick policy as act(post (n, 4), hold_index (n,)) -> u (n, 1), and its dict."""
+    raw = json.loads(pathlib.Path(path).read_text())
+    policy = TickPolicy(int(raw["segments"]), float(raw["u_max"]))
+    W = np.asarray(raw["W"], dtype=float)
+    mean, std = np.asarray(raw["mean"], dtype=float), np.asarray(raw["std"], dtype=float)
+
+    def act(post, hold_index):
+        return policy.actions(W[None], np.asarray(post)[None], np.asarray(hold_index)[None],
+                              mean, std)[0]
+
+    return act, raw
+
+
+def step_accepts_ticks(env):
+    """True when env.step takes a `ticks` keyword (multi-tick steps of protocol 1.1)."""
+    try:
+        return "ticks" in inspect.signature(env.step).parameters
+    except (TypeError, ValueError):
+        return False
+
+
+class TickWalker:
+    """P policies × S starts in one tick-mode batch, one action per hold of `hold` ticks.
+
+    Multi-tick steps hold each action on the server; without them (a protocol 1.0 client) the
+    hold is sent a tick at a time, which the protocol defines to be the same bit for bit. The
+    post-impact state comes from the step info (protocol 1.1); without it, from the observation
+    at the end of the tick in which the stride ended (within dt of the impact).
+    """
+
+    def __init__(self, client, policies, starts, config, hold):
+        self.P, self.S, self.hold = policies, starts, int(hold)
+        self.env = make_vector_env(client, policies * starts, "tick", config)
+        self.multi_tick = step_accepts_ticks(self.env)
+        self.dead_action = np.zeros((policies * starts, 1))
+
+    def _hold(self, actions):
+        """One hold; returns (obs, summed reward, terminated, truncated, info, ticks taken)."""
+        n = self.P * self.S
+        if self.multi_tick:
+            obs, reward, terminated, truncated, info = self.env.step(actions, ticks=self.hold)
+            return obs, reward, terminated, truncated, info, int(self.hold)
+        total = np.zeros(n)
+        over = np.zeros(n, dtype=bool)  # rows whose stride or episode ended in this hold
+        keep = None
+        for tick in range(self.hold):
+            obs, reward, terminated, truncated, info = self.env.step(actions)
+            fresh = ~over
+            total[fresh] += reward[fresh]
+            if keep is None:
+                keep = {"obs": obs.copy(), "terminated": terminated.copy(),
+                        "truncated": truncated.copy(),
+                        "info": {k: np.array(v, dtype=object if np.asarray(v).dtype.kind
+                                              == "U" else None, copy=True)
+                                 for k, v in info.items()}}
+                keep["info"]["post_impact"] = np.zeros((n, 4))
+            for k, v in info.items():
+                keep["info"][k][fresh] = v[fresh]
+            keep["obs"][fresh] = obs[fresh]
+            keep["terminated"][fresh] = terminated[fresh]
+            keep["truncated"][fresh] = truncated[fresh]
+            ended = fresh & (info["stride_ended"] | terminated | truncated)
+            keep["info"]["post_impact"][ended] = obs[ended, :4]
+            over |= ended
+            if over.all():
+                break
+        return (keep["obs"], total, keep["terminated"], keep["truncated"], keep["info"],
+                tick + 1)
+
+    def walk(self, act, seeds, on_post=None, progress=None):
+        """act(post (P, S, 4), hold_index (P, S)) -> u (P, S, 1).
+
+        Returns (returns (P, S), strides (P, S), outcomes (P, S), env steps, ticks)."""
+        P, S, n = self.P, self.S, self.P * self.S
+        obs, _ = self.env.reset(seed=[int(s) for s in seeds] * P)
+        post = obs[:, :4].copy()
+        hold_index = np.zeros(n, dtype=int)
+        alive = np.ones(n, dtype=bool)
+        returns, strides = np.zeros(n), np.zeros(n, dtype=int)
+        outcomes = np.array(["cap"] * n, dtype=object)
+        steps = ticks = 0
+        if on_post is not None:
+            on_post(post)
+        while alive.any():
+            u = act(post.reshape(P, S, 4), hold_index.reshape(P, S)).reshape(n, 1)
+            u[~alive] = 0.0
+            obs, reward, terminated, truncated, info, k = self._hold(u)
+            steps += int(alive.sum())
+            ticks += k * int(alive.sum())
+            returns[alive] += reward[alive]
+            strides[alive] = info["strides"][alive]
+            failed = alive & terminated
+            outcomes[failed] = info["outcome"][failed]
+            alive &= ~(terminated | truncated)
+            new_stride = alive & info["stride_ended"]
+            hold_index += 1
+            hold_index[new_stride] = 0
+            if new_stride.any():
+                post[new_stride] = np.asarray(info["post_impact"]).reshape(n, 4)[new_stride]
+                if on_post is not None:
+                    on_post(post[new_stride])
+            if progress is not None:
+                progress(strides, alive)
+        return (returns.reshape(P, S), strides.reshape(P, S), outcomes.reshape(P, S), steps,
+                ticks)
+
+    def close(self):
+        self.env.close()
+
+
+def evaluate(client, act, n_starts, strides, hold, label=None):
+    """Walks act from the paper's start and n_starts unseen noisy starts, up to `strides`."""
+    t0 = time.monotonic()
+    last = [t0]
+
+    def progress(k, alive):
+        if label and time.monotonic() - last[0] > 30:
+            last[0] = time.monotonic()
+            print("  eval %s: %d/%d still walking, median %d strides, %.0f s" %
+                  (label, alive.sum(), len(alive), np.median(k), last[0] - t0), flush=True)
+
+    result, steps, ticks = {}, 0, 0
+    seeds = [EVAL_SEED_BASE + i for i in range(n_starts)]
+    for name, noise, start_seeds in (("paper", False, [0]), ("unseen", True, seeds)):
+        walker = TickWalker(client, 1, len(start_seeds), tick_config(strides, noise), hold)
+        try:
+            _, k, outcome, n, t = walker.walk(lambda p, j: act(p[0], j[0])[None], start_seeds,
+                                              progress=progress)
+        finally:
+            walker.close()
+        steps, ticks = steps + n, ticks + t
+        result[name] = {"strides": k[0].tolist(), "outcomes": outcome[0].tolist()}
+    unseen = np.array(result["unseen"]["strides"])
+    result.update(cap=strides, seeds=[seeds[0], seeds[-1]], env_steps=steps, ticks=ticks,
+                  paper_strides=int(result["paper"]["strides"][0]),
+                  walked_cap=int((unseen >= strides).sum()), starts=n_starts,
+                  median=float(np.median(unseen)), wall_s=time.monotonic() - t0)
+    return result
+
+
+def ars(client, args, log):
+    N, b, S = args.directions, args.top, args.starts
+    train = TickWalker(client, 2 * N, S, tick_config(args.horizon), args.hold)
+    central = TickWalker(client, 1, S, tick_config(args.horizon), args.hold)
+    log("multi-tick steps: %s (hold %d ticks)" %
+        ("yes" if train.multi_tick else "no, the client sends a hold tick by tick", args.hold))
+    policy = TickPolicy(args.segments, args.u_max)
+    rng = np.random.default_rng(args.seed)
+    W = np.zeros(policy.shape)
+    stat = RunningStat(4)
+    curve, steps, ticks, t0 = [], 0, 0, time.monotonic()
+    try:
+        _, _, _, n, t = central.walk(lambda p, j: policy.actions(W[None], p, j, 0.0, 1.0),
+                                     rng.integers(0, 2 ** 32 - 1, size=S), on_post=stat.push)
+        steps, ticks = steps + n, ticks + t
+        for gen in range(args.generations):
+            mean, std = stat.mean.copy(), stat.std.copy()
+            seeds = rng.integers(0, 2 ** 32 - 1, size=S)
+            delta = rng.standard_normal((N,) + policy.shape)
+            Ws = np.concatenate([W + args.nu * delta, W - args.nu * delta])
+            seen = []
+            ret, _, _, n, t = train.walk(lambda p, j: policy.actions(Ws, p, j, mean, std), seeds,
+                                         on_post=seen.append)
+            steps, ticks = steps + n, ticks + t
+            r = ret.mean(axis=1)
+            r_plus, r_minus = r[:N], r[N:]
+            top = np.argsort(-np.maximum(r_plus, r_minus))[:b]
+            sigma = np.concatenate([r_plus[top], r_minus[top]]).std()
+            if sigma > 1e-12:
+                W = W + args.lr / (b * sigma) * np.einsum("k,ksao->sao",
+                                                         r_plus[top] - r_minus[top], delta[top])
+            stat.push(np.concatenate(seen))
+            cret, ck, _, n, t = central.walk(
+                lambda p, j: policy.actions(W[None], p, j, stat.mean, stat.std), seeds)
+            steps, ticks = steps + n, ticks + t
+            elapsed = time.monotonic() - t0
+            left = elapsed / (gen + 1) * (args.generations - gen - 1)
+            curve.append({"generation": gen + 1, "env_steps": steps, "ticks": ticks,
+                          "elapsed_s": elapsed, "return": float(cret.mean()),
+                          "strides": float(ck.mean()), "perturbed_return": float(r.mean()),
+                          "best_perturbed_return": float(r.max())})
+            log("gen %3d/%d  return %7.2f  strides %6.1f/%d  (perturbed mean %6.2f, best %6.2f)"
+                "  env steps %7d (%d ticks)  %5.0f s elapsed, ~%.0f s left" %
+                (gen + 1, args.generations, cret.mean(), ck.mean(), args.horizon, r.mean(),
+                 r.max(), steps, ticks, elapsed, left))
+    finally:
+        train.close()
+        central.close()
+    saved = policy.export(W, stat.mean, stat.std, args.hold, 0.01,
+                          {"algorithm": "ARS V2-t", "generations": args.generations,
+                           "directions": N, "top": b, "nu": args.nu, "lr": args.lr,
+                           "seed": args.seed})
+    return saved, curve, {"env_steps": steps, "ticks": ticks, "wall_s": time.monotonic() - t0}
+
+
+def ppo_available():
+    try:
+        import torch  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def parse_args(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--endpoint", default="tcp://127.0.0.1:5555")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", type=pathlib.Path, default=pathlib.Path("learn_tick_out"))
+    p.add_argument("--quick", action="store_true", help="a tiny run (seconds), for tests")
+    p.add_argument("--algo", choices=["ars", "ppo"], default="ars")
+    p.add_argument("--generations", type=int, default=30)
+    p.add_argument("--directions", type=int, default=8)
+    p.add_argument("--top", type=int, default=4)
+    p.add_argument("--starts", type=int, default=4)
+    p.add_argument("--horizon", type=int, default=200, help="strides per training episode")
+    p.add_argument("--segments", type=int, default=1, help="actions (rows of W) per stride")
+    p.add_argument("--hold", type=int, default=1000,
+                   help="ticks per action (a hold also ends at the stride's end)")
+    p.add_argument("--u-max", type=float, default=5.0, help="the environment's residual bound")
+    p.add_argument("--nu", type=float, default=0.03)
+    p.add_argument("--lr", type=float, default=0.02)
+    p.add_argument("--eval-starts", type=int, default=64)
+    p.add_argument("--eval-strides", type=int, default=1000)
+    args = p.parse_args(argv)
+    if args.quick:
+        args.generations, args.directions, args.top, args.starts = 2, 2, 1, 2
+        args.horizon, args.eval_starts, args.eval_strides = 5, 3, 12
+    if not 1 <= args.top <= args.directions:
+        p.error("--top %d must be in [1, --directions %d]" % (args.top, args.directions))
+    for name in ("generations", "starts", "horizon", "segments", "hold", "eval_starts",
+                 "eval_strides"):
+        if getattr(args, name) < 1:
+            p.error("--%s %d must be >= 1" % (name.replace("_", "-"), getattr(args, name)))
+    return args
+
+
+def main(argv=None):
+    args = parse_args(argv)
+    if args.algo == "ppo" and not ppo_available():
+        print("learn_tick.py --algo ppo needs PyTorch (Debian: apt-get install python3-torch), "
+              "which is not installed here; nothing to do. --algo ars needs only numpy.")
+        return 0
+    if args.algo == "ppo":
+        print("learn_tick.py --algo ppo: PyTorch is installed, but this example implements "
+              "only ARS so far; run --algo ars.")
+        return 0
+    args.out.mkdir(parents=True, exist_ok=True)
+    t_start = time.monotonic()
+
+    def log(text):
+        print("[%6.0f s] %s" % (time.monotonic() - t_start, text), flush=True)
+
+    results = {"args": {k: (str(v) if isinstance(v, pathlib.Path) else v)
+                        for k, v in vars(args).items()},
+               "noise": NOISE, "eval_seed_base": EVAL_SEED_BASE}
+    client = connect(args.endpoint)
+    try:
+        log("ARS, tick mode: %d generations x %d directions (top %d) x %d starts, horizon %d "
+            "strides, %d segment(s) of %d ticks" % (args.generations, args.directions, args.top,
+                                                   args.starts, args.horizon, args.segments,
+                                                   args.hold))
+        saved, curve, stats = ars(client, args, log)
+        policy_path = args.out / "learn_tick.json"
+        policy_path.write_text(json.dumps(saved, indent=1) + "\n")
+        curve_path = args.out / "learn_tick_curve.png"
+        plot_curve(curve, args.horizon, "ARS, tick mode: residual hip torque, %d segment(s)" %
+                   args.segments, curve_path)
+        act, _ = load_policy(policy_path)
+        evaluations = {}
+        for name, a in (("ARS residual", act),
+                        ("zero residual", lambda post, j: np.zeros((len(post), 1)))):
+            log("evaluating %s on the paper's start and %d unseen starts, %d strides" %
+                (name, args.eval_starts, args.eval_strides))
+            evaluations[name] = evaluate(client, a, args.eval_starts, args.eval_strides,
+                                         args.hold, label=name)
+        results.update(policy=policy_path.name, curve=curve_path.name, training=stats,
+                       learning_curve=curve, evaluation=evaluations)
+        (args.out / "learn_tick_results.json").write_text(json.dumps(results, indent=1) + "\n")
+    finally:
+        client.close()
+    print("\nsummary (unseen starts: seeds %d.., %d strides)" % (EVAL_SEED_BASE,
+                                                                 args.eval_strides))
+    for name, ev in evaluations.items():
+        print("%-14s paper start %5d strides; unseen starts walking %d: %2d of %d (median %g)"
+              "  [%d env steps, %d ticks, %.0f s]" %
+              (name, ev["paper_strides"], ev["cap"], ev["walked_cap"], ev["starts"],
+               ev["median"], ev["env_steps"], ev["ticks"], ev["wall_s"]))
+    print("training: %d env steps (%d ticks), %.0f s" % (stats["env_steps"], stats["ticks"],
+                                                         stats["wall_s"]))
+    log("done; outputs in %s" % args.out)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
