@@ -264,91 +264,112 @@ def evaluate(client, act, alpha_action, n_starts, strides, seed_base, label=None
 # ---------------------------------------------------------------------------------------------
 # ARS.
 
-def ars(client, alpha_action, args, log):
-    """Trains one linear policy; returns (policy dict, curve, training stats).
+def ars_search(train, valid, policy_actions, shape, obs_dim, args, log, extra=None):
+    """Augmented Random Search, V2-t (Mania et al., 2018), over walkers of this module's kind.
 
-    After every update the central policy walks the validation starts (the paper's start and
-    --valid-starts noisy starts with seeds VALID_SEED_BASE + i, disjoint from the training and
-    the evaluation seeds): that is the learning curve, and the policy kept is the one with the
-    best validation return (the latest of equals), with the normalization it was walked with.
+    train: a walker of 2N policies × S starts (N = args.directions); valid: [(walker, seeds)],
+    walkers of one policy, the validation starts; policy_actions(Ws, mean, std): the `act` that
+    the walkers call for the policies Ws (P, *shape) under that normalization. Each generation
+    walks W ± ν δ_k from S fresh training starts (the same for all), keeps the b = args.top
+    directions whose better return is highest, and steps W += lr / (b σ_R) Σ (r⁺ - r⁻) δ_k (σ_R:
+    the standard deviation of those 2b returns); the observations of the generation then update
+    the running mean and std. After every update the central policy walks the validation starts:
+    that is the learning curve, and the policy kept is the one with the best validation return
+    (the latest of equals), with the normalization it was walked with. extra(): optional text for
+    the progress line. Returns (best {"W", "mean", "std", "generation", "return"}, curve, env
+    steps).
     """
-    obs_dim = 4
-    a0 = [T_SET_PAPER, ALPHA_PAPER] if alpha_action else [T_SET_PAPER]
     N, b, S = args.directions, args.top, args.starts
-    config = stride_config(alpha_action, args.horizon, True, args.early_contact)
-    train = Walker(client, 2 * N, S, config)
-    valid = [(Walker(client, 1, 1, stride_config(alpha_action, args.horizon, False,
-                                                 args.early_contact)), [0]),
-             (Walker(client, 1, args.valid_starts, config),
-              [VALID_SEED_BASE + i for i in range(args.valid_starts)])]
-    policy = LinearPolicy(a0, train.low, train.high, obs_dim)
     rng = np.random.default_rng(args.seed)
-    W = np.zeros(policy.shape)
+    W = np.zeros(shape)
     stat = RunningStat(obs_dim)
-    curve, steps, t0 = [], 0, time.monotonic()
-    best = None
+    curve, steps, t0, best = [], 0, time.monotonic(), None
 
     def validate(W, mean, std):
         total, strides, n_all = [], [], 0
         for walker, seeds in valid:
-            ret, k, _, n = walker.walk(lambda o: policy.actions(W[None], o, mean, std), seeds)
+            ret, k, _, n = walker.walk(policy_actions(W[None], mean, std), seeds)
             total.extend(ret[0])
             strides.extend(k[0])
             n_all += n
         return float(np.mean(total)), float(np.mean(strides)), int(strides[0]), n_all
 
-    try:
-        # warm-up: the statistics of the paper's controller (W = 0) on a first set of starts
-        _, _, _, n = train.walk(lambda o: policy.actions(np.zeros((2 * N,) + policy.shape), o,
-                                                         0.0, 1.0),
-                                rng.integers(0, 2 ** 32 - 1, size=S), on_obs=stat.push)
+    # warm-up: the statistics of the initial policy (W = 0) on a first set of starts
+    _, _, _, n = train.walk(policy_actions(np.zeros((2 * N,) + shape), 0.0, 1.0),
+                            rng.integers(0, 2 ** 32 - 1, size=S), on_obs=stat.push)
+    steps += n
+    for gen in range(args.generations):
+        mean, std = stat.mean.copy(), stat.std.copy()  # frozen within a generation
+        seeds = rng.integers(0, 2 ** 32 - 1, size=S)
+        delta = rng.standard_normal((N,) + shape)
+        Ws = np.concatenate([W + args.nu * delta, W - args.nu * delta])
+        new_obs = []
+        ret, _, _, n = train.walk(policy_actions(Ws, mean, std), seeds, on_obs=new_obs.append)
         steps += n
-        for gen in range(args.generations):
-            mean, std = stat.mean.copy(), stat.std.copy()  # frozen within a generation
-            seeds = rng.integers(0, 2 ** 32 - 1, size=S)
-            delta = rng.standard_normal((N,) + policy.shape)
-            Ws = np.concatenate([W + args.nu * delta, W - args.nu * delta])
-            new_obs = []
-            ret, k, _, n = train.walk(lambda o: policy.actions(Ws, o, mean, std), seeds,
-                                      on_obs=new_obs.append)
-            steps += n
-            r = ret.mean(axis=1)  # (2N,) mean return over the starts
-            r_plus, r_minus = r[:N], r[N:]
-            top = np.argsort(-np.maximum(r_plus, r_minus))[:b]
-            sigma = np.concatenate([r_plus[top], r_minus[top]]).std()
-            if sigma > 1e-12:
-                W = W + args.lr / (b * sigma) * np.einsum("k,kao->ao", r_plus[top] - r_minus[top],
-                                                         delta[top])
-            stat.push(np.concatenate(new_obs))
-            mean, std = stat.mean.copy(), stat.std.copy()
-            vret, vk, paper_k, n = validate(W, mean, std)
-            steps += n
-            if best is None or vret >= best["return"]:
-                best = {"return": vret, "generation": gen + 1, "W": W.copy(), "mean": mean,
-                        "std": std}
-            elapsed = time.monotonic() - t0
-            left = elapsed / (gen + 1) * (args.generations - gen - 1)
-            curve.append({"generation": gen + 1, "env_steps": steps, "elapsed_s": elapsed,
-                          "return": vret, "strides": vk, "paper_strides": paper_k,
-                          "perturbed_return": float(r.mean()),
-                          "best_perturbed_return": float(r.max())})
-            log("gen %3d/%d  validation return %7.2f  strides %6.1f/%d (paper start %3d)  "
-                "perturbed mean %6.2f, best %6.2f  env steps %8d  %5.0f s elapsed, ~%.0f s left" %
-                (gen + 1, args.generations, vret, vk, args.horizon, paper_k, r.mean(), r.max(),
-                 steps, elapsed, left))
-    finally:
-        train.close()
-        for walker, _ in valid:
-            walker.close()
+        r = ret.mean(axis=1)  # (2N,) mean return over the starts
+        r_plus, r_minus = r[:N], r[N:]
+        top = np.argsort(-np.maximum(r_plus, r_minus))[:b]
+        sigma = np.concatenate([r_plus[top], r_minus[top]]).std()
+        if sigma > 1e-12:
+            W = W + args.lr / (b * sigma) * np.tensordot(r_plus[top] - r_minus[top], delta[top],
+                                                        axes=1)
+        stat.push(np.concatenate(new_obs))
+        mean, std = stat.mean.copy(), stat.std.copy()
+        vret, vk, paper_k, n = validate(W, mean, std)
+        steps += n
+        if best is None or vret >= best["return"]:
+            best = {"return": vret, "generation": gen + 1, "W": W.copy(), "mean": mean,
+                    "std": std}
+        elapsed = time.monotonic() - t0
+        left = elapsed / (gen + 1) * (args.generations - gen - 1)
+        curve.append({"generation": gen + 1, "env_steps": steps, "elapsed_s": elapsed,
+                      "return": vret, "strides": vk, "paper_strides": paper_k,
+                      "perturbed_return": float(r.mean()),
+                      "best_perturbed_return": float(r.max())})
+        log("gen %3d/%d  validation return %7.2f  strides %6.1f/%d (paper start %3d)  "
+            "perturbed mean %6.2f, best %6.2f  env steps %8d%s  %5.0f s elapsed, ~%.0f s left" %
+            (gen + 1, args.generations, vret, vk, args.horizon, paper_k, r.mean(), r.max(),
+             steps, extra() if extra else "", elapsed, left))
     log("kept the policy of generation %d (validation return %.2f)" %
         (best["generation"], best["return"]))
+    return best, curve, steps
+
+
+def ars(client, alpha_action, args, log):
+    """Trains one linear stride policy; returns (policy dict, curve, training stats).
+
+    The validation starts: the paper's start and --valid-starts noisy starts with seeds
+    VALID_SEED_BASE + i, disjoint from the training and the evaluation seeds.
+    """
+    obs_dim = 4
+    a0 = [T_SET_PAPER, ALPHA_PAPER] if alpha_action else [T_SET_PAPER]
+    t0 = time.monotonic()
+    config = stride_config(alpha_action, args.horizon, True, args.early_contact)
+    walkers = []
+    try:
+        train = Walker(client, 2 * args.directions, args.starts, config)
+        walkers.append(train)
+        valid = []
+        for noise, seeds in ((False, [0]), (True, [VALID_SEED_BASE + i
+                                                   for i in range(args.valid_starts)])):
+            walkers.append(Walker(client, 1, len(seeds), stride_config(
+                alpha_action, args.horizon, noise, args.early_contact)))
+            valid.append((walkers[-1], seeds))
+        policy = LinearPolicy(a0, train.low, train.high, obs_dim)
+        best, curve, steps = ars_search(
+            train, valid, lambda Ws, mean, std: lambda o: policy.actions(Ws, o, mean, std),
+            policy.shape, obs_dim, args, log)
+    finally:
+        for walker in walkers:
+            walker.close()
     action_names = ["T_set", "alpha"] if alpha_action else ["T_set"]
     saved = policy.export(best["W"], best["mean"], best["std"], action_names,
                           ["theta1", "theta2", "dtheta1", "dtheta2"],
                           {"stride_action_alpha": bool(alpha_action), "algorithm": "ARS V2-t",
                            "generation": best["generation"], "generations": args.generations,
-                           "directions": N, "top": b, "nu": args.nu, "lr": args.lr,
-                           "seed": args.seed, "early_contact": args.early_contact})
+                           "directions": args.directions, "top": args.top, "nu": args.nu,
+                           "lr": args.lr, "seed": args.seed,
+                           "early_contact": args.early_contact})
     return saved, curve, {"env_steps": steps, "wall_s": time.monotonic() - t0,
                           "kept_generation": best["generation"]}
 
@@ -356,7 +377,8 @@ def ars(client, alpha_action, args, log):
 # ---------------------------------------------------------------------------------------------
 # Plot and main.
 
-def plot_curve(curve, horizon, title, path):
+def plot_curve(curve, horizon, title, path, kept=None):
+    """The learning curve against env steps; `kept`: the generation whose policy was saved."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -369,6 +391,9 @@ def plot_curve(curve, horizon, title, path):
     ax.plot(steps, [c["best_perturbed_return"] for c in curve], ":",
             label="best perturbed policy: return")
     ax.axhline(horizon, color="0.6", lw=0.8)
+    if kept is not None:
+        ax.axvline(curve[kept - 1]["env_steps"], color="0.3", lw=0.8, ls="-.",
+                   label="policy kept (generation %d)" % kept)
     ax.set_xlabel("env steps (strides)")
     ax.set_ylabel("per training episode (cap %d)" % horizon)
     ax.set_title(title, fontsize=10)
@@ -415,8 +440,8 @@ def parse_args(argv=None):
     p.add_argument("--horizon", type=int, default=200, help="strides per training episode")
     p.add_argument("--valid-starts", type=int, default=8,
                    help="noisy validation starts (with the paper's start) for the curve")
-    p.add_argument("--nu", type=float, default=0.02, help="perturbation size")
-    p.add_argument("--lr", type=float, default=0.02, help="step size")
+    p.add_argument("--nu", type=float, default=0.01, help="perturbation size")
+    p.add_argument("--lr", type=float, default=0.01, help="step size")
     p.add_argument("--early-contact", choices=["impact", "fail"], default="impact",
                    help="a swing leg landing before T_set: ends the stride (the environment's "
                    "default) or fails the episode (keeps the learner on the paper's gait)")
@@ -474,7 +499,8 @@ def run(client, args, results, log):
         policy_path.write_text(json.dumps(saved, indent=1) + "\n")
         curve_path = args.out / ("learn_stride_%s%s_curve.png" % (mode, tag(args)))
         plot_curve(curve, args.horizon, "ARS, stride mode, action %s" %
-                   ("[T_set, alpha]" if alpha_action else "[T_set]"), curve_path)
+                   ("[T_set, alpha]" if alpha_action else "[T_set]"), curve_path,
+                   kept=stats["kept_generation"])
         act, _ = load_policy(policy_path)
         log("evaluating %s on the paper's start and %d unseen starts, %d strides" %
             (mode, args.eval_starts, args.eval_strides))

@@ -42,16 +42,17 @@ import time
 import numpy as np
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
-from learn_stride import (EVAL_SEED_BASE, NOISE, RunningStat, connect,  # noqa: E402
-                          make_vector_env, plot_curve)
+from learn_stride import (EVAL_SEED_BASE, NOISE, VALID_SEED_BASE, ars_search,  # noqa: E402
+                          connect, make_vector_env, plot_curve)
 
 POLICY_FORMAT = "wheelgait-tick-policy-1"
 
 
-def tick_config(horizon, noise=True):
+def tick_config(horizon, noise=NOISE):
+    """Tick mode, capped at `horizon` strides, with start noise `noise` (None: the paper's start)."""
     config = {"max_strides": int(horizon)}
     if noise:
-        config["start_noise"] = dict(NOISE)
+        config["start_noise"] = dict(noise)
     return config
 
 
@@ -116,21 +117,24 @@ class TickWalker:
         self.P, self.S, self.hold = policies, starts, int(hold)
         self.env = make_vector_env(client, policies * starts, "tick", config)
         self.multi_tick = step_accepts_ticks(self.env)
-        self.dead_action = np.zeros((policies * starts, 1))
+        self.ticks = 0
 
     def _hold(self, actions):
-        """One hold; returns (obs, summed reward, terminated, truncated, info, ticks taken)."""
+        """One hold; returns (obs, summed reward, terminated, truncated, info, ticks taken per
+        sub-environment)."""
         n = self.P * self.S
         if self.multi_tick:
             obs, reward, terminated, truncated, info = self.env.step(actions, ticks=self.hold)
-            return obs, reward, terminated, truncated, info, int(self.hold)
+            return obs, reward, terminated, truncated, info, np.asarray(info["ticks"])
         total = np.zeros(n)
+        taken = np.zeros(n, dtype=int)
         over = np.zeros(n, dtype=bool)  # rows whose stride or episode ended in this hold
         keep = None
         for tick in range(self.hold):
             obs, reward, terminated, truncated, info = self.env.step(actions)
             fresh = ~over
             total[fresh] += reward[fresh]
+            taken[fresh] += 1
             if keep is None:
                 keep = {"obs": obs.copy(), "terminated": terminated.copy(),
                         "truncated": truncated.copy(),
@@ -148,13 +152,14 @@ class TickWalker:
             over |= ended
             if over.all():
                 break
-        return (keep["obs"], total, keep["terminated"], keep["truncated"], keep["info"],
-                tick + 1)
+        return keep["obs"], total, keep["terminated"], keep["truncated"], keep["info"], taken
 
-    def walk(self, act, seeds, on_post=None, progress=None):
-        """act(post (P, S, 4), hold_index (P, S)) -> u (P, S, 1).
+    def walk(self, act, seeds, on_obs=None, progress=None):
+        """act(post (P, S, 4), hold_index (P, S)) -> u (P, S, 1); on_obs receives every
+        post-impact state the policies act on.
 
-        Returns (returns (P, S), strides (P, S), outcomes (P, S), env steps, ticks)."""
+        Returns (returns (P, S), strides (P, S), outcomes (P, S), env steps); self.ticks counts
+        the ticks walked, over all walks."""
         P, S, n = self.P, self.S, self.P * self.S
         obs, _ = self.env.reset(seed=[int(s) for s in seeds] * P)
         post = obs[:, :4].copy()
@@ -162,15 +167,15 @@ class TickWalker:
         alive = np.ones(n, dtype=bool)
         returns, strides = np.zeros(n), np.zeros(n, dtype=int)
         outcomes = np.array(["cap"] * n, dtype=object)
-        steps = ticks = 0
-        if on_post is not None:
-            on_post(post)
+        steps = 0
+        if on_obs is not None:
+            on_obs(post)
         while alive.any():
             u = act(post.reshape(P, S, 4), hold_index.reshape(P, S)).reshape(n, 1)
             u[~alive] = 0.0
             obs, reward, terminated, truncated, info, k = self._hold(u)
             steps += int(alive.sum())
-            ticks += k * int(alive.sum())
+            self.ticks += int(np.asarray(k)[alive].sum())
             returns[alive] += reward[alive]
             strides[alive] = info["strides"][alive]
             failed = alive & terminated
@@ -181,12 +186,11 @@ class TickWalker:
             hold_index[new_stride] = 0
             if new_stride.any():
                 post[new_stride] = np.asarray(info["post_impact"]).reshape(n, 4)[new_stride]
-                if on_post is not None:
-                    on_post(post[new_stride])
+                if on_obs is not None:
+                    on_obs(post[new_stride])
             if progress is not None:
                 progress(strides, alive)
-        return (returns.reshape(P, S), strides.reshape(P, S), outcomes.reshape(P, S), steps,
-                ticks)
+        return returns.reshape(P, S), strides.reshape(P, S), outcomes.reshape(P, S), steps
 
     def close(self):
         self.env.close()
@@ -206,13 +210,14 @@ def evaluate(client, act, n_starts, strides, hold, label=None):
     result, steps, ticks = {}, 0, 0
     seeds = [EVAL_SEED_BASE + i for i in range(n_starts)]
     for name, noise, start_seeds in (("paper", False, [0]), ("unseen", True, seeds)):
-        walker = TickWalker(client, 1, len(start_seeds), tick_config(strides, noise), hold)
+        walker = TickWalker(client, 1, len(start_seeds),
+                            tick_config(strides, NOISE if noise else None), hold)
         try:
-            _, k, outcome, n, t = walker.walk(lambda p, j: act(p[0], j[0])[None], start_seeds,
-                                              progress=progress)
+            _, k, outcome, n = walker.walk(lambda p, j: act(p[0], j[0])[None], start_seeds,
+                                           progress=progress)
         finally:
             walker.close()
-        steps, ticks = steps + n, ticks + t
+        steps, ticks = steps + n, ticks + walker.ticks
         result[name] = {"strides": k[0].tolist(), "outcomes": outcome[0].tolist()}
     unseen = np.array(result["unseen"]["strides"])
     result.update(cap=strides, seeds=[seeds[0], seeds[-1]], env_steps=steps, ticks=ticks,
@@ -223,58 +228,44 @@ def evaluate(client, act, n_starts, strides, hold, label=None):
 
 
 def ars(client, args, log):
-    N, b, S = args.directions, args.top, args.starts
-    train = TickWalker(client, 2 * N, S, tick_config(args.horizon), args.hold)
-    central = TickWalker(client, 1, S, tick_config(args.horizon), args.hold)
-    log("multi-tick steps: %s (hold %d ticks)" %
-        ("yes" if train.multi_tick else "no, the client sends a hold tick by tick", args.hold))
-    policy = TickPolicy(args.segments, args.u_max)
-    rng = np.random.default_rng(args.seed)
-    W = np.zeros(policy.shape)
-    stat = RunningStat(4)
-    curve, steps, ticks, t0 = [], 0, 0, time.monotonic()
+    """Trains the residual with learn_stride's ARS; returns (policy dict, curve, stats).
+
+    Training and validation starts have --train-noise times the evaluation's start noise; the
+    validation starts are the paper's start and --valid-starts seeds VALID_SEED_BASE + i."""
+    t0 = time.monotonic()
+    noise = {k: v * args.train_noise for k, v in NOISE.items()}
+    walkers = []
     try:
-        _, _, _, n, t = central.walk(lambda p, j: policy.actions(W[None], p, j, 0.0, 1.0),
-                                     rng.integers(0, 2 ** 32 - 1, size=S), on_post=stat.push)
-        steps, ticks = steps + n, ticks + t
-        for gen in range(args.generations):
-            mean, std = stat.mean.copy(), stat.std.copy()
-            seeds = rng.integers(0, 2 ** 32 - 1, size=S)
-            delta = rng.standard_normal((N,) + policy.shape)
-            Ws = np.concatenate([W + args.nu * delta, W - args.nu * delta])
-            seen = []
-            ret, _, _, n, t = train.walk(lambda p, j: policy.actions(Ws, p, j, mean, std), seeds,
-                                         on_post=seen.append)
-            steps, ticks = steps + n, ticks + t
-            r = ret.mean(axis=1)
-            r_plus, r_minus = r[:N], r[N:]
-            top = np.argsort(-np.maximum(r_plus, r_minus))[:b]
-            sigma = np.concatenate([r_plus[top], r_minus[top]]).std()
-            if sigma > 1e-12:
-                W = W + args.lr / (b * sigma) * np.einsum("k,ksao->sao",
-                                                         r_plus[top] - r_minus[top], delta[top])
-            stat.push(np.concatenate(seen))
-            cret, ck, _, n, t = central.walk(
-                lambda p, j: policy.actions(W[None], p, j, stat.mean, stat.std), seeds)
-            steps, ticks = steps + n, ticks + t
-            elapsed = time.monotonic() - t0
-            left = elapsed / (gen + 1) * (args.generations - gen - 1)
-            curve.append({"generation": gen + 1, "env_steps": steps, "ticks": ticks,
-                          "elapsed_s": elapsed, "return": float(cret.mean()),
-                          "strides": float(ck.mean()), "perturbed_return": float(r.mean()),
-                          "best_perturbed_return": float(r.max())})
-            log("gen %3d/%d  return %7.2f  strides %6.1f/%d  (perturbed mean %6.2f, best %6.2f)"
-                "  env steps %7d (%d ticks)  %5.0f s elapsed, ~%.0f s left" %
-                (gen + 1, args.generations, cret.mean(), ck.mean(), args.horizon, r.mean(),
-                 r.max(), steps, ticks, elapsed, left))
+        train = TickWalker(client, 2 * args.directions, args.starts,
+                           tick_config(args.horizon, noise), args.hold)
+        walkers.append(train)
+        log("multi-tick steps: %s (hold %d ticks)" % (
+            "yes" if train.multi_tick else "no, the client sends each hold tick by tick",
+            args.hold))
+        valid = []
+        for start_noise, seeds in ((None, [0]), (noise, [VALID_SEED_BASE + i
+                                                         for i in range(args.valid_starts)])):
+            walkers.append(TickWalker(client, 1, len(seeds), tick_config(args.horizon,
+                                                                         start_noise),
+                                      args.hold))
+            valid.append((walkers[-1], seeds))
+        policy = TickPolicy(args.segments, args.u_max)
+        best, curve, steps = ars_search(
+            train, valid,
+            lambda Ws, mean, std: lambda p, j: policy.actions(Ws, p, j, mean, std),
+            policy.shape, 4, args, log,
+            extra=lambda: " (%d ticks)" % sum(w.ticks for w in walkers))
     finally:
-        train.close()
-        central.close()
-    saved = policy.export(W, stat.mean, stat.std, args.hold, 0.01,
-                          {"algorithm": "ARS V2-t", "generations": args.generations,
-                           "directions": N, "top": b, "nu": args.nu, "lr": args.lr,
-                           "seed": args.seed})
-    return saved, curve, {"env_steps": steps, "ticks": ticks, "wall_s": time.monotonic() - t0}
+        for walker in walkers:
+            walker.close()
+    ticks = sum(w.ticks for w in walkers)
+    saved = policy.export(best["W"], best["mean"], best["std"], args.hold, 0.01,
+                          {"algorithm": "ARS V2-t", "generation": best["generation"],
+                           "generations": args.generations, "directions": args.directions,
+                           "top": args.top, "nu": args.nu, "lr": args.lr, "seed": args.seed,
+                           "train_noise": args.train_noise})
+    return saved, curve, {"env_steps": steps, "ticks": ticks, "wall_s": time.monotonic() - t0,
+                          "kept_generation": best["generation"]}
 
 
 def ppo_available():
@@ -293,23 +284,26 @@ def parse_args(argv=None):
     p.add_argument("--out", type=pathlib.Path, default=pathlib.Path("learn_tick_out"))
     p.add_argument("--quick", action="store_true", help="a tiny run (seconds), for tests")
     p.add_argument("--algo", choices=["ars", "ppo"], default="ars")
-    p.add_argument("--generations", type=int, default=30)
+    p.add_argument("--generations", type=int, default=40)
     p.add_argument("--directions", type=int, default=8)
     p.add_argument("--top", type=int, default=4)
     p.add_argument("--starts", type=int, default=4)
     p.add_argument("--horizon", type=int, default=200, help="strides per training episode")
-    p.add_argument("--segments", type=int, default=1, help="actions (rows of W) per stride")
-    p.add_argument("--hold", type=int, default=1000,
+    p.add_argument("--segments", type=int, default=4, help="actions (rows of W) per stride")
+    p.add_argument("--hold", type=int, default=30,
                    help="ticks per action (a hold also ends at the stride's end)")
     p.add_argument("--u-max", type=float, default=5.0, help="the environment's residual bound")
-    p.add_argument("--nu", type=float, default=0.03)
-    p.add_argument("--lr", type=float, default=0.02)
+    p.add_argument("--train-noise", type=float, default=0.1,
+                   help="training and validation start noise, as a fraction of the evaluation's")
+    p.add_argument("--valid-starts", type=int, default=8)
+    p.add_argument("--nu", type=float, default=0.1)
+    p.add_argument("--lr", type=float, default=0.1)
     p.add_argument("--eval-starts", type=int, default=64)
     p.add_argument("--eval-strides", type=int, default=1000)
     args = p.parse_args(argv)
     if args.quick:
         args.generations, args.directions, args.top, args.starts = 2, 2, 1, 2
-        args.horizon, args.eval_starts, args.eval_strides = 5, 3, 12
+        args.horizon, args.eval_starts, args.eval_strides, args.valid_starts = 5, 3, 12, 2
     if not 1 <= args.top <= args.directions:
         p.error("--top %d must be in [1, --directions %d]" % (args.top, args.directions))
     for name in ("generations", "starts", "horizon", "segments", "hold", "eval_starts",
@@ -349,7 +343,7 @@ def main(argv=None):
         policy_path.write_text(json.dumps(saved, indent=1) + "\n")
         curve_path = args.out / "learn_tick_curve.png"
         plot_curve(curve, args.horizon, "ARS, tick mode: residual hip torque, %d segment(s)" %
-                   args.segments, curve_path)
+                   args.segments, curve_path, kept=stats["kept_generation"])
         act, _ = load_policy(policy_path)
         evaluations = {}
         for name, a in (("ARS residual", act),
