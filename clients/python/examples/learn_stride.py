@@ -64,16 +64,12 @@ DEADBEAT_T_STAR, DEADBEAT_GAIN, DEADBEAT_DTHETA1 = 1.1284205476, 2.43, 1.1758517
 # ---------------------------------------------------------------------------------------------
 # Environments (the only place that knows the client API).
 
-def connect(endpoint):
-    """One client (one server session) shared by every batch of a run."""
-    return wheelgait.Client(endpoint, timeout_ms=60000)
-
-
-def make_vector_env(client, num_envs, mode="stride", config=None):
-    """A batch of num_envs sub-environments with next-step autoreset, on `client`."""
-    return wheelgait.WheelGaitVectorEnv(num_envs, client.endpoint, action_mode=mode,
+def make_vector_env(endpoint, num_envs, mode="stride", config=None, **options):
+    """A batch of num_envs sub-environments with next-step autoreset (its own server session,
+    ended by close()); options: more WheelGaitVectorEnv keywords (e.g. ticks)."""
+    return wheelgait.WheelGaitVectorEnv(num_envs, endpoint, action_mode=mode,
                                         autoreset_mode="next_step", config=config or {},
-                                        client=client)
+                                        **options)
 
 
 def stride_config(alpha_action, horizon, noise=True, early_contact="impact"):
@@ -81,7 +77,7 @@ def stride_config(alpha_action, horizon, noise=True, early_contact="impact"):
     leg that lands before T_set ends the stride) or "fail" (that ends the episode)."""
     config = {"max_strides": int(horizon)}
     if early_contact != "impact":
-        config["simulation"] = {"early_contact": "EARLY_CONTACT_POLICY_" + early_contact.upper()}
+        config["simulation"] = {"early_contact": early_contact}
     if noise:
         config["start_noise"] = dict(NOISE)
     if alpha_action:
@@ -178,9 +174,9 @@ class Walker:
     finished episodes cost almost nothing until the batch is done.
     """
 
-    def __init__(self, client, policies, starts, config):
+    def __init__(self, endpoint, policies, starts, config):
         self.P, self.S = policies, starts
-        self.env = make_vector_env(client, policies * starts, "stride", config)
+        self.env = make_vector_env(endpoint, policies * starts, "stride", config)
         space = self.env.single_action_space
         self.low, self.high = np.asarray(space.low), np.asarray(space.high)
         self.obs_dim = self.env.single_observation_space.shape[0]
@@ -224,7 +220,7 @@ class Walker:
         self.env.close()
 
 
-def evaluate(client, act, alpha_action, n_starts, strides, seed_base, label=None,
+def evaluate(endpoint, act, alpha_action, n_starts, strides, seed_base, label=None,
              early_contact="impact"):
     """Walks act from the paper's start and n_starts unseen noisy starts, up to `strides`.
 
@@ -242,7 +238,7 @@ def evaluate(client, act, alpha_action, n_starts, strides, seed_base, label=None
 
     steps = 0
     for name, noise, start_seeds in (("paper", False, [0]), ("unseen", True, seeds)):
-        walker = Walker(client, 1, len(start_seeds), stride_config(alpha_action, strides, noise, early_contact))
+        walker = Walker(endpoint, 1, len(start_seeds), stride_config(alpha_action, strides, noise, early_contact))
         try:
             _, k, outcome, n = walker.walk(lambda o: act(o[0])[None], start_seeds,
                                            progress=progress)
@@ -335,7 +331,7 @@ def ars_search(train, valid, policy_actions, shape, obs_dim, args, log, extra=No
     return best, curve, steps
 
 
-def ars(client, alpha_action, args, log):
+def ars(endpoint, alpha_action, args, log):
     """Trains one linear stride policy; returns (policy dict, curve, training stats).
 
     The validation starts: the paper's start and --valid-starts noisy starts with seeds
@@ -347,12 +343,12 @@ def ars(client, alpha_action, args, log):
     config = stride_config(alpha_action, args.horizon, True, args.early_contact)
     walkers = []
     try:
-        train = Walker(client, 2 * args.directions, args.starts, config)
+        train = Walker(endpoint, 2 * args.directions, args.starts, config)
         walkers.append(train)
         valid = []
         for noise, seeds in ((False, [0]), (True, [VALID_SEED_BASE + i
                                                    for i in range(args.valid_starts)])):
-            walkers.append(Walker(client, 1, len(seeds), stride_config(
+            walkers.append(Walker(endpoint, 1, len(seeds), stride_config(
                 alpha_action, args.horizon, noise, args.early_contact)))
             valid.append((walkers[-1], seeds))
         policy = LinearPolicy(a0, train.low, train.high, obs_dim)
@@ -403,7 +399,7 @@ def plot_curve(curve, horizon, title, path, kept=None):
     plt.close(fig)
 
 
-def baselines(client, args):
+def baselines(endpoint, args):
     """The fixed T_set and the deadbeat law on the same evaluation starts."""
     def fixed(obs):
         return np.full((len(obs), 1), T_SET_PAPER)
@@ -412,7 +408,7 @@ def baselines(client, args):
         T = DEADBEAT_T_STAR - DEADBEAT_GAIN * (obs[:, 2] - DEADBEAT_DTHETA1)
         return np.clip(T, 0.5, 2.0)[:, None]
 
-    return {name: evaluate(client, act, False, args.eval_starts, args.eval_strides,
+    return {name: evaluate(endpoint, act, False, args.eval_starts, args.eval_strides,
                            EVAL_SEED_BASE, label=name, early_contact=args.early_contact)
             for name, act in (("fixed T_set", fixed), ("deadbeat", deadbeat))}
 
@@ -473,11 +469,7 @@ def main(argv=None):
     results = {"args": {k: (str(v) if isinstance(v, pathlib.Path) else v)
                         for k, v in vars(args).items()},
                "noise": NOISE, "eval_seed_base": EVAL_SEED_BASE, "modes": {}}
-    client = connect(args.endpoint)
-    try:
-        run(client, args, results, log)
-    finally:
-        client.close()
+    run(args, results, log)
     print("\nsummary (unseen starts: seeds %d.., %d strides)" % (EVAL_SEED_BASE, args.eval_strides))
     for mode, r in results["modes"].items():
         print(summary_line("ARS " + mode, r["evaluation"]),
@@ -489,12 +481,12 @@ def main(argv=None):
     return 0
 
 
-def run(client, args, results, log):
+def run(args, results, log):
     for mode in args.modes:
         alpha_action = mode == "tset_alpha"
         log("ARS, action %s: %d generations x %d directions (top %d) x %d starts, horizon %d" %
             (mode, args.generations, args.directions, args.top, args.starts, args.horizon))
-        saved, curve, stats = ars(client, alpha_action, args, log)
+        saved, curve, stats = ars(args.endpoint, alpha_action, args, log)
         policy_path = args.out / ("learn_stride_%s%s.json" % (mode, tag(args)))
         policy_path.write_text(json.dumps(saved, indent=1) + "\n")
         curve_path = args.out / ("learn_stride_%s%s_curve.png" % (mode, tag(args)))
@@ -504,7 +496,7 @@ def run(client, args, results, log):
         act, _ = load_policy(policy_path)
         log("evaluating %s on the paper's start and %d unseen starts, %d strides" %
             (mode, args.eval_starts, args.eval_strides))
-        ev = evaluate(client, act, alpha_action, args.eval_starts, args.eval_strides,
+        ev = evaluate(args.endpoint, act, alpha_action, args.eval_starts, args.eval_strides,
                       EVAL_SEED_BASE, label=mode, early_contact=args.early_contact)
         log(summary_line("ARS " + mode, ev))
         results["modes"][mode] = {"policy": policy_path.name, "curve": curve_path.name,
@@ -512,7 +504,7 @@ def run(client, args, results, log):
         results_path(args).write_text(json.dumps(results, indent=1) + "\n")
     if not args.no_baselines:
         log("baselines on the same starts")
-        results["baselines"] = baselines(client, args)
+        results["baselines"] = baselines(args.endpoint, args)
         for name, ev in results["baselines"].items():
             log(summary_line(name, ev))
     results_path(args).write_text(json.dumps(results, indent=1) + "\n")

@@ -5,16 +5,24 @@ Tick mode adds a residual hip torque u ∈ [-u_max, u_max] (5 N·m) to the paper
 T_set = 1.12842, α = 0.5), held over each control period dt = 0.01 s. With u = 0 the gait fails in
 stride 9. The learner acts once per hold of --hold ticks through protocol 1.1's multi-tick steps
 (a step holds the action for k ticks or until the stride ends, whichever is first), so a stride
-is --segments actions or fewer, and it sees the exact post-impact state of the stride it is in
-(the step info's post_impact, located by the event finder):
+takes --segments actions (the last one held to the impact), and it sees the exact post-impact
+state of the stride it is in (the step info's post_impact, located by the event finder):
 
     u = clip(u_max · W[j] @ [(x⁺ - mean) / std, 1], -u_max, u_max)
 
 with x⁺ = [θ1, θ2, θ̇1, θ̇2] the current stride's post-impact state (the reset observation for the
-first stride), mean / std its running statistics, and j the hold's index in the stride (the last
-row of W is kept for any hold after the first --segments - 1). --segments 1 (the default) is one
-torque per stride, held until the impact. W is found by Augmented Random Search (Mania et al.,
-2018, V2-t, as in learn_stride.py) from W = 0 (the zero residual), told nothing of the return map.
+first stride) and j the hold's index in the stride (row segments - 1 for every later hold). W is
+found by Augmented Random Search (Mania et al., 2018, V2-t; learn_stride.ars_search) from W = 0
+(the zero residual), told nothing of the return map, trained from starts with --train-noise times
+the evaluation's start noise.
+
+mean / std (--normalize): "start" (the default) takes them from the post-impact states of the
+training starts only, "running" from every post-impact state walked (ARS V2's running
+statistics). The residual has little authority over the gait (the hip torque is internal: only
+gravity changes the angular momentum about the stance foot), so it can hold the walker on the
+Table II orbit only with a high gain about that orbit's own post-impact state, and the running
+statistics, dominated by the states of falling walkers, hide that state; the paper's start
+(Eq. 20 with the solved T_set) lies on the orbit, so the starts' statistics centre on it.
 
 PPO (--algo ppo) needs Debian's python3-torch; where torch is not installed the example says so
 and exits with status 0.
@@ -23,14 +31,16 @@ Saved policy (DIR/learn_tick.json):
     {"format": "wheelgait-tick-policy-1", "mode": "tick", "W": [[[...]]] (segments × 1 × 5),
      "mean": [4], "std": [4], "u_max": 5.0, "hold": ticks, "segments": n, "dt": 0.01}
     u = clip(u_max * W[min(j, segments - 1)] @ [(post_impact - mean) / std, 1], -u_max, u_max)
+with j the index of the hold of `hold` ticks since the stride's impact.
 
 Outputs in --out DIR: learn_tick.json, learn_tick_curve.png and learn_tick_results.json (the
-learning curve, the evaluation from the paper's start and --eval-starts unseen noisy starts —
-seeds 2^32 + i, never used in training — against the zero residual, env steps and wall time).
+learning curve; the evaluation from the paper's start and --eval-starts unseen noisy starts —
+seeds 2^32 + i, never used in training — at the full noise and at the training noise, against
+the zero residual; env steps, ticks and wall time).
 
 Usage (a server from the README running):
   /usr/bin/python3 clients/python/examples/learn_tick.py [--endpoint tcp://127.0.0.1:5555]
-      [--seed 0] [--generations 30] [--segments 1] [--hold 1000] [--out DIR] [--quick]
+      [--seed 0] [--generations 20] [--segments 2] [--hold 30] [--out DIR] [--quick]
 """
 import argparse
 import inspect
@@ -43,7 +53,7 @@ import numpy as np
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 from learn_stride import (EVAL_SEED_BASE, NOISE, VALID_SEED_BASE, ars_search,  # noqa: E402
-                          connect, make_vector_env, plot_curve)
+                          make_vector_env, plot_curve, wheelgait)
 
 POLICY_FORMAT = "wheelgait-tick-policy-1"
 
@@ -96,10 +106,10 @@ def load_policy(path):
     return act, raw
 
 
-def step_accepts_ticks(env):
-    """True when env.step takes a `ticks` keyword (multi-tick steps of protocol 1.1)."""
+def multi_tick_available():
+    """True when WheelGaitVectorEnv takes `ticks` (the multi-tick steps of protocol 1.1)."""
     try:
-        return "ticks" in inspect.signature(env.step).parameters
+        return "ticks" in inspect.signature(wheelgait.WheelGaitVectorEnv).parameters
     except (TypeError, ValueError):
         return False
 
@@ -113,10 +123,12 @@ class TickWalker:
     at the end of the tick in which the stride ended (within dt of the impact).
     """
 
-    def __init__(self, client, policies, starts, config, hold):
+    def __init__(self, endpoint, policies, starts, config, hold, start_stats=False):
         self.P, self.S, self.hold = policies, starts, int(hold)
-        self.env = make_vector_env(client, policies * starts, "tick", config)
-        self.multi_tick = step_accepts_ticks(self.env)
+        self.start_stats = start_stats  # on_obs sees only the starts' post-impact states
+        self.multi_tick = multi_tick_available()
+        self.env = make_vector_env(endpoint, policies * starts, "tick", config,
+                                   **({"ticks": self.hold} if self.multi_tick else {}))
         self.ticks = 0
 
     def _hold(self, actions):
@@ -124,7 +136,7 @@ class TickWalker:
         sub-environment)."""
         n = self.P * self.S
         if self.multi_tick:
-            obs, reward, terminated, truncated, info = self.env.step(actions, ticks=self.hold)
+            obs, reward, terminated, truncated, info = self.env.step(actions)
             return obs, reward, terminated, truncated, info, np.asarray(info["ticks"])
         total = np.zeros(n)
         taken = np.zeros(n, dtype=int)
@@ -169,7 +181,7 @@ class TickWalker:
         outcomes = np.array(["cap"] * n, dtype=object)
         steps = 0
         if on_obs is not None:
-            on_obs(post)
+            on_obs(post.copy())  # post changes in place below
         while alive.any():
             u = act(post.reshape(P, S, 4), hold_index.reshape(P, S)).reshape(n, 1)
             u[~alive] = 0.0
@@ -186,7 +198,7 @@ class TickWalker:
             hold_index[new_stride] = 0
             if new_stride.any():
                 post[new_stride] = np.asarray(info["post_impact"]).reshape(n, 4)[new_stride]
-                if on_obs is not None:
+                if on_obs is not None and not self.start_stats:
                     on_obs(post[new_stride])
             if progress is not None:
                 progress(strides, alive)
@@ -196,8 +208,9 @@ class TickWalker:
         self.env.close()
 
 
-def evaluate(client, act, n_starts, strides, hold, label=None):
-    """Walks act from the paper's start and n_starts unseen noisy starts, up to `strides`."""
+def evaluate(endpoint, act, n_starts, strides, hold, label=None, small_noise=None):
+    """Walks act from the paper's start and n_starts unseen noisy starts, up to `strides`; with
+    small_noise (a fraction < 1) also from the same seeds at that fraction of the noise."""
     t0 = time.monotonic()
     last = [t0]
 
@@ -209,9 +222,12 @@ def evaluate(client, act, n_starts, strides, hold, label=None):
 
     result, steps, ticks = {}, 0, 0
     seeds = [EVAL_SEED_BASE + i for i in range(n_starts)]
-    for name, noise, start_seeds in (("paper", False, [0]), ("unseen", True, seeds)):
-        walker = TickWalker(client, 1, len(start_seeds),
-                            tick_config(strides, NOISE if noise else None), hold)
+    starts = [("paper", None, [0]), ("unseen", NOISE, seeds)]
+    if small_noise is not None and small_noise < 1:
+        starts.append(("unseen_small_noise", {k: v * small_noise for k, v in NOISE.items()},
+                       seeds))
+    for name, noise, start_seeds in starts:
+        walker = TickWalker(endpoint, 1, len(start_seeds), tick_config(strides, noise), hold)
         try:
             _, k, outcome, n = walker.walk(lambda p, j: act(p[0], j[0])[None], start_seeds,
                                            progress=progress)
@@ -224,10 +240,14 @@ def evaluate(client, act, n_starts, strides, hold, label=None):
                   paper_strides=int(result["paper"]["strides"][0]),
                   walked_cap=int((unseen >= strides).sum()), starts=n_starts,
                   median=float(np.median(unseen)), wall_s=time.monotonic() - t0)
+    if "unseen_small_noise" in result:
+        small = np.array(result["unseen_small_noise"]["strides"])
+        result.update(small_noise=small_noise, walked_cap_small_noise=int((small >= strides).sum()),
+                      median_small_noise=float(np.median(small)))
     return result
 
 
-def ars(client, args, log):
+def ars(endpoint, args, log):
     """Trains the residual with learn_stride's ARS; returns (policy dict, curve, stats).
 
     Training and validation starts have --train-noise times the evaluation's start noise; the
@@ -236,8 +256,9 @@ def ars(client, args, log):
     noise = {k: v * args.train_noise for k, v in NOISE.items()}
     walkers = []
     try:
-        train = TickWalker(client, 2 * args.directions, args.starts,
-                           tick_config(args.horizon, noise), args.hold)
+        train = TickWalker(endpoint, 2 * args.directions, args.starts,
+                           tick_config(args.horizon, noise), args.hold,
+                           start_stats=args.normalize == "start")
         walkers.append(train)
         log("multi-tick steps: %s (hold %d ticks)" % (
             "yes" if train.multi_tick else "no, the client sends each hold tick by tick",
@@ -245,7 +266,7 @@ def ars(client, args, log):
         valid = []
         for start_noise, seeds in ((None, [0]), (noise, [VALID_SEED_BASE + i
                                                          for i in range(args.valid_starts)])):
-            walkers.append(TickWalker(client, 1, len(seeds), tick_config(args.horizon,
+            walkers.append(TickWalker(endpoint, 1, len(seeds), tick_config(args.horizon,
                                                                          start_noise),
                                       args.hold))
             valid.append((walkers[-1], seeds))
@@ -284,20 +305,23 @@ def parse_args(argv=None):
     p.add_argument("--out", type=pathlib.Path, default=pathlib.Path("learn_tick_out"))
     p.add_argument("--quick", action="store_true", help="a tiny run (seconds), for tests")
     p.add_argument("--algo", choices=["ars", "ppo"], default="ars")
-    p.add_argument("--generations", type=int, default=40)
-    p.add_argument("--directions", type=int, default=8)
+    p.add_argument("--generations", type=int, default=20)
+    p.add_argument("--directions", type=int, default=16)
     p.add_argument("--top", type=int, default=4)
     p.add_argument("--starts", type=int, default=4)
     p.add_argument("--horizon", type=int, default=200, help="strides per training episode")
-    p.add_argument("--segments", type=int, default=4, help="actions (rows of W) per stride")
+    p.add_argument("--segments", type=int, default=2, help="actions (rows of W) per stride")
     p.add_argument("--hold", type=int, default=30,
                    help="ticks per action (a hold also ends at the stride's end)")
     p.add_argument("--u-max", type=float, default=5.0, help="the environment's residual bound")
-    p.add_argument("--train-noise", type=float, default=0.1,
+    p.add_argument("--train-noise", type=float, default=0.05,
                    help="training and validation start noise, as a fraction of the evaluation's")
     p.add_argument("--valid-starts", type=int, default=8)
-    p.add_argument("--nu", type=float, default=0.1)
-    p.add_argument("--lr", type=float, default=0.1)
+    p.add_argument("--normalize", choices=["start", "running"], default="start",
+                   help="observation statistics of every post-impact state walked (ARS V2), or "
+                   "of the starts' post-impact states only")
+    p.add_argument("--nu", type=float, default=0.05)
+    p.add_argument("--lr", type=float, default=0.05)
     p.add_argument("--eval-starts", type=int, default=64)
     p.add_argument("--eval-strides", type=int, default=1000)
     args = p.parse_args(argv)
@@ -332,31 +356,27 @@ def main(argv=None):
     results = {"args": {k: (str(v) if isinstance(v, pathlib.Path) else v)
                         for k, v in vars(args).items()},
                "noise": NOISE, "eval_seed_base": EVAL_SEED_BASE}
-    client = connect(args.endpoint)
-    try:
-        log("ARS, tick mode: %d generations x %d directions (top %d) x %d starts, horizon %d "
-            "strides, %d segment(s) of %d ticks" % (args.generations, args.directions, args.top,
-                                                   args.starts, args.horizon, args.segments,
-                                                   args.hold))
-        saved, curve, stats = ars(client, args, log)
-        policy_path = args.out / "learn_tick.json"
-        policy_path.write_text(json.dumps(saved, indent=1) + "\n")
-        curve_path = args.out / "learn_tick_curve.png"
-        plot_curve(curve, args.horizon, "ARS, tick mode: residual hip torque, %d segment(s)" %
-                   args.segments, curve_path, kept=stats["kept_generation"])
-        act, _ = load_policy(policy_path)
-        evaluations = {}
-        for name, a in (("ARS residual", act),
-                        ("zero residual", lambda post, j: np.zeros((len(post), 1)))):
-            log("evaluating %s on the paper's start and %d unseen starts, %d strides" %
-                (name, args.eval_starts, args.eval_strides))
-            evaluations[name] = evaluate(client, a, args.eval_starts, args.eval_strides,
-                                         args.hold, label=name)
-        results.update(policy=policy_path.name, curve=curve_path.name, training=stats,
-                       learning_curve=curve, evaluation=evaluations)
-        (args.out / "learn_tick_results.json").write_text(json.dumps(results, indent=1) + "\n")
-    finally:
-        client.close()
+    log("ARS, tick mode: %d generations x %d directions (top %d) x %d starts, horizon %d "
+        "strides, %d segment(s) of %d ticks" % (args.generations, args.directions, args.top,
+                                               args.starts, args.horizon, args.segments,
+                                               args.hold))
+    saved, curve, stats = ars(args.endpoint, args, log)
+    policy_path = args.out / "learn_tick.json"
+    policy_path.write_text(json.dumps(saved, indent=1) + "\n")
+    curve_path = args.out / "learn_tick_curve.png"
+    plot_curve(curve, args.horizon, "ARS, tick mode: residual hip torque, %d segment(s)" %
+               args.segments, curve_path, kept=stats["kept_generation"])
+    act, _ = load_policy(policy_path)
+    evaluations = {}
+    for name, a in (("ARS residual", act),
+                    ("zero residual", lambda post, j: np.zeros((len(post), 1)))):
+        log("evaluating %s on the paper's start and %d unseen starts, %d strides" %
+            (name, args.eval_starts, args.eval_strides))
+        evaluations[name] = evaluate(args.endpoint, a, args.eval_starts, args.eval_strides,
+                                     args.hold, label=name, small_noise=args.train_noise)
+    results.update(policy=policy_path.name, curve=curve_path.name, training=stats,
+                   learning_curve=curve, evaluation=evaluations)
+    (args.out / "learn_tick_results.json").write_text(json.dumps(results, indent=1) + "\n")
     print("\nsummary (unseen starts: seeds %d.., %d strides)" % (EVAL_SEED_BASE,
                                                                  args.eval_strides))
     for name, ev in evaluations.items():
@@ -364,6 +384,10 @@ def main(argv=None):
               "  [%d env steps, %d ticks, %.0f s]" %
               (name, ev["paper_strides"], ev["cap"], ev["walked_cap"], ev["starts"],
                ev["median"], ev["env_steps"], ev["ticks"], ev["wall_s"]))
+        if "small_noise" in ev:
+            print("%-14s unseen starts at %g x the noise walking %d: %2d of %d (median %g)" %
+                  ("", ev["small_noise"], ev["cap"], ev["walked_cap_small_noise"], ev["starts"],
+                   ev["median_small_noise"]))
     print("training: %d env steps (%d ticks), %.0f s" % (stats["env_steps"], stats["ticks"],
                                                          stats["wall_s"]))
     log("done; outputs in %s" % args.out)

@@ -113,3 +113,26 @@ def test_learn_tick_ppo_without_torch(tmp_path):
     out = run_example("learn_tick.py", "--algo", "ppo", "--out", tmp_path / "ppo")
     assert "not installed" in out and "python3-torch" in out
     assert not (tmp_path / "ppo").exists()  # exits before writing anything
+
+
+def test_tick_walker_reports_the_start_states_it_acted_on(endpoint):
+    """on_obs receives the starts' post-impact states as they were (a copy: the walker updates
+    its post-impact array in place as strides end)."""
+    noise = {"dtheta_minus": 0.05, "dtheta": 0.02}
+    seen = []
+    walker = learn_tick.TickWalker(endpoint, 2, 3, learn_tick.tick_config(4, noise), hold=30)
+    try:
+        walker.walk(lambda post, j: np.zeros(post.shape[:2] + (1,)), [7, 8, 9],
+                    on_obs=seen.append)
+        assert walker.ticks > 0
+    finally:
+        walker.close()
+    starts = learn_stride.make_vector_env(endpoint, 6, "tick",
+                                          learn_tick.tick_config(4, noise))
+    try:
+        obs, _ = starts.reset(seed=[7, 8, 9] * 2)
+    finally:
+        starts.close()
+    np.testing.assert_array_equal(seen[0], obs[:, :4])
+    np.testing.assert_array_equal(seen[0][:, :2], np.tile([-0.25, 0.25], (6, 1)))  # -α/2, α/2
+    assert len(seen) > 1  # and the post-impact states of later strides
