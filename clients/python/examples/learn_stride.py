@@ -373,7 +373,7 @@ def ars(endpoint, alpha_action, args, log):
 # ---------------------------------------------------------------------------------------------
 # Plot and main.
 
-def plot_curve(curve, horizon, title, path, kept=None):
+def plot_curve(curve, horizon, title, path, kept=None, steps_label="env steps (strides)"):
     """The learning curve against env steps; `kept`: the generation whose policy was saved."""
     import matplotlib
 
@@ -390,7 +390,7 @@ def plot_curve(curve, horizon, title, path, kept=None):
     if kept is not None:
         ax.axvline(curve[kept - 1]["env_steps"], color="0.3", lw=0.8, ls="-.",
                    label="policy kept (generation %d)" % kept)
-    ax.set_xlabel("env steps (strides)")
+    ax.set_xlabel(steps_label)
     ax.set_ylabel("per training episode (cap %d)" % horizon)
     ax.set_title(title, fontsize=10)
     ax.legend(fontsize=8, loc="lower right")
@@ -420,42 +420,56 @@ def summary_line(name, ev):
              ev["env_steps"], ev["wall_s"]))
 
 
-def parse_args(argv=None):
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
+def ars_arguments(doc, out, generations, directions, nu, lr):
+    """The options every learner here shares (see parse_args), with these defaults."""
+    p = argparse.ArgumentParser(description=doc.split("\n\n")[0],
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--endpoint", default="tcp://127.0.0.1:5555")
     p.add_argument("--seed", type=int, default=0, help="seed of the training stream and ARS")
-    p.add_argument("--out", type=pathlib.Path, default=pathlib.Path("learn_stride_out"))
+    p.add_argument("--out", type=pathlib.Path, default=pathlib.Path(out))
     p.add_argument("--quick", action="store_true", help="a tiny run (seconds), for tests")
-    p.add_argument("--modes", nargs="+", choices=["tset", "tset_alpha"],
-                   default=["tset", "tset_alpha"])
-    p.add_argument("--generations", type=int, default=60)
-    p.add_argument("--directions", type=int, default=8, help="N perturbation directions")
+    p.add_argument("--generations", type=int, default=generations)
+    p.add_argument("--directions", type=int, default=directions,
+                   help="N perturbation directions")
     p.add_argument("--top", type=int, default=4, help="b best directions used")
     p.add_argument("--starts", type=int, default=4, help="noisy starts per rollout")
     p.add_argument("--horizon", type=int, default=200, help="strides per training episode")
     p.add_argument("--valid-starts", type=int, default=8,
                    help="noisy validation starts (with the paper's start) for the curve")
-    p.add_argument("--nu", type=float, default=0.01, help="perturbation size")
-    p.add_argument("--lr", type=float, default=0.01, help="step size")
-    p.add_argument("--early-contact", choices=["impact", "fail"], default="impact",
-                   help="a swing leg landing before T_set: ends the stride (the environment's "
-                   "default) or fails the episode (keeps the learner on the paper's gait)")
+    p.add_argument("--nu", type=float, default=nu, help="perturbation size")
+    p.add_argument("--lr", type=float, default=lr, help="step size")
     p.add_argument("--eval-starts", type=int, default=64)
     p.add_argument("--eval-strides", type=int, default=1000)
-    p.add_argument("--no-baselines", action="store_true",
-                   help="skip the fixed T_set and deadbeat walks on the evaluation starts")
+    return p
+
+
+def checked_arguments(p, argv, quick_horizon, quick_eval, positive=()):
+    """Parses argv; --quick shrinks the run; errors name the offending option."""
     args = p.parse_args(argv)
     if args.quick:
         args.generations, args.directions, args.top, args.starts = 2, 2, 1, 2
-        args.horizon, args.eval_starts, args.eval_strides, args.valid_starts = 10, 4, 20, 2
+        args.horizon, args.valid_starts = quick_horizon, 2
+        args.eval_starts, args.eval_strides = quick_eval
     if not 1 <= args.top <= args.directions:
         p.error("--top %d must be in [1, --directions %d]" % (args.top, args.directions))
     for name in ("generations", "starts", "horizon", "valid_starts", "eval_starts",
-                 "eval_strides"):
+                 "eval_strides") + tuple(positive):
         if getattr(args, name) < 1:
             p.error("--%s %d must be >= 1" % (name.replace("_", "-"), getattr(args, name)))
     return args
+
+
+def parse_args(argv=None):
+    p = ars_arguments(__doc__, "learn_stride_out", generations=60, directions=8, nu=0.01,
+                      lr=0.01)
+    p.add_argument("--modes", nargs="+", choices=["tset", "tset_alpha"],
+                   default=["tset", "tset_alpha"])
+    p.add_argument("--early-contact", choices=["impact", "fail"], default="impact",
+                   help="a swing leg landing before T_set: ends the stride (the environment's "
+                   "default) or fails the episode (keeps the learner on the paper's gait)")
+    p.add_argument("--no-baselines", action="store_true",
+                   help="skip the fixed T_set and deadbeat walks on the evaluation starts")
+    return checked_arguments(p, argv, quick_horizon=10, quick_eval=(4, 20))
 
 
 def main(argv=None):

@@ -25,7 +25,9 @@ statistics, dominated by the states of falling walkers, hide that state; the pap
 (Eq. 20 with the solved T_set) lies on the orbit, so the starts' statistics centre on it.
 
 PPO (--algo ppo) needs Debian's python3-torch; where torch is not installed the example says so
-and exits with status 0.
+and exits with status 0. The PPO learner itself is not written (torch was not installed where
+this example was made, so it could not be tested); with torch installed --algo ppo says so and
+exits with status 2.
 
 Saved policy (DIR/learn_tick.json):
     {"format": "wheelgait-tick-policy-1", "mode": "tick", "W": [[[...]]] (segments × 1 × 5),
@@ -42,7 +44,6 @@ Usage (a server from the README running):
   /usr/bin/python3 clients/python/examples/learn_tick.py [--endpoint tcp://127.0.0.1:5555]
       [--seed 0] [--generations 20] [--segments 2] [--hold 30] [--out DIR] [--quick]
 """
-import argparse
 import inspect
 import json
 import pathlib
@@ -52,8 +53,9 @@ import time
 import numpy as np
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
-from learn_stride import (EVAL_SEED_BASE, NOISE, VALID_SEED_BASE, ars_search,  # noqa: E402
-                          make_vector_env, plot_curve, wheelgait)
+from learn_stride import (EVAL_SEED_BASE, NOISE, VALID_SEED_BASE, ars_arguments,  # noqa: E402
+                          ars_search, checked_arguments, make_vector_env, plot_curve,
+                          wheelgait)
 
 POLICY_FORMAT = "wheelgait-tick-policy-1"
 
@@ -298,43 +300,20 @@ def ppo_available():
 
 
 def parse_args(argv=None):
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--endpoint", default="tcp://127.0.0.1:5555")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--out", type=pathlib.Path, default=pathlib.Path("learn_tick_out"))
-    p.add_argument("--quick", action="store_true", help="a tiny run (seconds), for tests")
+    p = ars_arguments(__doc__, "learn_tick_out", generations=20, directions=16, nu=0.05,
+                      lr=0.05)
     p.add_argument("--algo", choices=["ars", "ppo"], default="ars")
-    p.add_argument("--generations", type=int, default=20)
-    p.add_argument("--directions", type=int, default=16)
-    p.add_argument("--top", type=int, default=4)
-    p.add_argument("--starts", type=int, default=4)
-    p.add_argument("--horizon", type=int, default=200, help="strides per training episode")
     p.add_argument("--segments", type=int, default=2, help="actions (rows of W) per stride")
     p.add_argument("--hold", type=int, default=30,
                    help="ticks per action (a hold also ends at the stride's end)")
     p.add_argument("--u-max", type=float, default=5.0, help="the environment's residual bound")
     p.add_argument("--train-noise", type=float, default=0.05,
                    help="training and validation start noise, as a fraction of the evaluation's")
-    p.add_argument("--valid-starts", type=int, default=8)
     p.add_argument("--normalize", choices=["start", "running"], default="start",
-                   help="observation statistics of every post-impact state walked (ARS V2), or "
-                   "of the starts' post-impact states only")
-    p.add_argument("--nu", type=float, default=0.05)
-    p.add_argument("--lr", type=float, default=0.05)
-    p.add_argument("--eval-starts", type=int, default=64)
-    p.add_argument("--eval-strides", type=int, default=1000)
-    args = p.parse_args(argv)
-    if args.quick:
-        args.generations, args.directions, args.top, args.starts = 2, 2, 1, 2
-        args.horizon, args.eval_starts, args.eval_strides, args.valid_starts = 5, 3, 12, 2
-    if not 1 <= args.top <= args.directions:
-        p.error("--top %d must be in [1, --directions %d]" % (args.top, args.directions))
-    for name in ("generations", "starts", "horizon", "segments", "hold", "eval_starts",
-                 "eval_strides"):
-        if getattr(args, name) < 1:
-            p.error("--%s %d must be >= 1" % (name.replace("_", "-"), getattr(args, name)))
-    return args
+                   help="observation statistics of the starts' post-impact states only, or of "
+                   "every post-impact state walked (ARS V2's running statistics)")
+    return checked_arguments(p, argv, quick_horizon=5, quick_eval=(3, 12),
+                             positive=("segments", "hold"))
 
 
 def main(argv=None):
@@ -344,9 +323,11 @@ def main(argv=None):
               "which is not installed here; nothing to do. --algo ars needs only numpy.")
         return 0
     if args.algo == "ppo":
-        print("learn_tick.py --algo ppo: PyTorch is installed, but this example implements "
-              "only ARS so far; run --algo ars.")
-        return 0
+        # Not written: PyTorch was not installed where this example was made, so a PPO learner
+        # could not be run or tested there.
+        print("learn_tick.py --algo ppo: PyTorch is installed, but this example has no PPO "
+              "learner yet; run --algo ars.", file=sys.stderr)
+        return 2
     args.out.mkdir(parents=True, exist_ok=True)
     t_start = time.monotonic()
 
@@ -365,7 +346,8 @@ def main(argv=None):
     policy_path.write_text(json.dumps(saved, indent=1) + "\n")
     curve_path = args.out / "learn_tick_curve.png"
     plot_curve(curve, args.horizon, "ARS, tick mode: residual hip torque, %d segment(s)" %
-               args.segments, curve_path, kept=stats["kept_generation"])
+               args.segments, curve_path, kept=stats["kept_generation"],
+               steps_label="env steps (actions, each held %d ticks or to the impact)" % args.hold)
     act, _ = load_policy(policy_path)
     evaluations = {}
     for name, a in (("ARS residual", act),
