@@ -13,7 +13,8 @@ sees only observations and the environment's reward (1 - |Δθ̇1⁺| per stride
 Action modes: "tset" (action [T_set]) and "tset_alpha" (action [T_set, alpha]), both by default.
 
 Saved policy (DIR/learn_stride_<mode>.json, read by baseline.py --policy):
-    {"format": "wheelgait-linear-policy-1", "mode": "stride", "action_names": [...],
+    {"format": "wheelgait-linear-policy-1", "mode": "stride", "gait": "table2",
+     "action_names": [...],
      "observation_names": [...], "M": [[...]], "mean": [...], "std": [...], "offset": [...],
      "low": [...], "high": [...]}
     action = clip(M @ ((obs - mean) / std) + offset, low, high)
@@ -143,7 +144,8 @@ class LinearPolicy:
         """The saved form (see the module docstring)."""
         M = self.scale[:, None] * W[:, :self.obs_dim]
         offset = self.a0 + self.scale * W[:, self.obs_dim]
-        out = {"format": POLICY_FORMAT, "mode": "stride", "action_names": list(action_names),
+        out = {"format": POLICY_FORMAT, "mode": "stride", "gait": "table2",
+               "action_names": list(action_names),
                "observation_names": list(observation_names), "M": M.tolist(),
                "mean": np.asarray(mean).tolist(), "std": np.asarray(std).tolist(),
                "offset": offset.tolist(), "low": self.low.tolist(), "high": self.high.tolist()}

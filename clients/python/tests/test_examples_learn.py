@@ -73,6 +73,7 @@ def test_learn_stride_quick(endpoint, tmp_path):
         # the saved policy loads, in the documented formula, and acts within the bounds
         act, raw = learn_stride.load_policy(tmp_path / r["policy"])
         assert raw["action_names"] == names and raw["mode"] == "stride"
+        assert raw["gait"] == "table2" and raw["early_contact"] == "impact"
         assert np.array(raw["M"]).shape == (len(names), 4)
         obs = np.array(raw["mean"]) + np.random.default_rng(0).normal(0, 1, (100, 4))
         a = act(obs)
