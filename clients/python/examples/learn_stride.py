@@ -240,7 +240,8 @@ def evaluate(endpoint, act, alpha_action, n_starts, strides, seed_base, label=No
 
     steps = 0
     for name, noise, start_seeds in (("paper", False, [0]), ("unseen", True, seeds)):
-        walker = Walker(endpoint, 1, len(start_seeds), stride_config(alpha_action, strides, noise, early_contact))
+        walker = Walker(endpoint, 1, len(start_seeds),
+                        stride_config(alpha_action, strides, noise, early_contact))
         try:
             _, k, outcome, n = walker.walk(lambda o: act(o[0])[None], start_seeds,
                                            progress=progress)
@@ -527,7 +528,8 @@ def run(args, results, log):
 
 
 def tag(args):
-    """File name suffix: "" for the default early-contact policy, "_fail" for --early-contact fail."""
+    """File name suffix: "" for the default early-contact policy, "_fail" for --early-contact
+    fail."""
     return "" if args.early_contact == "impact" else "_" + args.early_contact
 
 

@@ -61,7 +61,8 @@ POLICY_FORMAT = "wheelgait-tick-policy-1"
 
 
 def tick_config(horizon, noise=NOISE):
-    """Tick mode, capped at `horizon` strides, with start noise `noise` (None: the paper's start)."""
+    """Tick mode, capped at `horizon` strides, with start noise `noise` (None: the paper's
+    start)."""
     config = {"max_strides": int(horizon)}
     if noise:
         config["start_noise"] = dict(noise)
