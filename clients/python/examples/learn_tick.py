@@ -44,7 +44,6 @@ Usage (a server from the README running):
   /usr/bin/python3 clients/python/examples/learn_tick.py [--endpoint tcp://127.0.0.1:5555]
       [--seed 0] [--generations 20] [--segments 2] [--hold 30] [--out DIR] [--quick]
 """
-import inspect
 import json
 import pathlib
 import sys
@@ -54,8 +53,7 @@ import numpy as np
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 from learn_stride import (EVAL_SEED_BASE, NOISE, VALID_SEED_BASE, ars_arguments,  # noqa: E402
-                          ars_search, checked_arguments, make_vector_env, plot_curve,
-                          wheelgait)
+                          ars_search, checked_arguments, make_vector_env, plot_curve)
 
 POLICY_FORMAT = "wheelgait-tick-policy-1"
 
@@ -109,65 +107,22 @@ def load_policy(path):
     return act, raw
 
 
-def multi_tick_available():
-    """True when WheelGaitVectorEnv takes `ticks` (the multi-tick steps of protocol 1.1)."""
-    try:
-        return "ticks" in inspect.signature(wheelgait.WheelGaitVectorEnv).parameters
-    except (TypeError, ValueError):
-        return False
-
-
 class TickWalker:
-    """P policies × S starts in one tick-mode batch, one action per hold of `hold` ticks.
-
-    Multi-tick steps hold each action on the server; without them (a protocol 1.0 client) the
-    hold is sent a tick at a time, which the protocol defines to be the same bit for bit. The
-    post-impact state comes from the step info (protocol 1.1); without it, from the observation
-    at the end of the tick in which the stride ended (within dt of the impact).
-    """
+    """P policies × S starts in one tick-mode batch, one action per hold of `hold` ticks: the
+    multi-tick steps of protocol 1.1 (WheelGaitVectorEnv(..., ticks=hold)) hold each action on
+    the server until `hold` ticks have passed or the stride has ended; the step info carries the
+    exact post-impact state of a stride that ended and the ticks each row took."""
 
     def __init__(self, endpoint, policies, starts, config, hold, start_stats=False):
         self.P, self.S, self.hold = policies, starts, int(hold)
         self.start_stats = start_stats  # on_obs sees only the starts' post-impact states
-        self.multi_tick = multi_tick_available()
-        self.env = make_vector_env(endpoint, policies * starts, "tick", config,
-                                   **({"ticks": self.hold} if self.multi_tick else {}))
+        self.env = make_vector_env(endpoint, policies * starts, "tick", config, ticks=self.hold)
         self.ticks = 0
 
     def _hold(self, actions):
-        """One hold; returns (obs, summed reward, terminated, truncated, info, ticks taken per
-        sub-environment)."""
-        n = self.P * self.S
-        if self.multi_tick:
-            obs, reward, terminated, truncated, info = self.env.step(actions)
-            return obs, reward, terminated, truncated, info, np.asarray(info["ticks"])
-        total = np.zeros(n)
-        taken = np.zeros(n, dtype=int)
-        over = np.zeros(n, dtype=bool)  # rows whose stride or episode ended in this hold
-        keep = None
-        for tick in range(self.hold):
-            obs, reward, terminated, truncated, info = self.env.step(actions)
-            fresh = ~over
-            total[fresh] += reward[fresh]
-            taken[fresh] += 1
-            if keep is None:
-                keep = {"obs": obs.copy(), "terminated": terminated.copy(),
-                        "truncated": truncated.copy(),
-                        "info": {k: np.array(v, dtype=object if np.asarray(v).dtype.kind
-                                              == "U" else None, copy=True)
-                                 for k, v in info.items()}}
-                keep["info"]["post_impact"] = np.zeros((n, 4))
-            for k, v in info.items():
-                keep["info"][k][fresh] = v[fresh]
-            keep["obs"][fresh] = obs[fresh]
-            keep["terminated"][fresh] = terminated[fresh]
-            keep["truncated"][fresh] = truncated[fresh]
-            ended = fresh & (info["stride_ended"] | terminated | truncated)
-            keep["info"]["post_impact"][ended] = obs[ended, :4]
-            over |= ended
-            if over.all():
-                break
-        return keep["obs"], total, keep["terminated"], keep["truncated"], keep["info"], taken
+        """One hold: (obs, summed reward, terminated, truncated, info, ticks per row)."""
+        obs, reward, terminated, truncated, info = self.env.step(actions)
+        return obs, reward, terminated, truncated, info, np.asarray(info["ticks"])
 
     def walk(self, act, seeds, on_obs=None, progress=None):
         """act(post (P, S, 4), hold_index (P, S)) -> u (P, S, 1); on_obs receives every
@@ -263,9 +218,6 @@ def ars(endpoint, args, log):
                            tick_config(args.horizon, noise), args.hold,
                            start_stats=args.normalize == "start")
         walkers.append(train)
-        log("multi-tick steps: %s (hold %d ticks)" % (
-            "yes" if train.multi_tick else "no, the client sends each hold tick by tick",
-            args.hold))
         valid = []
         for start_noise, seeds in ((None, [0]), (noise, [VALID_SEED_BASE + i
                                                          for i in range(args.valid_starts)])):
