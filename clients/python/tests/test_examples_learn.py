@@ -1,7 +1,6 @@
 """The learning examples (examples/learn_stride.py, examples/learn_tick.py) run with --quick
 against a real server (conftest's `endpoint`), and their outputs parse and load."""
 import json
-import os
 import pathlib
 import subprocess
 import sys
@@ -18,11 +17,10 @@ import learn_tick  # noqa: E402
 
 
 def run_example(script, *args, timeout=300):
-    env = dict(os.environ)
-    env["PYTHONPATH"] = os.pathsep.join([str(PACKAGE)] + env.get("PYTHONPATH", "").split(
-        os.pathsep))
+    """Runs an example in this interpreter and environment (the installed package, or the
+    checkout's through the example's own fallback)."""
     done = subprocess.run([sys.executable, str(EXAMPLES / script)] + [str(a) for a in args],
-                          capture_output=True, text=True, timeout=timeout, env=env)
+                          capture_output=True, text=True, timeout=timeout)
     assert done.returncode == 0, "%s failed:\n%s\n%s" % (script, done.stdout, done.stderr)
     return done.stdout
 
