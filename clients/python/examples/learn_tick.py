@@ -2,11 +2,12 @@
 """Learn a residual hip torque that keeps the Table II wheel gait walking, in tick mode.
 
 Tick mode adds a residual hip torque u ∈ [-u_max, u_max] (5 N·m) to the paper's controller (fixed
-T_set = 1.12842, α = 0.5), held over each control period dt = 0.01 s. With u = 0 the gait fails in
-stride 9. The learner acts once per hold of --hold ticks through protocol 1.1's multi-tick steps
-(a step holds the action for k ticks or until the stride ends, whichever is first), so a stride
-takes --segments actions (the last one held to the impact), and it sees the exact post-impact
-state of the stride it is in (the step info's post_impact, located by the event finder):
+T_set = 1.12842, α = 0.5), held over each control period dt = 0.01 s. With u = 0 the walker
+completes 9 strides and lifts off in the 10th (at the environment's tolerance 1e-6). The learner
+acts once per hold of --hold ticks through protocol 1.1's multi-tick steps (a step holds the action
+for k ticks or until the stride ends, whichever is first), so a stride takes --segments actions
+(the last one held to the impact), and it sees the exact post-impact state of the stride it is in
+(the step info's post_impact, located by the event finder):
 
     u = clip(u_max · W[j] @ [(x⁺ - mean) / std, 1], -u_max, u_max)
 

@@ -79,7 +79,8 @@ def test_learn_stride_quick(endpoint, tmp_path):
         assert np.all(a >= np.array(raw["low"])) and np.all(a <= np.array(raw["high"]))
         assert raw["low"][0] == 0.5 and raw["high"][0] == 2.0
     base = results["baselines"]
-    # the reference rollout: the fixed T_set fails in stride 10 from the paper's start
+    # the fixed T_set from the paper's start completes 10 strides at the environment's tolerance
+    # 1e-6 and lifts off in the 11th (the reference rollout, at 1e-10, fails in stride 10)
     assert base["fixed T_set"]["paper_strides"] == 10
     assert base["fixed T_set"]["paper"]["outcomes"] == ["lift_off"]
     assert base["deadbeat"]["paper_strides"] == 20  # walks to the quick cap
@@ -94,7 +95,7 @@ def test_learn_tick_quick(endpoint, tmp_path):
     assert [c["generation"] for c in results["learning_curve"]] == [1, 2]
     assert results["training"]["ticks"] > results["training"]["env_steps"] > 0
     zero = results["evaluation"]["zero residual"]
-    # the zero residual from the paper's start fails in stride 9 (lift-off), as the reference
+    # the zero residual from the paper's start completes 9 strides, then lifts off
     assert zero["paper_strides"] == 9 and zero["paper"]["outcomes"] == ["lift_off"]
     ev = results["evaluation"]["ARS residual"]
     assert ev["cap"] == 12 and len(ev["unseen"]["strides"]) == 3
