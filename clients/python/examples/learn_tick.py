@@ -3,7 +3,7 @@
 
 Tick mode adds a residual hip torque u ∈ [-u_max, u_max] (5 N·m) to the paper's controller (fixed
 T_set = 1.12842, α = 0.5), held over each control period dt = 0.01 s. With u = 0 the walker
-completes 9 strides and lifts off in the 10th (at the environment's tolerance 1e-6). The learner
+completes 9 strides and lifts off in the 10th. The learner
 acts once per hold of --hold ticks through protocol 1.1's multi-tick steps (a step holds the action
 for k ticks or until the stride ends, whichever is first), so a stride takes --segments actions
 (the last one held to the impact), and it sees the exact post-impact state of the stride it is in

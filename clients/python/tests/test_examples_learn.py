@@ -79,9 +79,9 @@ def test_learn_stride_quick(endpoint, tmp_path):
         assert np.all(a >= np.array(raw["low"])) and np.all(a <= np.array(raw["high"]))
         assert raw["low"][0] == 0.5 and raw["high"][0] == 2.0
     base = results["baselines"]
-    # the fixed T_set from the paper's start completes 10 strides at the environment's tolerance
-    # 1e-6 and lifts off in the 11th (the reference rollout, at 1e-10, fails in stride 10)
-    assert base["fixed T_set"]["paper_strides"] == 10
+    # the fixed T_set from the paper's start completes 9 strides and lifts off in the 10th, as
+    # the reference rollout does (the environment's default tolerance 1e-8)
+    assert base["fixed T_set"]["paper_strides"] == 9
     assert base["fixed T_set"]["paper"]["outcomes"] == ["lift_off"]
     assert base["deadbeat"]["paper_strides"] == 20  # walks to the quick cap
 
