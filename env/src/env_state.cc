@@ -194,11 +194,18 @@ void check_reachable(const EnvData& d, const Parameters& p, const Walker::Data& 
     // A running episode's observation is inside the declared bounds (else it had ended), and so,
     // within a factor of 2, is the integrator's state.
     if (!d.observation_spec.contains(d.obs.data())) fail("a running episode out of bounds");
-    const auto& y = wd.stepper.y();
-    for (int k = 0; k < 4; ++k) {
+    auto check = [&](double y, int k) {
       const double bound =
           2 * std::max(std::abs(d.observation_spec.low[k]), std::abs(d.observation_spec.high[k]));
-      if (!(std::abs(y[k]) <= bound)) fail("the integrator state is out of bounds");
+      if (!(std::abs(y) <= bound)) fail("the integrator state is out of bounds");
+    };
+    const Walker::Steppers& st = wd.steppers;
+    if (st.on_zero) {  // the zero dynamics integrate [θ1, θ̇1, W]
+      check(st.zero.y()[0], 0);
+      check(st.zero.y()[1], 2);
+    } else {
+      const bool dop853 = d.config.sim.stepper == StepperKind::kDop853;
+      for (int k = 0; k < 4; ++k) check(dop853 ? st.full.y()[k] : st.dopri5.y()[k], k);
     }
   }
 }

@@ -201,6 +201,9 @@ TEST(DispatchHardening, AnalysisStopsAtTheDeadline) {
   fp.mutable_fixed_point()->set_solve_t_set(true);
   fp.mutable_fixed_point()->set_dtheta_minus(1.5);
   fp.mutable_fixed_point()->set_t_set(1.1);
+  // Small steps so that the Newton solve takes well over the 1 ms deadline (the zero dynamics
+  // solve it in under a millisecond at the default options).
+  fp.mutable_fixed_point()->mutable_simulation()->set_h_max(1e-4);
   const auto g = f.serve(fp);
   EXPECT_EQ(g.error().code(), v1::STATUS_CODE_DEADLINE_EXCEEDED) << g.ShortDebugString();
 }
