@@ -83,6 +83,33 @@ SimulationOptions decode(const v1::SimulationOptions& m, SimulationOptions s) {
     default:
       invalid("simulation.lift_off = " + std::to_string(m.lift_off()));
   }
+  switch (m.path()) {
+    case v1::INTEGRATION_PATH_UNSPECIFIED:
+      break;
+    case v1::INTEGRATION_PATH_AUTO:
+      s.path = IntegrationPath::kAuto;
+      break;
+    case v1::INTEGRATION_PATH_FULL:
+      s.path = IntegrationPath::kFull;
+      break;
+    case v1::INTEGRATION_PATH_ZERO_DYNAMICS:
+      s.path = IntegrationPath::kZeroDynamics;
+      break;
+    default:
+      invalid("simulation.path = " + std::to_string(m.path()));
+  }
+  switch (m.stepper()) {
+    case v1::STEPPER_UNSPECIFIED:
+      break;
+    case v1::STEPPER_DOP853:
+      s.stepper = StepperKind::kDop853;
+      break;
+    case v1::STEPPER_DOPRI5:
+      s.stepper = StepperKind::kDopri5;
+      break;
+    default:
+      invalid("simulation.stepper = " + std::to_string(m.stepper()));
+  }
   return s;
 }
 
@@ -223,6 +250,10 @@ void encode(const EnvConfig& c, v1::EnvConfig* out) {
   s->set_lift_off(c.sim.lift_off == LiftOffPolicy::kFail ? v1::LIFT_OFF_POLICY_FAIL
                                                          : v1::LIFT_OFF_POLICY_IGNORE);
   s->set_mu(c.sim.mu);
+  s->set_path(c.sim.path == IntegrationPath::kAuto   ? v1::INTEGRATION_PATH_AUTO
+              : c.sim.path == IntegrationPath::kFull ? v1::INTEGRATION_PATH_FULL
+                                                     : v1::INTEGRATION_PATH_ZERO_DYNAMICS);
+  s->set_stepper(c.sim.stepper == StepperKind::kDop853 ? v1::STEPPER_DOP853 : v1::STEPPER_DOPRI5);
   out->set_stride_action_alpha(c.stride_action_alpha);
   set_range(c.T_set_bounds, out->mutable_t_set_bounds());
   set_range(c.alpha_bounds, out->mutable_alpha_bounds());

@@ -45,6 +45,8 @@ TEST(Codec, EveryConfigFieldIsDecoded) {
   s->set_early_contact(v1::EARLY_CONTACT_POLICY_FAIL);
   s->set_lift_off(v1::LIFT_OFF_POLICY_IGNORE);
   s->set_mu(0.8);
+  s->set_path(v1::INTEGRATION_PATH_FULL);
+  s->set_stepper(v1::STEPPER_DOPRI5);
   m.set_stride_action_alpha(true);
   m.mutable_t_set_bounds()->set_low(0.7);
   m.mutable_t_set_bounds()->set_high(1.5);
@@ -82,6 +84,8 @@ TEST(Codec, EveryConfigFieldIsDecoded) {
   EXPECT_EQ(c.sim.early_contact, EarlyContactPolicy::kFail);
   EXPECT_EQ(c.sim.lift_off, LiftOffPolicy::kIgnore);
   EXPECT_EQ(c.sim.mu, 0.8);
+  EXPECT_EQ(c.sim.path, IntegrationPath::kFull);
+  EXPECT_EQ(c.sim.stepper, StepperKind::kDopri5);
   EXPECT_EQ(c.mode, ActionMode::kTick);
   EXPECT_TRUE(c.stride_action_alpha);
   EXPECT_EQ(c.T_set_bounds.low, 0.7);
@@ -197,6 +201,8 @@ TEST(Codec, ConfigEchoRoundTrips) {
   c.sim.rtol = 1e-8;
   c.sim.lift_off = LiftOffPolicy::kIgnore;
   c.sim.early_contact = EarlyContactPolicy::kFail;
+  c.sim.path = IntegrationPath::kZeroDynamics;
+  c.sim.stepper = StepperKind::kDopri5;
   c.dt = 0.005;
   c.start_noise.dtheta = 0.01;
   c.max_seconds = 20;
@@ -208,6 +214,8 @@ TEST(Codec, ConfigEchoRoundTrips) {
   EXPECT_TRUE(m.reward().has_progress() && m.start_noise().has_dtheta_minus());
   EXPECT_EQ(m.parameters().gait(), v1::GAIT_NORMAL);
   EXPECT_EQ(m.parameters().controller(), v1::CONTROLLER_KIND_NONE);
+  EXPECT_EQ(m.simulation().path(), v1::INTEGRATION_PATH_ZERO_DYNAMICS);
+  EXPECT_EQ(m.simulation().stepper(), v1::STEPPER_DOPRI5);
   EXPECT_TRUE(m.randomization().has_m_l());
   EXPECT_FALSE(m.randomization().has_phi());
   const EnvConfig d = codec::decode(m, v1::ACTION_MODE_TICK);

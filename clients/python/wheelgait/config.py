@@ -22,6 +22,8 @@ GAITS = ("wheel", "normal")
 CONTROLLERS = ("baseline", "none")
 EARLY_CONTACT = ("impact", "fail")
 LIFT_OFF = ("fail", "ignore")
+PATHS = ("auto", "full", "zero_dynamics")
+STEPPERS = ("dop853", "dopri5")
 INFO_DETAILS = ("full", "events")
 ACTION_MODES = ("stride", "tick")
 AUTORESET_MODES = ("next_step", "same_step", "disabled")
@@ -56,6 +58,9 @@ class Simulation:
     early_contact: Optional[str] = None  #: "impact" (default) or "fail"
     lift_off: Optional[str] = None  #: "fail" (default) or "ignore"
     mu: Optional[float] = None  #: friction coefficient of the slip check; 0 (default) disables
+    #: "auto" (default: zero dynamics until a residual torque), "full" or "zero_dynamics"
+    path: Optional[str] = None
+    stepper: Optional[str] = None  #: the full model's stepper: "dop853" (default) or "dopri5"
 
 
 @dataclass
@@ -140,7 +145,8 @@ DEFAULTS = {
                    "k_p": 2500.0, "k_d": 100.0, "alpha": 0.5, "T_set": 1.12842,
                    "gait": "wheel", "controller": "baseline"},
     "simulation": {"rtol": 1e-8, "atol": 1e-8, "h_max": 0.05, "t_max": 10.0,
-                   "early_contact": "impact", "lift_off": "fail", "mu": 0.0},
+                   "early_contact": "impact", "lift_off": "fail", "mu": 0.0, "path": "auto",
+                   "stepper": "dop853"},
     "stride_action_alpha": False, "T_set_bounds": (0.5, 2.0), "alpha_bounds": (0.2, 1.2),
     "dt": 0.01, "u_max": 5.0, "dtheta_minus": 1.5,
     "start_noise": {"dtheta_minus": 0.0, "dtheta": 0.0},
@@ -155,6 +161,8 @@ _ENUMS = {
     ("parameters", "controller"): ("ControllerKind", "CONTROLLER_KIND_", CONTROLLERS),
     ("simulation", "early_contact"): ("EarlyContactPolicy", "EARLY_CONTACT_POLICY_", EARLY_CONTACT),
     ("simulation", "lift_off"): ("LiftOffPolicy", "LIFT_OFF_POLICY_", LIFT_OFF),
+    ("simulation", "path"): ("IntegrationPath", "INTEGRATION_PATH_", PATHS),
+    ("simulation", "stepper"): ("Stepper", "STEPPER_", STEPPERS),
 }
 _RANGES = {"T_set_bounds", "alpha_bounds"}
 
