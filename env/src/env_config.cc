@@ -101,6 +101,10 @@ void EnvConfig::validate() const {
           "must be in [0.01, 100] s in an environment");
   require(sim.max_steps >= 1 && sim.max_steps <= SimulationOptions{}.max_steps, "sim.max_steps",
           sim.max_steps, "must be in [1, 100000] in an environment");
+  if (mode == ActionMode::kTick && sim.path == IntegrationPath::kZeroDynamics)
+    throw std::invalid_argument(
+        "invalid sim.path 'zero_dynamics' in tick mode: the residual torque needs the full model "
+        "(use 'auto', which takes the zero dynamics while the residual is zero, or 'full')");
   require_range("T_set_bounds", T_set_bounds);
   require(T_set_bounds.low > 0, "T_set_bounds.low", T_set_bounds.low, "must be > 0");
   require_range("alpha_bounds", alpha_bounds);

@@ -48,6 +48,29 @@ TEST(EnvConfigTest, ValidateNamesTheValue) {
   EXPECT_THROW(Environment{c1}, std::invalid_argument);
 }
 
+TEST(EnvConfigTest, TheZeroDynamicsPathIsRefusedInTickMode) {
+  // A residual torque cannot be integrated on the zero dynamics: refused at create, not
+  // midway through a batch step.
+  EnvConfig c;
+  c.mode = ActionMode::kTick;
+  c.sim.path = IntegrationPath::kZeroDynamics;
+  EXPECT_THROW(
+      {
+        try {
+          c.validate();
+        } catch (const std::invalid_argument& e) {
+          EXPECT_NE(std::string(e.what()).find("zero_dynamics' in tick mode"), std::string::npos);
+          throw;
+        }
+      },
+      std::invalid_argument);
+  c.sim.path = IntegrationPath::kAuto;
+  EXPECT_NO_THROW(c.validate());
+  c.mode = ActionMode::kStride;
+  c.sim.path = IntegrationPath::kZeroDynamics;
+  EXPECT_NO_THROW(c.validate());
+}
+
 TEST(EnvConfigTest, SimulationOptionsThatPinAWorkerAreRefused) {
   // Finding 2: h_max = 1e-6 cost 0.58 s per sub-environment stride; t_max had no upper bound.
   auto message = [](void (*change)(EnvConfig&)) -> std::string {

@@ -201,7 +201,7 @@ TEST(Codec, ConfigEchoRoundTrips) {
   c.sim.rtol = 1e-8;
   c.sim.lift_off = LiftOffPolicy::kIgnore;
   c.sim.early_contact = EarlyContactPolicy::kFail;
-  c.sim.path = IntegrationPath::kZeroDynamics;
+  c.sim.path = IntegrationPath::kFull;  // (no controller: the zero dynamics are refused)
   c.sim.stepper = StepperKind::kDopri5;
   c.dt = 0.005;
   c.start_noise.dtheta = 0.01;
@@ -214,7 +214,7 @@ TEST(Codec, ConfigEchoRoundTrips) {
   EXPECT_TRUE(m.reward().has_progress() && m.start_noise().has_dtheta_minus());
   EXPECT_EQ(m.parameters().gait(), v1::GAIT_NORMAL);
   EXPECT_EQ(m.parameters().controller(), v1::CONTROLLER_KIND_NONE);
-  EXPECT_EQ(m.simulation().path(), v1::INTEGRATION_PATH_ZERO_DYNAMICS);
+  EXPECT_EQ(m.simulation().path(), v1::INTEGRATION_PATH_FULL);
   EXPECT_EQ(m.simulation().stepper(), v1::STEPPER_DOPRI5);
   EXPECT_TRUE(m.randomization().has_m_l());
   EXPECT_FALSE(m.randomization().has_phi());
