@@ -12,11 +12,11 @@
 // wall time would measure the other processes); "err" is the max-norm of the post-impact state
 // difference [rad, rad/s].
 #include <algorithm>
-#include <ctime>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <ctime>
 #include <fstream>
 #include <functional>
 #include <string>
