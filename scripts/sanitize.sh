@@ -10,7 +10,10 @@ jobs="$(nproc)"
 common=(-DCMAKE_BUILD_TYPE=RelWithDebInfo -DWHEELGAIT_BUILD_BENCHMARKS=OFF -DWHEELGAIT_WERROR=ON)
 
 echo "sanitize: ASan + UBSan build (build-asan/, log in build-asan/build.log)" >&2
+# GCC 12 reports std::regex's std::function as maybe-uninitialized under ASan (a false positive
+# in libstdc++, with -Werror fatal): that one warning is off in the sanitizer builds.
 flags="-fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer"
+flags+=" -Wno-maybe-uninitialized"
 cmake -S . -B build-asan "${common[@]}" -DCMAKE_CXX_FLAGS="$flags" \
   -DCMAKE_EXE_LINKER_FLAGS="-fsanitize=address,undefined" "$@" >/dev/null
 cmake --build build-asan -j"$jobs" >build-asan/build.log 2>&1 || { tail -n 40 build-asan/build.log; exit 1; }
@@ -20,7 +23,7 @@ export UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1"
 
 echo "sanitize: TSan build of the thread pool and batch tests (build-tsan/)" >&2
 cmake -S . -B build-tsan "${common[@]}" -DWHEELGAIT_BUILD_SERVER=OFF \
-  -DCMAKE_CXX_FLAGS="-fsanitize=thread -fno-omit-frame-pointer" \
+  -DCMAKE_CXX_FLAGS="-fsanitize=thread -fno-omit-frame-pointer -Wno-maybe-uninitialized" \
   -DCMAKE_EXE_LINKER_FLAGS="-fsanitize=thread" "$@" >/dev/null
 cmake --build build-tsan -j"$jobs" --target thread_pool_test vector_env_test sweep_test \
   >build-tsan/build.log 2>&1 || { tail -n 40 build-tsan/build.log; exit 1; }
