@@ -64,10 +64,10 @@ def test_slow_server_is_waited_for(servers):
     server = servers("--threads", "1")
     with wheelgait.Client(server.endpoint, timeout=0.25) as client:
         started = time.monotonic()
-        reply = client.call("sweep", _sweep(160, 80, tol=1e-12))  # about 2 s on one thread
+        reply = client.call("sweep", _slow_sweep())
         elapsed = time.monotonic() - started
         assert elapsed > 3 * 0.25, "the sweep was too quick to show anything (%.2f s)" % elapsed
-        assert len(reply.difference) == 160 * 80
+        assert len(reply.difference) == 80 * 40
 
 
 def test_request_timeout_on_a_live_server(servers):
@@ -75,7 +75,7 @@ def test_request_timeout_on_a_live_server(servers):
     with wheelgait.Client(server.endpoint, timeout=2.0, request_timeout=0.2) as client:
         started = time.monotonic()
         with pytest.raises(wheelgait.ServerTimeout, match="alive but sent no sweep reply"):
-            client.call("sweep", _sweep(160, 80, tol=1e-12))
+            client.call("sweep", _slow_sweep())
         assert time.monotonic() - started < 0.2 + 1.0  # generous: CI machines are loaded
         # The session is still busy with the sweep: the next request waits for it, then the
         # sweep's late reply is recognised as stale and dropped, and the session goes on.
@@ -91,7 +91,7 @@ def test_a_busy_session_is_waited_for_only_within_the_request_timeout(servers):
     server = servers("--threads", "1")
     with wheelgait.Client(server.endpoint, timeout=2.0, request_timeout=0.2) as client:
         with pytest.raises(wheelgait.ServerTimeout, match="alive but sent no sweep reply"):
-            client.call("sweep", _sweep(160, 80, tol=1e-12))  # about 2 s on one thread
+            client.call("sweep", _slow_sweep())
         started = time.monotonic()
         with pytest.raises(wheelgait.ServerTimeout, match="still busy"):
             client.close_handle(42)
@@ -121,4 +121,13 @@ def _sweep(n1, n2, tol=None):
                               T_set=pb.SweepAxis(min=0.9, max=1.3, n=n2))
     if tol is not None:
         request.simulation.rtol = request.simulation.atol = tol
+    return request
+
+
+def _slow_sweep():
+    """A sweep of a few seconds on one thread: the full model on DOPRI5 at 1e-12 (the default
+    zero dynamics would be too quick for the timing tests on a fast machine)."""
+    request = _sweep(80, 40, tol=1e-12)
+    request.simulation.path = pb.INTEGRATION_PATH_FULL
+    request.simulation.stepper = pb.STEPPER_DOPRI5
     return request
