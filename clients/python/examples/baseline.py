@@ -15,7 +15,10 @@ leg's rate ± 0.05 rad/s more, uniform) in stride mode until each fails or reach
                   x*, J and dx*/dT_set come from the server's fixed-point and multiplier answers.
   deadbeat θ̇1     Table II only: the same law reduced to θ̇1 (example.py's form,
                   T_set = T* - K (θ̇1 - θ̇1*), K from the same answers)
-  policy          a saved linear policy (--policy FILE, from learn_stride.py)
+  policy          a saved policy (--policy FILE): learn_stride.py's linear T_set policy, or a
+                  tick-mode residual policy of learn_tick.py / residual_deadbeat.py, walked in
+                  tick mode (its hold, its u_max) on the same starts, with the same parameters
+                  and tolerance, on top of the printed T_set = 1.12842
 
 It prints and writes the median, quartiles and the outcomes that ended the walks as a Markdown
 table (--out DIR: baseline.md, baseline.json) and a survival plot (--plot, default
@@ -150,6 +153,36 @@ def rate_law(law):
     return section_law(law, np.array([0.0, K, 0.0])), K
 
 
+class TickPolicy:
+    """A saved tick-mode residual policy (learn_tick.py's format "wheelgait-tick-policy-1": u =
+    clip(u_max W[j] [(x⁺ - mean) / std, 1]) per hold j of the stride), walked by learn_tick's
+    TickWalker on top of the paper's controller at the printed T_set."""
+
+    mode = "tick"
+
+    def __init__(self, path, raw):
+        sys.path.insert(0, str(HERE))
+        import learn_tick  # the examples' own module (numpy only)
+        if raw.get("format") != learn_tick.POLICY_FORMAT or raw.get("mode") != "tick":
+            raise ValueError("%s: not a %s tick policy" % (path, learn_tick.POLICY_FORMAT))
+        self.act, raw = learn_tick.load_policy(path)
+        self.walker = learn_tick.TickWalker
+        self.hold, self.u_max = int(raw["hold"]), float(raw["u_max"])
+        self.gait = raw.get("gait", "table2")  # learn_tick.py trains on the Table II gait
+        self.path = pathlib.Path(path)
+        self.action_names = ["u_residual"]
+
+
+def load_policy_file(path):
+    """A --policy FILE: a TickPolicy for mode "tick", else a LinearPolicy."""
+    path = pathlib.Path(path)
+    if path.suffix == ".json":
+        raw = json.loads(path.read_text())
+        if raw.get("mode") == "tick":
+            return TickPolicy(path, raw)
+    return LinearPolicy(path)
+
+
 class LinearPolicy:
     """A saved linear policy on normalized observations (Mania et al., 2018), the format of
     learn_stride.py's docstring: action = clip(M (obs - mean) / std + offset, low, high), from JSON
@@ -237,6 +270,28 @@ def walk(endpoint, gait, controller, seeds, noise, cap, alpha_action, progress, 
     finally:
         env.close()
     return strides, list(ended)
+
+
+def walk_tick(endpoint, gait, policy, seeds, noise, cap, progress, label):
+    """walk() for a TickPolicy: tick mode with the gait's parameters and T_set, the policy's
+    u_max and hold, the same tolerance; per start the completed strides and how it ended."""
+    config = dict(_config(gait, noise, False, cap), u_max=policy.u_max)
+    config["parameters"] = dict(config["parameters"], T_set=gait["T_set"])
+    walker = policy.walker(endpoint, 1, len(seeds), config, policy.hold)
+    start, last_note = time.monotonic(), [time.monotonic()]
+
+    def note(k, alive):
+        if time.monotonic() - last_note[0] > 10:
+            last_note[0] = time.monotonic()
+            progress.note("%s: %d of %d still walking, median %d strides, %.0f s" % (
+                label, alive.sum(), len(alive), np.median(k), last_note[0] - start))
+
+    try:
+        _, strides, ended, _ = walker.walk(lambda p, j: policy.act(p[0], j[0])[None], seeds,
+                                           progress=note)
+    finally:
+        walker.close()
+    return strides[0].astype(int), [str(e) for e in ended[0]]
 
 
 def summarize(strides, ended, cap):
@@ -338,7 +393,8 @@ def main(argv=None):
     parser.add_argument("--starts", type=int, default=256, help="noisy starts (default 256)")
     parser.add_argument("--cap", type=int, default=1000, help="strides cap (default 1000)")
     parser.add_argument("--policy", type=pathlib.Path, action="append", default=[],
-                        help="a saved linear policy to evaluate (repeatable)")
+                        help="a saved policy to evaluate (repeatable): learn_stride.py's, or a "
+                        "tick-mode residual of learn_tick.py / residual_deadbeat.py")
     parser.add_argument("--gaits", default="table2,fig7", help="comma list of table2, fig7")
     parser.add_argument("--policies-only", action="store_true",
                         help="walk only the --policy files, not the fixed and deadbeat T_set")
@@ -354,7 +410,7 @@ def main(argv=None):
     for g in gaits:
         if g not in GAITS:
             parser.error("unknown gait %r (choose from %s)" % (g, ", ".join(GAITS)))
-    policies = [LinearPolicy(p) for p in args.policy]
+    policies = [load_policy_file(p) for p in args.policy]
     args.out.mkdir(parents=True, exist_ok=True)
     plot_path = args.plot or args.out / "baseline.png"
     seeds = list(range(args.seed, args.seed + args.starts))
@@ -367,10 +423,17 @@ def main(argv=None):
         for g, name, controller, alpha_action in plan:
             label = "%s / %s" % (g, name)
             gait = GAITS[g]
-            p_strides, p_ended = walk(args.endpoint, gait, controller, [args.seed], None, args.cap,
-                                      alpha_action, progress, label + " (paper's start)")
-            n_strides, n_ended = walk(args.endpoint, gait, controller, seeds, NOISE, args.cap,
-                                      alpha_action, progress, label)
+            if getattr(controller, "mode", "stride") == "tick":
+                p_strides, p_ended = walk_tick(args.endpoint, gait, controller, [args.seed], None,
+                                               args.cap, progress, label + " (paper's start)")
+                n_strides, n_ended = walk_tick(args.endpoint, gait, controller, seeds, NOISE,
+                                               args.cap, progress, label)
+            else:
+                p_strides, p_ended = walk(args.endpoint, gait, controller, [args.seed], None,
+                                          args.cap, alpha_action, progress,
+                                          label + " (paper's start)")
+                n_strides, n_ended = walk(args.endpoint, gait, controller, seeds, NOISE,
+                                          args.cap, alpha_action, progress, label)
             r = {"gait_key": g, "gait": gait["title"], "controller": name,
                  "paper_start": summarize(p_strides, p_ended, args.cap),
                  "noisy": summarize(n_strides, n_ended, args.cap)}

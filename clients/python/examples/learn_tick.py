@@ -59,10 +59,12 @@ from learn_stride import (EVAL_SEED_BASE, NOISE, VALID_SEED_BASE, ars_arguments,
 POLICY_FORMAT = "wheelgait-tick-policy-1"
 
 
-def tick_config(horizon, noise=NOISE):
+def tick_config(horizon, noise=NOISE, u_max=None):
     """Tick mode, capped at `horizon` strides, with start noise `noise` (None: the paper's
-    start)."""
+    start) and the residual bound u_max [N·m] (None: the environment's default, 5)."""
     config = {"max_strides": int(horizon)}
+    if u_max is not None:
+        config["u_max"] = float(u_max)
     if noise:
         config["start_noise"] = dict(noise)
     return config
@@ -167,9 +169,10 @@ class TickWalker:
         self.env.close()
 
 
-def evaluate(endpoint, act, n_starts, strides, hold, label=None, small_noise=None):
-    """Walks act from the paper's start and n_starts unseen noisy starts, up to `strides`; with
-    small_noise (a fraction < 1) also from the same seeds at that fraction of the noise."""
+def evaluate(endpoint, act, n_starts, strides, hold, label=None, small_noise=None, u_max=None):
+    """Walks act from the paper's start and n_starts unseen noisy starts, up to `strides`, in
+    environments with the residual bound u_max (None: the default); with small_noise (a
+    fraction < 1) also from the same seeds at that fraction of the noise."""
     t0 = time.monotonic()
     last = [t0]
 
@@ -186,7 +189,8 @@ def evaluate(endpoint, act, n_starts, strides, hold, label=None, small_noise=Non
         starts.append(("unseen_small_noise", {k: v * small_noise for k, v in NOISE.items()},
                        seeds))
     for name, noise, start_seeds in starts:
-        walker = TickWalker(endpoint, 1, len(start_seeds), tick_config(strides, noise), hold)
+        walker = TickWalker(endpoint, 1, len(start_seeds), tick_config(strides, noise, u_max),
+                            hold)
         try:
             _, k, outcome, n = walker.walk(lambda p, j: act(p[0], j[0])[None], start_seeds,
                                            progress=progress)
@@ -216,14 +220,14 @@ def ars(endpoint, args, log):
     walkers = []
     try:
         train = TickWalker(endpoint, 2 * args.directions, args.starts,
-                           tick_config(args.horizon, noise), args.hold,
+                           tick_config(args.horizon, noise, args.u_max), args.hold,
                            start_stats=args.normalize == "start")
         walkers.append(train)
         valid = []
         for start_noise, seeds in ((None, [0]), (noise, [VALID_SEED_BASE + i
                                                          for i in range(args.valid_starts)])):
-            walkers.append(TickWalker(endpoint, 1, len(seeds), tick_config(args.horizon,
-                                                                         start_noise),
+            walkers.append(TickWalker(endpoint, 1, len(seeds),
+                                      tick_config(args.horizon, start_noise, args.u_max),
                                       args.hold))
             valid.append((walkers[-1], seeds))
         policy = TickPolicy(args.segments, args.u_max)
@@ -309,7 +313,8 @@ def main(argv=None):
         log("evaluating %s on the paper's start and %d unseen starts, %d strides" %
             (name, args.eval_starts, args.eval_strides))
         evaluations[name] = evaluate(args.endpoint, a, args.eval_starts, args.eval_strides,
-                                     args.hold, label=name, small_noise=args.train_noise)
+                                     args.hold, label=name, small_noise=args.train_noise,
+                                     u_max=args.u_max)
     results.update(policy=policy_path.name, curve=curve_path.name, training=stats,
                    learning_curve=curve, evaluation=evaluations)
     (args.out / "learn_tick_results.json").write_text(json.dumps(results, indent=1) + "\n")

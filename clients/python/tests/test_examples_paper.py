@@ -65,13 +65,23 @@ def zero_gain_policy(path, offset):
     return path
 
 
+def zero_tick_policy(path):
+    """A saved tick policy (learn_tick.py's format) with W = 0: the zero residual."""
+    path.write_text(json.dumps({
+        "format": "wheelgait-tick-policy-1", "mode": "tick", "W": [[[0.0] * 5]],
+        "mean": [0.0] * 4, "std": [1.0] * 4, "u_max": 5.0, "hold": 30, "segments": 1,
+        "dt": 0.01}))
+    return path
+
+
 @pytest.fixture(scope="module")
 def baseline(endpoint, tmp_path_factory):
     out = tmp_path_factory.mktemp("baseline")
     one = zero_gain_policy(out / "fixed_tset.json", [1.12842])
     two = zero_gain_policy(out / "fixed_tset_alpha.json", [1.12842, 0.5])
+    tick = zero_tick_policy(out / "zero_residual.json")
     stdout = run_example("baseline.py", endpoint, "--out", str(out), "--seed", "500",
-                         "--policy", str(one), "--policy", str(two))
+                         "--policy", str(one), "--policy", str(two), "--policy", str(tick))
     return out, stdout, json.loads((out / "baseline.json").read_text())
 
 
@@ -172,7 +182,7 @@ def test_baseline_writes_table_plot_and_numbers(baseline):
     out, stdout, numbers = baseline
     assert_png(out / "baseline.png")
     rows = markdown_rows((out / "baseline.md").read_text())[1:]
-    assert len(rows) == len(numbers["results"]) == 8  # 4 + 2 policies on Table II, 2 on Fig. 7
+    assert len(rows) == len(numbers["results"]) == 9  # 4 + 3 policies on Table II, 2 on Fig. 7
     for row, r in zip(rows, numbers["results"]):
         median, q1, q3 = map(float, re.match(r"([\d.]+) \[([\d.]+), ([\d.]+)\]", row[3]).groups())
         assert (median, q1, q3) == (r["noisy"]["median"], r["noisy"]["q1"], r["noisy"]["q3"])
@@ -215,3 +225,16 @@ def test_baseline_policy_without_feedback_equals_the_fixed_T_set(baseline):
     for name in ("policy fixed_tset.json", "policy fixed_tset_alpha.json"):
         assert rows[name]["paper_start"] == fixed["paper_start"], name
         assert rows[name]["noisy"] == fixed["noisy"], name
+
+
+def test_baseline_zero_tick_residual_fails_like_the_fixed_T_set(baseline):
+    """A tick-mode policy file is walked in tick mode: the zero residual on the printed T_set
+    fails where the fixed T_set does (tick and stride mode integrate the same stride; at the
+    benchmark's tolerance 1e-10 they agree to ~1e-7 over ten strides, far from the failures)."""
+    _, _, numbers = baseline
+    rows = {r["controller"]: r for r in numbers["results"] if r["gait_key"] == "table2"}
+    fixed, tick = rows["fixed T_set = 1.12842 (printed)"], rows["policy zero_residual.json"]
+    assert tick["paper_start"]["strides"] == fixed["paper_start"]["strides"] == [9]
+    assert tick["paper_start"]["outcomes"] == {"lift_off": 1}
+    assert tick["noisy"]["strides"] == fixed["noisy"]["strides"]
+    assert tick["noisy"]["outcomes"] == fixed["noisy"]["outcomes"]

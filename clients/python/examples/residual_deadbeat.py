@@ -1,0 +1,221 @@
+#!/usr/bin/env python3
+"""The deadbeat residual: tick mode's analytic baseline, and a bound on what any residual can do.
+
+The stride map of the Table II orbit is linearized on the post-impact section
+x = (θ1, θ̇1, θ̇2) (θ2 = -θ1 after every impact), with a residual u_j held over window j of
+`hold` ticks (window j covers ticks [j·hold, (j+1)·hold) of the stride), by central differences
+through the server in tick mode, after Newton on the fixed point x*:
+
+    δx' = A δx + B u,    |u_j| <= u_max.
+
+A has one unstable eigenvalue λ (the paper's multiplier, 3.84) with left eigenvector w, scaled so
+that w·v = 1 for its right eigenvector v, and the unstable coordinate z = w·δx obeys
+
+    z' = λ z + g·u,    g = wᵀB.
+
+Authority bound: |z'| >= λ|z| - u_max ‖g‖₁, so from |z| > u_max ‖g‖₁ / (λ - 1) the deviation
+grows under every admissible residual (to first order): such starts cannot be held near the orbit
+by any residual policy, learned or not.
+
+Deadbeat residual: the smallest peak torque that cancels λz in one stride,
+u_j = -sign(g_j) λ z / ‖g‖₁, clipped to ±u_max (bang-bang once saturated). It is linear in x⁺
+per window, so it is saved as a learn_tick policy (W[j] = -sign(g_j) λ [w_θ1, 0, w_θ̇1, w_θ̇2] /
+(‖g‖₁ u_max), mean = x*, std = 1, a last row of zeros for holds past the windows) that
+learn_tick.load_policy and learn_tick.evaluate run.
+
+Outputs in --out DIR: residual_deadbeat.json (x*, A, B, λ, w, g, the bound per u_max, the
+evaluation of each deadbeat policy) and learn_tick_deadbeat_<u_max>.json (the policies).
+
+Usage (a server from the README running):
+  /usr/bin/python3 clients/python/examples/residual_deadbeat.py [--endpoint tcp://127.0.0.1:5555]
+      [--hold 10] [--u-max 5 10 20 40] [--eval-starts 64] [--eval-strides 1000] [--out DIR]
+      [--quick]
+"""
+import argparse
+import json
+import pathlib
+import sys
+import time
+
+import numpy as np
+
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
+from learn_stride import EVAL_SEED_BASE, NOISE, make_vector_env  # noqa: E402
+from learn_tick import POLICY_FORMAT, evaluate, load_policy  # noqa: E402
+
+SECTION = [0, 2, 3]  # (θ1, θ̇1, θ̇2) in [θ1, θ2, θ̇1, θ̇2]
+PAPER_POST = [-0.25, 0.25, 1.1758517, 0.5638140]  # Table II's post-impact state, Newton's start
+DT = 0.01  # the environment's default control period [s]
+
+
+def one_stride(endpoint, posts, U, hold, u_max):
+    """From post-impact states posts (n, 4), one stride with u = U[:, j] over window j (0 after
+    the last window) -> (post-impact states (n, 4), outcomes (n,), ticks (n,))."""
+    posts, U = np.atleast_2d(posts), np.atleast_2d(U)
+    n, m = U.shape
+    env = make_vector_env(endpoint, n, "tick", {"max_strides": 2, "u_max": float(u_max)},
+                          ticks=int(hold))
+    try:
+        env.reset(options={"post_impact": posts})
+        done, out = np.zeros(n, bool), np.full((n, 4), np.nan)
+        outcomes, ticks = np.array(["none"] * n, dtype=object), np.zeros(n, dtype=int)
+        j = 0
+        while not done.all():
+            u = U[:, j] if j < m else np.zeros(n)
+            _, _, terminated, _, info = env.step(np.where(done, 0.0, u)[:, None])
+            ticks[~done] += np.asarray(info["ticks"])[~done]
+            ended = ~done & (np.asarray(info["stride_ended"]) | terminated)
+            out[ended] = np.asarray(info["post_impact"]).reshape(n, 4)[ended]
+            outcomes[ended] = np.asarray(info["outcome"])[ended]
+            done |= ended
+            j += 1
+    finally:
+        env.close()
+    return out, outcomes, ticks
+
+
+def _section_jacobian(endpoint, x, hold, m, h):
+    """(x' - x, A, stride ticks) at x by central differences of size h on the section."""
+    rows = [x.copy()]
+    for k in SECTION:
+        for sign in (1, -1):
+            p = x.copy()
+            p[k] += sign * h
+            if k == 0:
+                p[1] = -p[0]
+            rows.append(p)
+    out, outcomes, ticks = one_stride(endpoint, np.array(rows), np.zeros((len(rows), m)), hold,
+                                      1.0)
+    if not (outcomes == "impact").all():
+        raise RuntimeError("the linearization strides did not all end in an impact: %s" %
+                           outcomes.tolist())
+    A = np.column_stack([(out[1 + 2 * i] - out[2 + 2 * i])[SECTION] / (2 * h)
+                         for i in range(3)])
+    return (out[0] - x)[SECTION], A, int(ticks[0])
+
+
+def linearize(endpoint, hold, h=1e-6, eps=0.5, newton=4):
+    """x*, A, B (per N·m) and the unstable mode (λ, w, g = wᵀB) of the Table II orbit."""
+    x, m = np.array(PAPER_POST, dtype=float), 1
+    for _ in range(newton):
+        f, A, ticks = _section_jacobian(endpoint, x, hold, m, h)
+        x[SECTION] += np.linalg.solve(A - np.eye(3), -f)
+        x[1] = -x[0]
+    f, A, ticks = _section_jacobian(endpoint, x, hold, m, h)
+    m = -(-ticks // hold)  # windows that cover the stride
+    U = np.zeros((2 * m, m))
+    for j in range(m):
+        U[2 * j, j], U[2 * j + 1, j] = eps, -eps
+    out, outcomes, _ = one_stride(endpoint, np.tile(x, (2 * m, 1)), U, hold, 2 * eps)
+    if not (outcomes == "impact").all():
+        raise RuntimeError("the input-sensitivity strides did not all end in an impact")
+    B = np.column_stack([(out[2 * j] - out[2 * j + 1])[SECTION] / (2 * eps) for j in range(m)])
+    values, right = np.linalg.eig(A)
+    i = int(np.argmax(np.abs(values)))
+    left_values, left = np.linalg.eig(A.T)
+    w = np.real(left[:, int(np.argmax(np.abs(left_values)))])
+    v = np.real(right[:, i])
+    w = w / (w @ v)
+    return {"x": x.tolist(), "residual": float(np.abs(f).max()), "A": A.tolist(),
+            "B": B.tolist(), "lambda": float(np.real(values[i])), "w": w.tolist(),
+            "g": (w @ B).tolist(), "hold": int(hold), "windows": m, "stride_ticks": ticks}
+
+
+def bound(lin, u_max):
+    """The largest |z| from which some admissible residual does not let z grow (first order)."""
+    return u_max * np.abs(lin["g"]).sum() / (lin["lambda"] - 1)
+
+
+def start_z(endpoint, lin, seeds, noise=NOISE):
+    """The unstable coordinate z = w·(x⁺ - x*) of each seeded noisy start."""
+    env = make_vector_env(endpoint, len(seeds), "tick", {"max_strides": 1,
+                                                         "start_noise": dict(noise)})
+    try:
+        obs, _ = env.reset(seed=[int(s) for s in seeds])
+    finally:
+        env.close()
+    return (obs[:, SECTION] - np.asarray(lin["x"])[SECTION]) @ np.asarray(lin["w"])
+
+
+def deadbeat_policy(lin, u_max):
+    """The deadbeat residual as a learn_tick policy dict (see the module docstring)."""
+    g, w, lam = np.asarray(lin["g"]), np.asarray(lin["w"]), lin["lambda"]
+    W = np.zeros((len(g) + 1, 1, 5))
+    for j, gj in enumerate(g):
+        W[j, 0, [0, 2, 3]] = -np.sign(gj) * lam * w / (np.abs(g).sum() * u_max)
+    return {"format": POLICY_FORMAT, "mode": "tick", "W": W.tolist(), "mean": lin["x"],
+            "std": [1.0] * 4, "u_max": float(u_max), "hold": lin["hold"],
+            "segments": len(g) + 1, "dt": DT, "algorithm": "deadbeat residual (linearized)",
+            "observation_names": ["theta1", "theta2", "dtheta1", "dtheta2"],
+            "action_names": ["u_residual"]}
+
+
+def parse_args(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--endpoint", default="tcp://127.0.0.1:5555")
+    p.add_argument("--seed", type=int, default=0, help="unused: the method draws nothing; kept "
+                   "for the examples' common options")
+    p.add_argument("--hold", type=int, default=10, help="ticks per window")
+    p.add_argument("--u-max", type=float, nargs="+", default=[5.0, 10.0, 20.0, 40.0])
+    p.add_argument("--eval-starts", type=int, default=64)
+    p.add_argument("--eval-strides", type=int, default=1000)
+    p.add_argument("--out", type=pathlib.Path, default=pathlib.Path("residual_deadbeat_out"))
+    p.add_argument("--quick", action="store_true", help="a tiny run (seconds), for tests")
+    args = p.parse_args(argv)
+    if args.quick:
+        args.u_max, args.eval_starts, args.eval_strides = args.u_max[:1], 4, 12
+    if args.hold < 1 or args.eval_starts < 1 or args.eval_strides < 1:
+        p.error("--hold, --eval-starts and --eval-strides must be >= 1")
+    if min(args.u_max) <= 0:
+        p.error("--u-max values must be > 0")
+    return args
+
+
+def main(argv=None):
+    args = parse_args(argv)
+    args.out.mkdir(parents=True, exist_ok=True)
+    t0 = time.monotonic()
+
+    def log(text):
+        print("[%6.0f s] %s" % (time.monotonic() - t0, text), flush=True)
+
+    log("linearizing the Table II stride map, windows of %d ticks" % args.hold)
+    lin = linearize(args.endpoint, args.hold)
+    log("x* = %s (Newton residual %.1e), λ = %.6f, %d windows, ‖g‖₁ = %.6f per N·m" %
+        (np.round(lin["x"], 8).tolist(), lin["residual"], lin["lambda"], lin["windows"],
+         np.abs(lin["g"]).sum()))
+    z = start_z(args.endpoint, lin, [EVAL_SEED_BASE + i for i in range(args.eval_starts)])
+    rows = []
+    for k, u_max in enumerate(args.u_max):
+        policy = deadbeat_policy(lin, u_max)
+        path = args.out / ("learn_tick_deadbeat_%g.json" % u_max)
+        path.write_text(json.dumps(policy, indent=1) + "\n")
+        act, _ = load_policy(path)
+        log("u_max %g (%d of %d): evaluating on the paper's start and %d unseen starts" %
+            (u_max, k + 1, len(args.u_max), args.eval_starts))
+        ev = evaluate(args.endpoint, act, args.eval_starts, args.eval_strides, args.hold,
+                      label="deadbeat %g" % u_max, u_max=u_max)
+        radius = bound(lin, u_max)
+        rows.append({"u_max": u_max, "bound_z": radius,
+                     "starts_within_bound": int((np.abs(z) < radius).sum()),
+                     "policy": path.name, "evaluation": ev})
+    result = {"linearization": lin, "start_z": z.tolist(), "rows": rows,
+              "eval_seed_base": EVAL_SEED_BASE, "noise": NOISE}
+    (args.out / "residual_deadbeat.json").write_text(json.dumps(result, indent=1) + "\n")
+    print("\n| u_max [N·m] | bound on |z| | unseen starts within it | deadbeat residual: paper's "
+          "start | unseen starts walking %d | median | ended by |" % args.eval_strides)
+    print("| --- | --- | --- | --- | --- | --- | --- |")
+    for row in rows:
+        ev = row["evaluation"]
+        ends = dict(zip(*np.unique(ev["unseen"]["outcomes"], return_counts=True)))
+        print("| %g | %.4f | %d of %d | %d | %d of %d | %g | %s |" % (
+            row["u_max"], row["bound_z"], row["starts_within_bound"], args.eval_starts,
+            ev["paper_strides"], ev["walked_cap"], ev["starts"], ev["median"],
+            ", ".join("%s %d" % kv for kv in sorted(ends.items()))))
+    log("done; outputs in %s" % args.out)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
