@@ -23,13 +23,22 @@ per window, so it is saved as a learn_tick policy (W[j] = -sign(g_j) λ [w_θ1, 
 (‖g‖₁ u_max), mean = x*, std = 1, a last row of zeros for holds past the windows) that
 learn_tick.load_policy and learn_tick.evaluate run.
 
+Search (--search-u-max): the bound is first order. Per unseen start, a cross-entropy search over
+open-loop profiles (u_0 .. u_{m-1}) ∈ [-u_max, u_max]^m of the first stride (--population
+profiles a round, the best quarter kept, --rounds rounds, seeded by --seed) looks for a profile
+under which the first stride ends in an impact with |z| reduced (|z1| < |z0|), the least any
+policy must do there. It reports how many starts it found such a profile for, and how many it
+found none for that even ends stride 1 in an impact: a search, not a proof, but an estimate of
+what a residual of that bound can do at all.
+
 Outputs in --out DIR: residual_deadbeat.json (x*, A, B, λ, w, g, the bound per u_max, the
-evaluation of each deadbeat policy) and learn_tick_deadbeat_<u_max>.json (the policies).
+evaluation of each deadbeat policy, the search's counts) and learn_tick_deadbeat_<u_max>.json
+(the policies).
 
 Usage (a server from the README running):
   /usr/bin/python3 clients/python/examples/residual_deadbeat.py [--endpoint tcp://127.0.0.1:5555]
       [--hold 10] [--u-max 5 10 20 40] [--eval-starts 64] [--eval-strides 1000] [--out DIR]
-      [--quick]
+      [--search-u-max 5 20 40] [--population 32] [--rounds 10] [--seed 0] [--quick]
 """
 import argparse
 import json
@@ -137,6 +146,51 @@ def start_z(endpoint, lin, seeds, noise=NOISE):
     return (obs[:, SECTION] - np.asarray(lin["x"])[SECTION]) @ np.asarray(lin["w"])
 
 
+def search_first_stride(endpoint, lin, seeds, u_max, population, rounds, rng, log=None):
+    """The per-start search of the module docstring -> {"reduced": starts with a profile found
+    that ends stride 1 in an impact with |z1| < |z0|, "impact": starts with a profile found that
+    ends it in an impact, "best_abs_z1": per start (inf: none ends in an impact), "z0"}."""
+    S, P, m = len(seeds), int(population), lin["windows"]
+    x, w = np.asarray(lin["x"]), np.asarray(lin["w"])
+    env = make_vector_env(endpoint, S * P, "tick", {"max_strides": 2, "u_max": float(u_max),
+                                                    "start_noise": dict(NOISE)},
+                          ticks=lin["hold"])
+    mu, sd = np.zeros((S, m)), np.full((S, m), u_max / 2)
+    best = np.full(S, np.inf)
+    try:
+        for k in range(int(rounds)):
+            U = np.clip(mu[:, None] + sd[:, None] * rng.standard_normal((S, P, m)), -u_max, u_max)
+            U[:, 0] = np.clip(mu, -u_max, u_max)  # the mean itself is always tried
+            obs, _ = env.reset(seed=[int(s) for s in seeds for _ in range(P)])
+            z0 = ((obs[::P, SECTION] - x[SECTION]) @ w)
+            flat, n = U.reshape(S * P, m), S * P
+            done, z1 = np.zeros(n, bool), np.full(n, np.inf)
+            j = 0
+            while not done.all():
+                u = flat[:, j] if j < m else np.zeros(n)
+                _, _, terminated, _, info = env.step(np.where(done, 0.0, u)[:, None])
+                ended = ~done & (np.asarray(info["stride_ended"]) | terminated)
+                impact = ended & (np.asarray(info["outcome"]) == "impact")
+                post = np.asarray(info["post_impact"]).reshape(n, 4)
+                z1[impact] = np.abs((post[impact][:, SECTION] - x[SECTION]) @ w)
+                done |= ended
+                j += 1
+            score = z1.reshape(S, P)
+            elite = np.argsort(score, axis=1)[:, :max(1, P // 4)]
+            chosen = np.take_along_axis(U, elite[:, :, None], axis=1)
+            mu, sd = chosen.mean(axis=1), chosen.std(axis=1) + 0.02 * u_max
+            best = np.minimum(best, score.min(axis=1))
+            if log:
+                log("search u_max %g, round %d of %d: %d of %d starts end stride 1 in an impact, "
+                    "%d with |z| reduced" % (u_max, k + 1, rounds, np.isfinite(best).sum(), S,
+                                             (best < np.abs(z0)).sum()))
+    finally:
+        env.close()
+    return {"u_max": float(u_max), "impact": int(np.isfinite(best).sum()),
+            "reduced": int((best < np.abs(z0)).sum()), "starts": S, "rounds": int(rounds),
+            "population": P, "best_abs_z1": [float(b) for b in best], "z0": z0.tolist()}
+
+
 def deadbeat_policy(lin, u_max):
     """The deadbeat residual as a learn_tick policy dict (see the module docstring)."""
     g, w, lam = np.asarray(lin["g"]), np.asarray(lin["w"]), lin["lambda"]
@@ -154,21 +208,27 @@ def parse_args(argv=None):
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--endpoint", default="tcp://127.0.0.1:5555")
-    p.add_argument("--seed", type=int, default=0, help="unused: the method draws nothing; kept "
-                   "for the examples' common options")
+    p.add_argument("--seed", type=int, default=0, help="seed of the search's generator")
     p.add_argument("--hold", type=int, default=10, help="ticks per window")
     p.add_argument("--u-max", type=float, nargs="+", default=[5.0, 10.0, 20.0, 40.0])
     p.add_argument("--eval-starts", type=int, default=64)
     p.add_argument("--eval-strides", type=int, default=1000)
     p.add_argument("--out", type=pathlib.Path, default=pathlib.Path("residual_deadbeat_out"))
+    p.add_argument("--search-u-max", type=float, nargs="*", default=[5.0, 20.0, 40.0],
+                   help="bounds for the per-start search of stride 1 (none: no search)")
+    p.add_argument("--population", type=int, default=32, help="search profiles per start a round")
+    p.add_argument("--rounds", type=int, default=10, help="search rounds")
     p.add_argument("--quick", action="store_true", help="a tiny run (seconds), for tests")
     args = p.parse_args(argv)
     if args.quick:
         args.u_max, args.eval_starts, args.eval_strides = args.u_max[:1], 4, 12
+        args.search_u_max, args.population, args.rounds = args.search_u_max[:1], 4, 2
     if args.hold < 1 or args.eval_starts < 1 or args.eval_strides < 1:
         p.error("--hold, --eval-starts and --eval-strides must be >= 1")
-    if min(args.u_max) <= 0:
-        p.error("--u-max values must be > 0")
+    if min(args.u_max + args.search_u_max) <= 0:
+        p.error("--u-max and --search-u-max values must be > 0")
+    if args.population < 4 or args.rounds < 1:
+        p.error("--population must be >= 4 and --rounds >= 1")
     return args
 
 
@@ -186,6 +246,8 @@ def main(argv=None):
         (np.round(lin["x"], 8).tolist(), lin["residual"], lin["lambda"], lin["windows"],
          np.abs(lin["g"]).sum()))
     z = start_z(args.endpoint, lin, [EVAL_SEED_BASE + i for i in range(args.eval_starts)])
+    log("unstable coordinate z of the %d unseen starts: |z| median %.4f, max %.4f" %
+        (len(z), np.median(np.abs(z)), np.abs(z).max()))
     rows = []
     for k, u_max in enumerate(args.u_max):
         policy = deadbeat_policy(lin, u_max)
@@ -200,7 +262,11 @@ def main(argv=None):
         rows.append({"u_max": u_max, "bound_z": radius,
                      "starts_within_bound": int((np.abs(z) < radius).sum()),
                      "policy": path.name, "evaluation": ev})
-    result = {"linearization": lin, "start_z": z.tolist(), "rows": rows,
+    seeds = [EVAL_SEED_BASE + i for i in range(args.eval_starts)]
+    rng = np.random.default_rng(args.seed)
+    searches = [search_first_stride(args.endpoint, lin, seeds, u_max, args.population,
+                                    args.rounds, rng, log) for u_max in args.search_u_max]
+    result = {"linearization": lin, "start_z": z.tolist(), "rows": rows, "search": searches,
               "eval_seed_base": EVAL_SEED_BASE, "noise": NOISE}
     (args.out / "residual_deadbeat.json").write_text(json.dumps(result, indent=1) + "\n")
     print("\n| u_max [N·m] | bound on |z| | unseen starts within it | deadbeat residual: paper's "
@@ -213,6 +279,11 @@ def main(argv=None):
             row["u_max"], row["bound_z"], row["starts_within_bound"], args.eval_starts,
             ev["paper_strides"], ev["walked_cap"], ev["starts"], ev["median"],
             ", ".join("%s %d" % kv for kv in sorted(ends.items()))))
+    for found in searches:
+        print("search, u_max %g: of %d unseen starts, a stride-1 profile ending in an impact was "
+              "found for %d, one that also reduces |z| for %d (%d rounds of %d profiles)" % (
+                  found["u_max"], found["starts"], found["impact"], found["reduced"],
+                  found["rounds"], found["population"]))
     log("done; outputs in %s" % args.out)
     return 0
 

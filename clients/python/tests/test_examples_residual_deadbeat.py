@@ -79,3 +79,10 @@ def test_residual_deadbeat_quick(endpoint, tmp_path):
     assert ev["cap"] == 12 and ev["paper_strides"] == 12
     act, raw = learn_tick.load_policy(tmp_path / row["policy"])
     assert raw["algorithm"].startswith("deadbeat") and raw["hold"] == 10
+    found = result["search"][0]
+    assert (found["u_max"], found["starts"], found["rounds"], found["population"]) == (5, 4, 2, 4)
+    np.testing.assert_allclose(found["z0"], result["start_z"], rtol=0, atol=1e-15)
+    best = np.array(found["best_abs_z1"])
+    assert found["impact"] == int(np.isfinite(best).sum())
+    assert found["reduced"] == int((best < np.abs(found["z0"])).sum()) <= found["impact"]
+    assert "search, u_max 5: of 4 unseen starts" in done.stdout
