@@ -1,13 +1,13 @@
 #!/usr/bin/env python3
 """Learn a residual hip torque that keeps the Table II wheel gait walking, in tick mode.
 
-Tick mode adds a residual hip torque u ∈ [-u_max, u_max] (5 N·m) to the paper's controller (fixed
-T_set = 1.12842, α = 0.5), held over each control period dt = 0.01 s. With u = 0 the walker
-completes 9 strides and lifts off in the 10th. The learner
-acts once per hold of --hold ticks through protocol 1.1's multi-tick steps (a step holds the action
-for k ticks or until the stride ends, whichever is first), so a stride takes --segments actions
-(the last one held to the impact), and it sees the exact post-impact state of the stride it is in
-(the step info's post_impact, located by the event finder):
+Tick mode adds a residual hip torque u ∈ [-u_max, u_max] (--u-max, the environment's bound,
+default 5 N·m) to the paper's controller (fixed T_set = 1.12842, α = 0.5), held over each control
+period dt = 0.01 s. With u = 0 the walker completes 9 strides and lifts off in the 10th. The
+learner acts once per hold of --hold ticks through protocol 1.1's multi-tick steps (a step holds
+the action for k ticks or until the stride ends, whichever is first), so a stride takes about
+--segments actions, and it sees the exact post-impact state of the stride it is in (the step
+info's post_impact, located by the event finder):
 
     u = clip(u_max · W[j] @ [(x⁺ - mean) / std, 1], -u_max, u_max)
 
@@ -17,13 +17,18 @@ found by Augmented Random Search (Mania et al., 2018, V2-t; learn_stride.ars_sea
 (the zero residual), told nothing of the return map, trained from starts with --train-noise times
 the evaluation's start noise.
 
+The defaults (13 holds of 10 ticks, which cover the 1.23 s stride, trained at the full noise on
+30-stride episodes) matter: the residual must be able to change sign within the stride. Its
+effect on the unstable mode has one sign in the first second and the other in the last 0.1 s
+before the impact (residual_deadbeat.py measures it), so two coarse segments (the earlier
+default, 0.3 s and the rest) cancel themselves. The residual has little authority (the hip torque
+is internal: only gravity changes the angular momentum about the stance foot, and the stiff PD,
+k_p = 2500, absorbs most of it): residual_deadbeat.py bounds what any residual of a given u_max
+can do and gives the analytic deadbeat residual to compare with.
+
 mean / std (--normalize): "start" (the default) takes them from the post-impact states of the
 training starts only, "running" from every post-impact state walked (ARS V2's running
-statistics). The residual has little authority over the gait (the hip torque is internal: only
-gravity changes the angular momentum about the stance foot), so it can hold the walker on the
-Table II orbit only with a high gain about that orbit's own post-impact state, and the running
-statistics, dominated by the states of falling walkers, hide that state; the paper's start
-(Eq. 20 with the solved T_set) lies on the orbit, so the starts' statistics centre on it.
+statistics, dominated by the states of falling walkers).
 
 PPO (--algo ppo) needs Debian's python3-torch; where torch is not installed the example says so
 and exits with status 0. The PPO learner itself is not written (torch was not installed where
@@ -38,12 +43,13 @@ with j the index of the hold of `hold` ticks since the stride's impact.
 
 Outputs in --out DIR: learn_tick.json, learn_tick_curve.png and learn_tick_results.json (the
 learning curve; the evaluation from the paper's start and --eval-starts unseen noisy starts —
-seeds 2^32 + i, never used in training — at the full noise and at the training noise, against
-the zero residual; env steps, ticks and wall time).
+seeds 2^32 + i, never used in training — at the full noise and at --small-noise times it,
+against the zero residual; env steps, ticks and wall time).
 
 Usage (a server from the README running):
   /usr/bin/python3 clients/python/examples/learn_tick.py [--endpoint tcp://127.0.0.1:5555]
-      [--seed 0] [--generations 20] [--segments 2] [--hold 30] [--out DIR] [--quick]
+      [--seed 0] [--generations 150] [--segments 13] [--hold 10] [--u-max 5] [--out DIR]
+      [--quick]
 """
 import json
 import pathlib
@@ -258,15 +264,18 @@ def ppo_available():
 
 
 def parse_args(argv=None):
-    p = ars_arguments(__doc__, "learn_tick_out", generations=20, directions=16, nu=0.05,
+    p = ars_arguments(__doc__, "learn_tick_out", generations=150, directions=16, nu=0.05,
                       lr=0.05)
+    p.set_defaults(top=8, starts=8, horizon=30)
     p.add_argument("--algo", choices=["ars", "ppo"], default="ars")
-    p.add_argument("--segments", type=int, default=2, help="actions (rows of W) per stride")
-    p.add_argument("--hold", type=int, default=30,
+    p.add_argument("--segments", type=int, default=13, help="actions (rows of W) per stride")
+    p.add_argument("--hold", type=int, default=10,
                    help="ticks per action (a hold also ends at the stride's end)")
     p.add_argument("--u-max", type=float, default=5.0, help="the environment's residual bound")
-    p.add_argument("--train-noise", type=float, default=0.05,
+    p.add_argument("--train-noise", type=float, default=1.0,
                    help="training and validation start noise, as a fraction of the evaluation's")
+    p.add_argument("--small-noise", type=float, default=0.05,
+                   help="the evaluation also walks the unseen starts at this fraction of the noise")
     p.add_argument("--normalize", choices=["start", "running"], default="start",
                    help="observation statistics of the starts' post-impact states only, or of "
                    "every post-impact state walked (ARS V2's running statistics)")
@@ -313,7 +322,7 @@ def main(argv=None):
         log("evaluating %s on the paper's start and %d unseen starts, %d strides" %
             (name, args.eval_starts, args.eval_strides))
         evaluations[name] = evaluate(args.endpoint, a, args.eval_starts, args.eval_strides,
-                                     args.hold, label=name, small_noise=args.train_noise,
+                                     args.hold, label=name, small_noise=args.small_noise,
                                      u_max=args.u_max)
     results.update(policy=policy_path.name, curve=curve_path.name, training=stats,
                    learning_curve=curve, evaluation=evaluations)
