@@ -32,8 +32,8 @@ found none for that even ends stride 1 in an impact: a search, not a proof, but 
 what a residual of that bound can do at all.
 
 Outputs in --out DIR: residual_deadbeat.json (x*, A, B, λ, w, g, the bound per u_max, the
-evaluation of each deadbeat policy, the search's counts) and learn_tick_deadbeat_<u_max>.json
-(the policies).
+evaluation of each deadbeat policy, the search's counts), residual_deadbeat.png (g_j over the
+stride; the counts against u_max) and learn_tick_deadbeat_<u_max>.json (the policies).
 
 Usage (a server from the README running):
   /usr/bin/python3 clients/python/examples/residual_deadbeat.py [--endpoint tcp://127.0.0.1:5555]
@@ -204,6 +204,47 @@ def deadbeat_policy(lin, u_max):
             "action_names": ["u_residual"]}
 
 
+def plot(result, path):
+    """Left: g_j, the residual's effect on the unstable mode per window; right: against u_max,
+    the starts within the first-order bound, the deadbeat residual's walkers, and the starts the
+    search found a |z|-reducing stride-1 profile for."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    lin, rows, searches = result["linearization"], result["rows"], result["search"]
+    fig, (left, right) = plt.subplots(1, 2, figsize=(10, 3.6), dpi=90)
+    hold_s = lin["hold"] * DT
+    t = (np.arange(lin["windows"]) + 0.5) * hold_s
+    left.bar(t, np.asarray(lin["g"]) * 1e3, width=0.8 * hold_s)
+    left.axhline(0, color="0.4", lw=0.8)
+    left.set_xlabel("window of the stride [s] (impact at %.2f s)" % (lin["stride_ticks"] * DT))
+    left.set_ylabel("g_j = ∂z'/∂u_j [10⁻³ per N·m]")
+    left.set_title("effect of a residual held over one window on z (λ = %.3f)" % lin["lambda"],
+                   fontsize=9)
+    n = len(result["start_z"])
+    right.plot([r["u_max"] for r in rows], [r["starts_within_bound"] for r in rows], "o-",
+               label="within the first-order bound")
+    right.plot([r["u_max"] for r in rows], [r["evaluation"]["walked_cap"] for r in rows], "s-",
+               label="deadbeat residual: walk %d strides" % rows[0]["evaluation"]["cap"])
+    if searches:
+        right.plot([f["u_max"] for f in searches], [f["reduced"] for f in searches], "^--",
+                   label="search: a stride-1 profile reduces |z|")
+        right.plot([f["u_max"] for f in searches], [f["impact"] for f in searches], "v:",
+                   label="search: a stride-1 profile ends in an impact")
+    right.axhline(0.9 * n, color="0.5", lw=0.8, ls="--", label="90% of the starts")
+    right.set_xscale("log")
+    right.set_xlabel("u_max [N·m]")
+    right.set_ylabel("unseen starts (of %d)" % n)
+    right.set_ylim(0, n + 2)
+    right.legend(fontsize=7, loc="lower right")
+    right.set_title("what a residual of bound u_max can do", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
 def parse_args(argv=None):
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -269,6 +310,7 @@ def main(argv=None):
     result = {"linearization": lin, "start_z": z.tolist(), "rows": rows, "search": searches,
               "eval_seed_base": EVAL_SEED_BASE, "noise": NOISE}
     (args.out / "residual_deadbeat.json").write_text(json.dumps(result, indent=1) + "\n")
+    plot(result, args.out / "residual_deadbeat.png")
     print("\n| u_max [N·m] | bound on |z| | unseen starts within it | deadbeat residual: paper's "
           "start | unseen starts walking %d | median | ended by |" % args.eval_strides)
     print("| --- | --- | --- | --- | --- | --- | --- |")

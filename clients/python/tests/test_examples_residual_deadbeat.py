@@ -86,3 +86,4 @@ def test_residual_deadbeat_quick(endpoint, tmp_path):
     assert found["impact"] == int(np.isfinite(best).sum())
     assert found["reduced"] == int((best < np.abs(found["z0"])).sum()) <= found["impact"]
     assert "search, u_max 5: of 4 unseen starts" in done.stdout
+    assert (tmp_path / "residual_deadbeat.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
