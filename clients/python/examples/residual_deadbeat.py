@@ -27,9 +27,11 @@ Search (--search-u-max): the bound is first order. Per unseen start, a cross-ent
 open-loop profiles (u_0 .. u_{m-1}) ∈ [-u_max, u_max]^m of the first stride (--population
 profiles a round, the best quarter kept, --rounds rounds, seeded by --seed) looks for a profile
 under which the first stride ends in an impact with |z| reduced (|z1| < |z0|), the least any
-policy must do there. It reports how many starts it found such a profile for, and how many it
-found none for that even ends stride 1 in an impact: a search, not a proof, but an estimate of
-what a residual of that bound can do at all.
+policy must do there; the starts it found no impact for are searched again, longer. The stride
+is deterministic given the start, so whatever a feedback policy does from a start is one such
+profile (at the windows' resolution): a start for which no profile ends stride 1 in an impact is
+lost to every residual policy. It reports the counts and the lost starts: a search, not a proof,
+but an estimate of what a residual of that bound can do at all.
 
 Outputs in --out DIR: residual_deadbeat.json (x*, A, B, λ, w, g, the bound per u_max, the
 evaluation of each deadbeat policy, the search's counts), residual_deadbeat.png (g_j over the
@@ -146,11 +148,12 @@ def start_z(endpoint, lin, seeds, noise=NOISE):
     return (obs[:, SECTION] - np.asarray(lin["x"])[SECTION]) @ np.asarray(lin["w"])
 
 
-def search_first_stride(endpoint, lin, seeds, u_max, population, rounds, rng, log=None):
+def search_first_stride(endpoint, lin, seeds, u_max, population, rounds, rng, log=None,
+                        windows=None):
     """The per-start search of the module docstring -> {"reduced": starts with a profile found
     that ends stride 1 in an impact with |z1| < |z0|, "impact": starts with a profile found that
     ends it in an impact, "best_abs_z1": per start (inf: none ends in an impact), "z0"}."""
-    S, P, m = len(seeds), int(population), lin["windows"]
+    S, P, m = len(seeds), int(population), int(windows or lin["windows"])
     x, w = np.asarray(lin["x"]), np.asarray(lin["w"])
     env = make_vector_env(endpoint, S * P, "tick", {"max_strides": 2, "u_max": float(u_max),
                                                     "start_noise": dict(NOISE)},
@@ -189,6 +192,30 @@ def search_first_stride(endpoint, lin, seeds, u_max, population, rounds, rng, lo
     return {"u_max": float(u_max), "impact": int(np.isfinite(best).sum()),
             "reduced": int((best < np.abs(z0)).sum()), "starts": S, "rounds": int(rounds),
             "population": P, "best_abs_z1": [float(b) for b in best], "z0": z0.tolist()}
+
+
+def search(args, lin, seeds, u_max, rng, log):
+    """search_first_stride over --search-windows windows, then again, with twice the population
+    and 2.5 times the rounds, on the starts for which it found no profile ending in an impact
+    (the second pass's finds replace the first's)."""
+    found = search_first_stride(args.endpoint, lin, seeds, u_max, args.population, args.rounds,
+                                rng, log, args.search_windows)
+    lost = [i for i, b in enumerate(found["best_abs_z1"]) if not np.isfinite(b)]
+    found.update(windows=args.search_windows, lost_first_pass=[int(seeds[i]) for i in lost])
+    if lost:
+        again = search_first_stride(args.endpoint, lin, [seeds[i] for i in lost], u_max,
+                                    2 * args.population, -(-5 * args.rounds // 2), rng, log,
+                                    args.search_windows)
+        for k, i in enumerate(lost):
+            found["best_abs_z1"][i] = again["best_abs_z1"][k]
+        best = np.asarray(found["best_abs_z1"])
+        found.update(impact=int(np.isfinite(best).sum()),
+                     reduced=int((best < np.abs(found["z0"])).sum()),
+                     second_pass={"population": again["population"], "rounds": again["rounds"],
+                                  "starts": len(lost), "impact": again["impact"]})
+    found["lost"] = [int(seeds[i]) for i, b in enumerate(found["best_abs_z1"])
+                     if not np.isfinite(b)]
+    return found
 
 
 def deadbeat_policy(lin, u_max):
@@ -259,17 +286,22 @@ def parse_args(argv=None):
                    help="bounds for the per-start search of stride 1 (none: no search)")
     p.add_argument("--population", type=int, default=32, help="search profiles per start a round")
     p.add_argument("--rounds", type=int, default=10, help="search rounds")
+    p.add_argument("--search-windows", type=int, default=25,
+                   help="windows of --hold ticks a searched profile covers (default 25: 2.5 s at "
+                   "the default hold, twice the orbit's stride, since slow starts' first strides "
+                   "last up to ~1.9 s); later ticks get u = 0")
     p.add_argument("--quick", action="store_true", help="a tiny run (seconds), for tests")
     args = p.parse_args(argv)
     if args.quick:
         args.u_max, args.eval_starts, args.eval_strides = args.u_max[:1], 4, 12
         args.search_u_max, args.population, args.rounds = args.search_u_max[:1], 4, 2
+        args.search_windows = 13
     if args.hold < 1 or args.eval_starts < 1 or args.eval_strides < 1:
         p.error("--hold, --eval-starts and --eval-strides must be >= 1")
     if min(args.u_max + args.search_u_max) <= 0:
         p.error("--u-max and --search-u-max values must be > 0")
-    if args.population < 4 or args.rounds < 1:
-        p.error("--population must be >= 4 and --rounds >= 1")
+    if args.population < 4 or args.rounds < 1 or args.search_windows < 1:
+        p.error("--population must be >= 4, --rounds and --search-windows >= 1")
     return args
 
 
@@ -305,8 +337,7 @@ def main(argv=None):
                      "policy": path.name, "evaluation": ev})
     seeds = [EVAL_SEED_BASE + i for i in range(args.eval_starts)]
     rng = np.random.default_rng(args.seed)
-    searches = [search_first_stride(args.endpoint, lin, seeds, u_max, args.population,
-                                    args.rounds, rng, log) for u_max in args.search_u_max]
+    searches = [search(args, lin, seeds, u_max, rng, log) for u_max in args.search_u_max]
     result = {"linearization": lin, "start_z": z.tolist(), "rows": rows, "search": searches,
               "eval_seed_base": EVAL_SEED_BASE, "noise": NOISE}
     (args.out / "residual_deadbeat.json").write_text(json.dumps(result, indent=1) + "\n")
@@ -323,9 +354,11 @@ def main(argv=None):
             ", ".join("%s %d" % kv for kv in sorted(ends.items()))))
     for found in searches:
         print("search, u_max %g: of %d unseen starts, a stride-1 profile ending in an impact was "
-              "found for %d, one that also reduces |z| for %d (%d rounds of %d profiles)" % (
+              "found for %d, one that also reduces |z| for %d (%d rounds of %d profiles, %d "
+              "windows); none ends stride 1 in an impact for seeds %s" % (
                   found["u_max"], found["starts"], found["impact"], found["reduced"],
-                  found["rounds"], found["population"]))
+                  found["rounds"], found["population"], found["windows"],
+                  [s - EVAL_SEED_BASE for s in found["lost"]] or "none"))
     log("done; outputs in %s" % args.out)
     return 0
 

@@ -85,5 +85,7 @@ def test_residual_deadbeat_quick(endpoint, tmp_path):
     best = np.array(found["best_abs_z1"])
     assert found["impact"] == int(np.isfinite(best).sum())
     assert found["reduced"] == int((best < np.abs(found["z0"])).sum()) <= found["impact"]
+    assert found["lost"] == [residual_deadbeat.EVAL_SEED_BASE + i for i in range(4)
+                             if not np.isfinite(best[i])]
     assert "search, u_max 5: of 4 unseen starts" in done.stdout
     assert (tmp_path / "residual_deadbeat.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
