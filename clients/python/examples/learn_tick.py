@@ -25,10 +25,14 @@ Table II orbit only with a high gain about that orbit's own post-impact state, a
 statistics, dominated by the states of falling walkers, hide that state; the paper's start
 (Eq. 20 with the solved T_set) lies on the orbit, so the starts' statistics centre on it.
 
-PPO (--algo ppo) needs Debian's python3-torch; where torch is not installed the example says so
-and exits with status 0. The PPO learner itself is not written (torch was not installed where
-this example was made, so it could not be tested); with torch installed --algo ppo says so and
-exits with status 2.
+PPO (--algo ppo, ppo_tick.py) needs Debian's python3-torch; where torch is not installed the
+example says so and exits with status 0. It learns the residual u = u_max · clip(μ(z), -1, 1)
+of a Gaussian MLP policy (state-independent log-std) on z, the running-normalized tick
+observation and current post-impact state, with the clipped surrogate, GAE(λ) and a value
+baseline, over --envs sub-environments of the same multi-tick holds, rewarded by the
+environment's tick reward with reward.failure = --failure-penalty; it is evaluated on the same
+starts as ARS and saves DIR/learn_tick_ppo.json (ppo_tick.load_policy), learn_tick_ppo_curve.png
+and learn_tick_ppo_results.json (names end in _umax<u_max> for a --u-max other than 5).
 
 Saved policy (DIR/learn_tick.json):
     {"format": "wheelgait-tick-policy-1", "mode": "tick", "W": [[[...]]] (segments × 1 × 5),
@@ -266,6 +270,8 @@ def parse_args(argv=None):
     p.add_argument("--normalize", choices=["start", "running"], default="start",
                    help="observation statistics of the starts' post-impact states only, or of "
                    "every post-impact state walked (ARS V2's running statistics)")
+    import ppo_tick  # its options only: torch is imported when PPO trains
+    ppo_tick.add_arguments(p)
     return checked_arguments(p, argv, quick_horizon=5, quick_eval=(3, 12),
                              positive=("segments", "hold"))
 
@@ -277,11 +283,8 @@ def main(argv=None):
               "which is not installed here; nothing to do. --algo ars needs only numpy.")
         return 0
     if args.algo == "ppo":
-        # Not written: PyTorch was not installed where this example was made, so a PPO learner
-        # could not be run or tested there.
-        print("learn_tick.py --algo ppo: PyTorch is installed, but this example has no PPO "
-              "learner yet; run --algo ars.", file=sys.stderr)
-        return 2
+        import ppo_tick
+        return ppo_tick.main(args)
     args.out.mkdir(parents=True, exist_ok=True)
     t_start = time.monotonic()
 
