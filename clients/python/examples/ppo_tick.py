@@ -513,7 +513,7 @@ def train(endpoint, args, log):
     x = probe * std + mean
     with torch.no_grad():
         mu = actor(torch.as_tensor(np.clip((x - mean) / std, -OBS_CLIP, OBS_CLIP)))
-    check = {"x": x.tolist(), "u": (args.u_max * np.clip(mu.numpy(), -1, 1)).tolist()}
+    check = {"x": x.tolist(), "u": (args.u_max * np.clip(mu.numpy()[:, 0], -1, 1)).tolist()}
     return saved, curve, {"env_steps": rollouts.steps + valid_steps,
                           "ticks": rollouts.ticks + valid_ticks,
                           "training_env_steps": rollouts.steps, "training_ticks": rollouts.ticks,
