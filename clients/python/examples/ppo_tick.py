@@ -234,7 +234,7 @@ def add_arguments(p):
     """learn_tick.py's PPO options (its --hold, --u-max, --horizon, --train-noise, --seed,
     --valid-starts, --eval-* are shared with ARS)."""
     g = p.add_argument_group("PPO (--algo ppo)")
-    g.add_argument("--iterations", type=int, default=60, help="PPO iterations")
+    g.add_argument("--iterations", type=int, default=50, help="PPO iterations")
     g.add_argument("--envs", type=int, default=64, help="sub-environments walked in a rollout")
     g.add_argument("--steps", type=int, default=128, help="actions per sub-environment a rollout")
     g.add_argument("--epochs", type=int, default=10)
@@ -254,7 +254,7 @@ def add_arguments(p):
                    help="the environment's reward.failure (subtracted when the walker fails)")
     g.add_argument("--reward-scale", type=float, default=0.02,
                    help="rewards times this in the update (value targets of order 1)")
-    g.add_argument("--valid-every", type=int, default=2, help="iterations between validations")
+    g.add_argument("--valid-every", type=int, default=3, help="iterations between validations")
 
 
 def quick(args):
