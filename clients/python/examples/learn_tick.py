@@ -45,7 +45,8 @@ Saved policy (DIR/learn_tick.json):
     u = clip(u_max * W[min(j, segments - 1)] @ [(post_impact - mean) / std, 1], -u_max, u_max)
 with j the index of the hold of `hold` ticks since the stride's impact.
 
-Outputs in --out DIR: learn_tick.json, learn_tick_curve.png and learn_tick_results.json (the
+Outputs in --out DIR: learn_tick.json, learn_tick_curve.png and learn_tick_results.json (names
+end in _umax<u_max> for a --u-max other than 5; the
 learning curve; the evaluation from the paper's start and --eval-starts unseen noisy starts —
 seeds 2^32 + i, never used in training — at the full noise and at --small-noise times it,
 against the zero residual; env steps, ticks and wall time).
@@ -267,17 +268,27 @@ def ppo_available():
     return True
 
 
+# Per-algorithm defaults of the shared options: ARS acts on the post-impact state only, so it needs
+# holds fine enough for the residual's change of sign within the stride (see the docstring);
+# PPO (ppo_tick.py) acts on the tick observation and was tuned with 30-tick holds, starts at
+# 0.05 x the noise and 200-stride episodes.
+ALGO_DEFAULTS = {"ars": {"hold": 10, "train_noise": 1.0, "horizon": 30},
+                 "ppo": {"hold": 30, "train_noise": 0.05, "horizon": 200}}
+
+
 def parse_args(argv=None):
     p = ars_arguments(__doc__, "learn_tick_out", generations=150, directions=16, nu=0.05,
                       lr=0.05)
-    p.set_defaults(top=8, starts=8, horizon=30)
+    p.set_defaults(top=8, starts=8)
     p.add_argument("--algo", choices=["ars", "ppo"], default="ars")
     p.add_argument("--segments", type=int, default=13, help="actions (rows of W) per stride")
-    p.add_argument("--hold", type=int, default=10,
-                   help="ticks per action (a hold also ends at the stride's end)")
+    p.add_argument("--hold", type=int,
+                   help="ticks per action (a hold also ends at the stride's end); default: ARS "
+                   "10, PPO 30")
     p.add_argument("--u-max", type=float, default=5.0, help="the environment's residual bound")
-    p.add_argument("--train-noise", type=float, default=1.0,
-                   help="training and validation start noise, as a fraction of the evaluation's")
+    p.add_argument("--train-noise", type=float,
+                   help="training and validation start noise, as a fraction of the evaluation's; "
+                   "default: ARS 1, PPO 0.05")
     p.add_argument("--small-noise", type=float, default=0.05,
                    help="the evaluation also walks the unseen starts at this fraction of the noise")
     p.add_argument("--normalize", choices=["start", "running"], default="start",
@@ -285,6 +296,8 @@ def parse_args(argv=None):
                    "every post-impact state walked (ARS V2's running statistics)")
     import ppo_tick  # its options only: torch is imported when PPO trains
     ppo_tick.add_arguments(p)
+    algo = p.parse_known_args(argv)[0].algo
+    p.set_defaults(**ALGO_DEFAULTS[algo])
     return checked_arguments(p, argv, quick_horizon=5, quick_eval=(3, 12),
                              positive=("segments", "hold"))
 
@@ -312,9 +325,10 @@ def main(argv=None):
                                                args.starts, args.horizon, args.segments,
                                                args.hold))
     saved, curve, stats = ars(args.endpoint, args, log)
-    policy_path = args.out / "learn_tick.json"
+    stem = "learn_tick" + ("" if args.u_max == 5 else "_umax%g" % args.u_max)
+    policy_path = args.out / (stem + ".json")
     policy_path.write_text(json.dumps(saved, indent=1) + "\n")
-    curve_path = args.out / "learn_tick_curve.png"
+    curve_path = args.out / (stem + "_curve.png")
     plot_curve(curve, args.horizon, "ARS, tick mode: residual hip torque, %d segment(s)" %
                args.segments, curve_path, kept=stats["kept_generation"],
                steps_label="env steps (actions, each held %d ticks or to the impact)" % args.hold)
@@ -329,7 +343,7 @@ def main(argv=None):
                                      u_max=args.u_max)
     results.update(policy=policy_path.name, curve=curve_path.name, training=stats,
                    learning_curve=curve, evaluation=evaluations)
-    (args.out / "learn_tick_results.json").write_text(json.dumps(results, indent=1) + "\n")
+    (args.out / (stem + "_results.json")).write_text(json.dumps(results, indent=1) + "\n")
     print("\nsummary (unseen starts: seeds %d.., %d strides)" % (EVAL_SEED_BASE,
                                                                  args.eval_strides))
     for name, ev in evaluations.items():

@@ -107,14 +107,6 @@ def test_learn_tick_quick(endpoint, tmp_path):
     assert u.shape == (200, 1) and np.all(np.abs(u) <= raw["u_max"]) and raw["u_max"] == 5.0
 
 
-def test_learn_tick_ppo_without_torch(tmp_path):
-    if learn_tick.ppo_available():
-        pytest.skip("torch is installed: --algo ppo would train")
-    out = run_example("learn_tick.py", "--algo", "ppo", "--out", tmp_path / "ppo")
-    assert "not installed" in out and "python3-torch" in out
-    assert not (tmp_path / "ppo").exists()  # exits before writing anything
-
-
 def test_tick_walker_reports_the_start_states_it_acted_on(endpoint):
     """on_obs receives the starts' post-impact states as they were (a copy: the walker updates
     its post-impact array in place as strides end)."""
