@@ -6,7 +6,6 @@ import subprocess
 import sys
 
 import numpy as np
-import pytest
 
 PACKAGE = pathlib.Path(__file__).resolve().parents[1]
 EXAMPLES = PACKAGE / "examples"
