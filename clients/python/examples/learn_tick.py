@@ -180,10 +180,16 @@ class TickWalker:
         self.env.close()
 
 
-def evaluate(endpoint, act, n_starts, strides, hold, label=None, small_noise=None, u_max=None):
-    """Walks act from the paper's start and n_starts unseen noisy starts, up to `strides`, in
-    environments with the residual bound u_max (None: the default); with small_noise (a
-    fraction < 1) also from the same seeds at that fraction of the noise."""
+def evaluate(endpoint, act, n_starts, strides, hold, label=None, small_noise=None, u_max=None,
+             walker=None, walk_act=None, config=None):
+    """Walks act(post (n, 4), hold_index (n,)) -> u (n, 1) from the paper's start and n_starts
+    unseen noisy starts, up to `strides`, in environments with the residual bound u_max (None:
+    the default); with small_noise (a fraction < 1) also from the same seeds at that fraction of
+    the noise. Other policies: walker (a TickWalker class, default TickWalker), walk_act (the
+    callable its walk() takes, made from act; default for TickWalker's) and config (as
+    tick_config)."""
+    walker_class, config = walker or TickWalker, config or tick_config
+    walk_act = walk_act or (lambda p, j: act(p[0], j[0])[None])
     t0 = time.monotonic()
     last = [t0]
 
@@ -200,11 +206,9 @@ def evaluate(endpoint, act, n_starts, strides, hold, label=None, small_noise=Non
         starts.append(("unseen_small_noise", {k: v * small_noise for k, v in NOISE.items()},
                        seeds))
     for name, noise, start_seeds in starts:
-        walker = TickWalker(endpoint, 1, len(start_seeds), tick_config(strides, noise, u_max),
-                            hold)
+        walker = walker_class(endpoint, 1, len(start_seeds), config(strides, noise, u_max), hold)
         try:
-            _, k, outcome, n = walker.walk(lambda p, j: act(p[0], j[0])[None], start_seeds,
-                                           progress=progress)
+            _, k, outcome, n = walker.walk(walk_act, start_seeds, progress=progress)
         finally:
             walker.close()
         steps, ticks = steps + n, ticks + walker.ticks
@@ -213,7 +217,7 @@ def evaluate(endpoint, act, n_starts, strides, hold, label=None, small_noise=Non
     result.update(cap=strides, seeds=[seeds[0], seeds[-1]], env_steps=steps, ticks=ticks,
                   paper_strides=int(result["paper"]["strides"][0]),
                   walked_cap=int((unseen >= strides).sum()), starts=n_starts,
-                  median=float(np.median(unseen)), wall_s=time.monotonic() - t0)
+                  median=float(np.median(unseen)), wall_s=time.monotonic() - t0, u_max=u_max)
     if "unseen_small_noise" in result:
         small = np.array(result["unseen_small_noise"]["strides"])
         result.update(small_noise=small_noise, walked_cap_small_noise=int((small >= strides).sum()),

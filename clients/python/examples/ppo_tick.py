@@ -190,41 +190,10 @@ def evaluate(endpoint, act, n_starts, strides, hold, u_max, label=None, small_no
     """learn_tick.evaluate for act(obs (n, 5), post (n, 4)) -> u (n, 1) at the bound u_max:
     the paper's start, n_starts unseen noisy starts and (small_noise < 1) the same seeds at that
     fraction of the noise, each up to `strides`; the same keys as learn_tick.evaluate."""
-    t0 = time.monotonic()
-    last = [t0]
-
-    def progress(k, alive):
-        if label and time.monotonic() - last[0] > 30:
-            last[0] = time.monotonic()
-            print("  eval %s: %d/%d still walking, median %d strides, %.0f s" %
-                  (label, alive.sum(), len(alive), np.median(k), last[0] - t0), flush=True)
-
-    result, steps, ticks = {}, 0, 0
-    seeds = [EVAL_SEED_BASE + i for i in range(n_starts)]
-    starts = [("paper", None, [0]), ("unseen", NOISE, seeds)]
-    if small_noise is not None and small_noise < 1:
-        starts.append(("unseen_small_noise", {k: v * small_noise for k, v in NOISE.items()},
-                       seeds))
-    for name, noise, start_seeds in starts:
-        walker = ObservingWalker(endpoint, 1, len(start_seeds),
-                                 env_config(strides, noise, u_max), hold)
-        try:
-            _, k, outcome, n = walker.walk(lambda o, p, j: act(o[0], p[0])[None], start_seeds,
-                                           progress=progress)
-        finally:
-            walker.close()
-        steps, ticks = steps + n, ticks + walker.ticks
-        result[name] = {"strides": k[0].tolist(), "outcomes": outcome[0].tolist()}
-    unseen = np.array(result["unseen"]["strides"])
-    result.update(cap=strides, seeds=[seeds[0], seeds[-1]], env_steps=steps, ticks=ticks,
-                  paper_strides=int(result["paper"]["strides"][0]),
-                  walked_cap=int((unseen >= strides).sum()), starts=n_starts,
-                  median=float(np.median(unseen)), wall_s=time.monotonic() - t0, u_max=u_max)
-    if "unseen_small_noise" in result:
-        small = np.array(result["unseen_small_noise"]["strides"])
-        result.update(small_noise=small_noise, walked_cap_small_noise=int((small >= strides).sum()),
-                      median_small_noise=float(np.median(small)))
-    return result
+    return learn_tick.evaluate(endpoint, act, n_starts, strides, hold, label=label,
+                               small_noise=small_noise, u_max=u_max, walker=ObservingWalker,
+                               walk_act=lambda o, p, j: act(o[0], p[0])[None],
+                               config=env_config)
 
 
 # ---------------------------------------------------------------------------------------------
