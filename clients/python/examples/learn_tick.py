@@ -264,6 +264,22 @@ def ars(endpoint, args, log):
                           "kept_generation": best["generation"]}
 
 
+def print_summary(evaluations, stats, strides):
+    """The closing lines of a run: each evaluation (learn_tick.evaluate's dict) and training."""
+    print("\nsummary (unseen starts: seeds %d.., %d strides)" % (EVAL_SEED_BASE, strides))
+    for name, ev in evaluations.items():
+        print("%-14s paper start %5d strides; unseen starts walking %d: %2d of %d (median %g)"
+              "  [%d env steps, %d ticks, %.0f s]" %
+              (name, ev["paper_strides"], ev["cap"], ev["walked_cap"], ev["starts"],
+               ev["median"], ev["env_steps"], ev["ticks"], ev["wall_s"]))
+        if "small_noise" in ev:
+            print("%-14s unseen starts at %g x the noise walking %d: %2d of %d (median %g)" %
+                  ("", ev["small_noise"], ev["cap"], ev["walked_cap_small_noise"], ev["starts"],
+                   ev["median_small_noise"]))
+    print("training: %d env steps (%d ticks), %.0f s" % (stats["env_steps"], stats["ticks"],
+                                                         stats["wall_s"]))
+
+
 def ppo_available():
     try:
         import torch  # noqa: F401
@@ -348,19 +364,7 @@ def main(argv=None):
     results.update(policy=policy_path.name, curve=curve_path.name, training=stats,
                    learning_curve=curve, evaluation=evaluations)
     (args.out / (stem + "_results.json")).write_text(json.dumps(results, indent=1) + "\n")
-    print("\nsummary (unseen starts: seeds %d.., %d strides)" % (EVAL_SEED_BASE,
-                                                                 args.eval_strides))
-    for name, ev in evaluations.items():
-        print("%-14s paper start %5d strides; unseen starts walking %d: %2d of %d (median %g)"
-              "  [%d env steps, %d ticks, %.0f s]" %
-              (name, ev["paper_strides"], ev["cap"], ev["walked_cap"], ev["starts"],
-               ev["median"], ev["env_steps"], ev["ticks"], ev["wall_s"]))
-        if "small_noise" in ev:
-            print("%-14s unseen starts at %g x the noise walking %d: %2d of %d (median %g)" %
-                  ("", ev["small_noise"], ev["cap"], ev["walked_cap_small_noise"], ev["starts"],
-                   ev["median_small_noise"]))
-    print("training: %d env steps (%d ticks), %.0f s" % (stats["env_steps"], stats["ticks"],
-                                                         stats["wall_s"]))
+    print_summary(evaluations, stats, args.eval_strides)
     log("done; outputs in %s" % args.out)
     return 0
 

@@ -567,18 +567,6 @@ def main(args):
                "curve": curve_path.name, "training": stats, "learning_curve": curve,
                "evaluation": evaluations, "export_check": check}
     (args.out / (name + "_results.json")).write_text(json.dumps(results, indent=1) + "\n")
-    print("\nsummary (unseen starts: seeds %d.., %d strides)" % (EVAL_SEED_BASE,
-                                                                 args.eval_strides))
-    for label, ev in evaluations.items():
-        print("%-14s paper start %5d strides; unseen starts walking %d: %2d of %d (median %g)"
-              "  [%d env steps, %d ticks, %.0f s]" %
-              (label, ev["paper_strides"], ev["cap"], ev["walked_cap"], ev["starts"],
-               ev["median"], ev["env_steps"], ev["ticks"], ev["wall_s"]))
-        if "small_noise" in ev:
-            print("%-14s unseen starts at %g x the noise walking %d: %2d of %d (median %g)" %
-                  ("", ev["small_noise"], ev["cap"], ev["walked_cap_small_noise"], ev["starts"],
-                   ev["median_small_noise"]))
-    print("training: %d env steps (%d ticks), %.0f s" % (stats["env_steps"], stats["ticks"],
-                                                         stats["wall_s"]))
+    learn_tick.print_summary(evaluations, stats, args.eval_strides)
     log("done; outputs in %s" % args.out)
     return 0
