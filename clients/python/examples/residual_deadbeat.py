@@ -57,6 +57,7 @@ from learn_tick import POLICY_FORMAT, evaluate, load_policy  # noqa: E402
 SECTION = [0, 2, 3]  # (θ1, θ̇1, θ̇2) in [θ1, θ2, θ̇1, θ̇2]
 PAPER_POST = [-0.25, 0.25, 1.1758517, 0.5638140]  # Table II's post-impact state, Newton's start
 DT = 0.01  # the environment's default control period [s]
+SMALL_NOISE = 0.05  # the evaluation also walks the unseen starts at this fraction of the noise
 
 
 def one_stride(endpoint, posts, U, hold, u_max):
@@ -330,7 +331,7 @@ def main(argv=None):
         log("u_max %g (%d of %d): evaluating on the paper's start and %d unseen starts" %
             (u_max, k + 1, len(args.u_max), args.eval_starts))
         ev = evaluate(args.endpoint, act, args.eval_starts, args.eval_strides, args.hold,
-                      label="deadbeat %g" % u_max, u_max=u_max)
+                      label="deadbeat %g" % u_max, u_max=u_max, small_noise=SMALL_NOISE)
         radius = bound(lin, u_max)
         rows.append({"u_max": u_max, "bound_z": radius,
                      "starts_within_bound": int((np.abs(z) < radius).sum()),
@@ -343,15 +344,17 @@ def main(argv=None):
     (args.out / "residual_deadbeat.json").write_text(json.dumps(result, indent=1) + "\n")
     plot(result, args.out / "residual_deadbeat.png")
     print("\n| u_max [N·m] | bound on |z| | unseen starts within it | deadbeat residual: paper's "
-          "start | unseen starts walking %d | median | ended by |" % args.eval_strides)
-    print("| --- | --- | --- | --- | --- | --- | --- |")
+          "start | unseen starts walking %d | median | ended by | at %g × the noise |" %
+          (args.eval_strides, SMALL_NOISE))
+    print("| --- | --- | --- | --- | --- | --- | --- | --- |")
     for row in rows:
         ev = row["evaluation"]
         ends = dict(zip(*np.unique(ev["unseen"]["outcomes"], return_counts=True)))
-        print("| %g | %.4f | %d of %d | %d | %d of %d | %g | %s |" % (
+        print("| %g | %.4f | %d of %d | %d | %d of %d | %g | %s | %d of %d |" % (
             row["u_max"], row["bound_z"], row["starts_within_bound"], args.eval_starts,
             ev["paper_strides"], ev["walked_cap"], ev["starts"], ev["median"],
-            ", ".join("%s %d" % kv for kv in sorted(ends.items()))))
+            ", ".join("%s %d" % kv for kv in sorted(ends.items())),
+            ev["walked_cap_small_noise"], ev["starts"]))
     for found in searches:
         print("search, u_max %g: of %d unseen starts, a stride-1 profile ending in an impact was "
               "found for %d, one that also reduces |z| for %d (%d rounds of %d profiles, %d "
