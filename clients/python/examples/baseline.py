@@ -16,9 +16,10 @@ leg's rate ± 0.05 rad/s more, uniform) in stride mode until each fails or reach
   deadbeat θ̇1     Table II only: the same law reduced to θ̇1 (example.py's form,
                   T_set = T* - K (θ̇1 - θ̇1*), K from the same answers)
   policy          a saved policy (--policy FILE): learn_stride.py's linear T_set policy, or a
-                  tick-mode residual policy of learn_tick.py / residual_deadbeat.py, walked in
-                  tick mode (its hold, its u_max) on the same starts, with the same parameters
-                  and tolerance, on top of the printed T_set = 1.12842
+                  tick-mode residual policy of learn_tick.py (ARS or PPO) or
+                  residual_deadbeat.py, walked in tick mode (its hold, its u_max) on the same
+                  starts, with the same parameters and tolerance, on top of the printed
+                  T_set = 1.12842
 
 It prints and writes the median, quartiles and the outcomes that ended the walks as a Markdown
 table (--out DIR: baseline.md, baseline.json) and a survival plot (--plot, default
@@ -154,21 +155,32 @@ def rate_law(law):
 
 
 class TickPolicy:
-    """A saved tick-mode residual policy (learn_tick.py's format "wheelgait-tick-policy-1": u =
-    clip(u_max W[j] [(x⁺ - mean) / std, 1]) per hold j of the stride), walked by learn_tick's
-    TickWalker on top of the paper's controller at the printed T_set."""
+    """A saved tick-mode residual policy, walked by learn_tick's TickWalker on top of the
+    paper's controller at the printed T_set: learn_tick.py's and residual_deadbeat.py's linear
+    format "wheelgait-tick-policy-1" (u = clip(u_max W[j] [(x⁺ - mean) / std, 1]) per hold j of
+    the stride) or ppo_tick.py's MLP format "wheelgait-tick-mlp-policy-1" (on the tick
+    observation and x⁺)."""
 
     mode = "tick"
 
     def __init__(self, path, raw):
         sys.path.insert(0, str(HERE))
-        import learn_tick  # the examples' own module (numpy only)
-        if raw.get("format") != learn_tick.POLICY_FORMAT or raw.get("mode") != "tick":
-            raise ValueError("%s: not a %s tick policy" % (path, learn_tick.POLICY_FORMAT))
-        self.act, raw = learn_tick.load_policy(path)
-        self.walker = learn_tick.TickWalker
+        import learn_tick  # the examples' own modules (numpy only, torch is not needed)
+        import ppo_tick
+        if raw.get("mode") != "tick":
+            raise ValueError("%s: not a tick policy (mode %r)" % (path, raw.get("mode")))
+        if raw.get("format") == learn_tick.POLICY_FORMAT:
+            act, raw = learn_tick.load_policy(path)
+            self.walker, self.walk_act = learn_tick.TickWalker, lambda p, j: act(p[0], j[0])[None]
+        elif raw.get("format") == ppo_tick.POLICY_FORMAT:
+            act, raw = ppo_tick.load_policy(path)
+            self.walker = ppo_tick.ObservingWalker
+            self.walk_act = lambda o, p, j: act(o[0], p[0])[None]
+        else:
+            raise ValueError("%s: tick policy format %r is neither %r nor %r" % (
+                path, raw.get("format"), learn_tick.POLICY_FORMAT, ppo_tick.POLICY_FORMAT))
         self.hold, self.u_max = int(raw["hold"]), float(raw["u_max"])
-        self.gait = raw.get("gait", "table2")  # learn_tick.py trains on the Table II gait
+        self.gait = raw.get("gait", "table2")  # the tick learners train on the Table II gait
         self.path = pathlib.Path(path)
         self.action_names = ["u_residual"]
 
@@ -287,8 +299,7 @@ def walk_tick(endpoint, gait, policy, seeds, noise, cap, progress, label):
                 label, alive.sum(), len(alive), np.median(k), last_note[0] - start))
 
     try:
-        _, strides, ended, _ = walker.walk(lambda p, j: policy.act(p[0], j[0])[None], seeds,
-                                           progress=note)
+        _, strides, ended, _ = walker.walk(policy.walk_act, seeds, progress=note)
     finally:
         walker.close()
     return strides[0].astype(int), [str(e) for e in ended[0]]

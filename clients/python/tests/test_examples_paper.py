@@ -74,14 +74,26 @@ def zero_tick_policy(path):
     return path
 
 
+def zero_mlp_policy(path):
+    """A saved PPO tick policy (ppo_tick.py's format) whose network outputs 0."""
+    path.write_text(json.dumps({
+        "format": "wheelgait-tick-mlp-policy-1", "mode": "tick", "mean": [0.0] * 9,
+        "std": [1.0] * 9, "clip": 10.0, "activation": "tanh",
+        "layers": [{"W": [[0.1] * 9] * 3, "b": [0.0] * 3}, {"W": [[0.0] * 3], "b": [0.0]}],
+        "u_max": 5.0, "hold": 30, "dt": 0.01}))
+    return path
+
+
 @pytest.fixture(scope="module")
 def baseline(endpoint, tmp_path_factory):
     out = tmp_path_factory.mktemp("baseline")
     one = zero_gain_policy(out / "fixed_tset.json", [1.12842])
     two = zero_gain_policy(out / "fixed_tset_alpha.json", [1.12842, 0.5])
     tick = zero_tick_policy(out / "zero_residual.json")
+    mlp = zero_mlp_policy(out / "zero_mlp.json")
     stdout = run_example("baseline.py", endpoint, "--out", str(out), "--seed", "500",
-                         "--policy", str(one), "--policy", str(two), "--policy", str(tick))
+                         "--policy", str(one), "--policy", str(two), "--policy", str(tick),
+                         "--policy", str(mlp))
     return out, stdout, json.loads((out / "baseline.json").read_text())
 
 
@@ -182,7 +194,7 @@ def test_baseline_writes_table_plot_and_numbers(baseline):
     out, stdout, numbers = baseline
     assert_png(out / "baseline.png")
     rows = markdown_rows((out / "baseline.md").read_text())[1:]
-    assert len(rows) == len(numbers["results"]) == 9  # 4 + 3 policies on Table II, 2 on Fig. 7
+    assert len(rows) == len(numbers["results"]) == 10  # 4 + 4 policies on Table II, 2 on Fig. 7
     for row, r in zip(rows, numbers["results"]):
         median, q1, q3 = map(float, re.match(r"([\d.]+) \[([\d.]+), ([\d.]+)\]", row[3]).groups())
         assert (median, q1, q3) == (r["noisy"]["median"], r["noisy"]["q1"], r["noisy"]["q3"])
@@ -233,8 +245,10 @@ def test_baseline_zero_tick_residual_fails_like_the_fixed_T_set(baseline):
     benchmark's tolerance 1e-10 they agree to ~1e-7 over ten strides, far from the failures)."""
     _, _, numbers = baseline
     rows = {r["controller"]: r for r in numbers["results"] if r["gait_key"] == "table2"}
-    fixed, tick = rows["fixed T_set = 1.12842 (printed)"], rows["policy zero_residual.json"]
-    assert tick["paper_start"]["strides"] == fixed["paper_start"]["strides"] == [9]
-    assert tick["paper_start"]["outcomes"] == {"lift_off": 1}
-    assert tick["noisy"]["strides"] == fixed["noisy"]["strides"]
-    assert tick["noisy"]["outcomes"] == fixed["noisy"]["outcomes"]
+    fixed = rows["fixed T_set = 1.12842 (printed)"]
+    for name in ("policy zero_residual.json", "policy zero_mlp.json"):  # ARS's and PPO's formats
+        tick = rows[name]
+        assert tick["paper_start"]["strides"] == fixed["paper_start"]["strides"] == [9], name
+        assert tick["paper_start"]["outcomes"] == {"lift_off": 1}, name
+        assert tick["noisy"]["strides"] == fixed["noisy"]["strides"], name
+        assert tick["noisy"]["outcomes"] == fixed["noisy"]["outcomes"], name
