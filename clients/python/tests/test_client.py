@@ -60,14 +60,17 @@ def test_frozen_server_is_server_unavailable_within_the_timeout(servers):
 
 
 def test_slow_server_is_waited_for(servers):
-    """A request that takes several times `timeout` succeeds: heartbeats keep the connection."""
+    """A request that takes several times `timeout` succeeds: heartbeats keep the connection.
+    timeout 0.5 s (heartbeats every 0.1 s, 0.25 s to answer one): at 0.25 s a loaded machine
+    once left a heartbeat unanswered for its 0.125 s; the sweep is twice the usual, about 5 s,
+    so that it still lasts over 3 timeouts on a machine twice as fast."""
     server = servers("--threads", "1")
-    with wheelgait.Client(server.endpoint, timeout=0.25) as client:
+    with wheelgait.Client(server.endpoint, timeout=0.5) as client:
         started = time.monotonic()
-        reply = client.call("sweep", _slow_sweep())
+        reply = client.call("sweep", _slow_sweep(160))
         elapsed = time.monotonic() - started
-        assert elapsed > 3 * 0.25, "the sweep was too quick to show anything (%.2f s)" % elapsed
-        assert len(reply.difference) == 80 * 40
+        assert elapsed > 3 * 0.5, "the sweep was too quick to show anything (%.2f s)" % elapsed
+        assert len(reply.difference) == 160 * 40
 
 
 def test_request_timeout_on_a_live_server(servers):
@@ -124,10 +127,11 @@ def _sweep(n1, n2, tol=None):
     return request
 
 
-def _slow_sweep():
-    """A sweep of a few seconds on one thread: the full model on DOPRI5 at 1e-12 (the default
-    zero dynamics would be too quick for the timing tests on a fast machine)."""
-    request = _sweep(80, 40, tol=1e-12)
+def _slow_sweep(n1=80):
+    """A sweep of a few seconds on one thread (about 2.5 s here for n1 = 80): the full model on
+    DOPRI5 at 1e-12 (the default zero dynamics would be too quick for the timing tests on a fast
+    machine)."""
+    request = _sweep(n1, 40, tol=1e-12)
     request.simulation.path = pb.INTEGRATION_PATH_FULL
     request.simulation.stepper = pb.STEPPER_DOPRI5
     return request
