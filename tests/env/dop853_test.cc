@@ -1,6 +1,7 @@
 // Tests of the DOP853 stepper (dop853.h): order and accuracy against exact solutions, the
 // 7th-order dense output formed on demand for the last two steps, stopping exactly at a given
-// time, failure on a non-finite right-hand side, and bit-for-bit copies.
+// time, failure on a non-finite right-hand side (leaving no stale previous step), and bit-for-bit
+// copies.
 #include "wheelgait/dop853.h"
 
 #include <gtest/gtest.h>
@@ -90,6 +91,63 @@ TEST(Dop853, NonFiniteRightHandSideFails) {
   EXPECT_FALSE(ok);
   EXPECT_LE(stepper.t(), 0.5 + 1e-12);
   EXPECT_TRUE(stepper.y().allFinite());  // left at its last good point
+}
+
+TEST(Dop853, AFailedStepLeavesNoStalePreviousStep) {
+  // A failed step's trials are written into the buffer of the step before the last one: after
+  // it, has_prev() must be false (its dense output would be formed from the aborted trial's
+  // stages over the old step's interval), while the last accepted step stays intact.
+  const double t_bad = 0.5;
+  auto good = [](double, const V2& y) { return V2(y[1], -y[0]); };  // y = (cos t, -sin t)
+  auto rhs = [&](double t, const V2& y) { return t > t_bad ? V2(std::nan(""), 0) : good(t, y); };
+  Dop853<2> stepper(1e-10, 1e-10, 0.1);
+  stepper.reset(rhs, 0.0, V2(1, 0));
+  int accepted = 0;
+  while (stepper.step(rhs, 2.0)) ++accepted;
+  ASSERT_GE(accepted, 3);
+  ASSERT_TRUE(stepper.has_last());
+  EXPECT_TRUE(stepper.consistent());
+  // Whatever the stepper still offers must be the solution.
+  auto worst = [](const Dense8Segment<2>& seg) {
+    double w = 0;
+    for (double s : {0.0, 0.25, 0.5, 0.75, 1.0}) {
+      const double t = seg.t0 + s * seg.h;
+      const double e = std::abs(seg(t)[0] - std::cos(t));
+      w = std::isnan(w) || std::isnan(e) ? e + w : std::max(w, e);  // NaN stays NaN
+    }
+    return w;
+  };
+  EXPECT_EQ(stepper.last_t1(), stepper.t());
+  EXPECT_LT(worst(stepper.dense(good)), 1e-9);
+  EXPECT_FALSE(stepper.has_prev());
+  if (stepper.has_prev()) {
+    EXPECT_LE(stepper.prev_t0(), stepper.last_t0());
+    EXPECT_LT(worst(stepper.dense_prev(good)), 1e-9);  // NaN from the aborted trial before
+  }
+  // Restarted with a good right-hand side, the last accepted step becomes the previous one.
+  const double last_t0 = stepper.last_t0();
+  stepper.reset(good, stepper.t(), stepper.y());  // h_next() shrank to nothing in the failure
+  ASSERT_TRUE(stepper.step(good, 2.0));
+  ASSERT_TRUE(stepper.has_prev());
+  EXPECT_EQ(stepper.prev_t0(), last_t0);
+  EXPECT_LT(worst(stepper.dense_prev(good)), 1e-9);
+  EXPECT_LT(worst(stepper.dense(good)), 1e-9);
+}
+
+TEST(Dop853, AStepTooShortToTryKeepsThePreviousStep) {
+  // step() to an end within round-off of the current time fails before any trial: both kept
+  // steps stay valid.
+  auto rhs = [](double, const V2& y) { return V2(y[1], -y[0]); };
+  Dop853<2> stepper(1e-10, 1e-10, 0.1);
+  stepper.reset(rhs, 0.0, V2(1, 0));
+  for (int i = 0; i < 3; ++i) ASSERT_TRUE(stepper.step(rhs, 2.0));
+  const double prev_t0 = stepper.prev_t0();
+  EXPECT_FALSE(stepper.step(rhs, stepper.t()));
+  ASSERT_TRUE(stepper.has_prev());
+  EXPECT_EQ(stepper.prev_t0(), prev_t0);
+  const Dense8Segment<2>& prev = stepper.dense_prev(rhs);
+  const double t = prev.t0 + 0.5 * prev.h;
+  EXPECT_NEAR(prev(t)[0], std::cos(t), 1e-9);
 }
 
 TEST(Dop853, CopiesContinueBitForBit) {

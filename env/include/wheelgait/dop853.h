@@ -124,10 +124,12 @@ class Dop853 {
 
   /// Takes one accepted step that does not pass `t_end`. Returns false if the step size
   /// underflows or the state turns non-finite (the stepper is then left at its last good point).
+  /// The trials overwrite the buffer of the step before the last one: once one is made, that
+  /// step is gone (has_prev() turns false) whether or not the step succeeds; the last accepted
+  /// step stays intact, and becomes the previous one when a step is accepted.
   template <class Rhs>
   bool step(Rhs& rhs, double t_end) {
     Buffer& b = buf_[1 - last_];
-    b.valid = 0;
     for (;;) {
       double h = std::min(h_, h_max_);
       bool last = false;
@@ -136,6 +138,9 @@ class Dop853 {
         last = true;
       }
       if (!(h > 1e-14 * std::max(1.0, std::abs(t_)))) return false;
+      have_prev_ = 0;  // `b` is about to hold a trial, not that step
+      b.valid = 0;
+      b.dense = 0;
       const double e = attempt(rhs, t_, y_, f_, h, &b);
       if (!std::isfinite(e)) {
         h_ = 0.1 * h;  // a bad trial step: try smaller
