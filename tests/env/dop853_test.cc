@@ -1,12 +1,13 @@
-// Tests of the DOP853 stepper (dop853.h): order and accuracy against exact solutions, the
-// 7th-order dense output formed on demand for the last two steps, stopping exactly at a given
-// time, failure on a non-finite right-hand side (leaving no stale previous step), and bit-for-bit
-// copies.
+// Tests of the DOP853 stepper (dop853.h): the order at a fixed step and the error's
+// proportionality to the tolerance against exact solutions, the 7th-order dense output formed on
+// demand for the last two steps, stopping exactly at a given time, failure on a non-finite
+// right-hand side (leaving no stale previous step), and bit-for-bit copies.
 #include "wheelgait/dop853.h"
 
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <vector>
 
 namespace wheelgait {
 namespace {
@@ -49,37 +50,109 @@ TEST(Dop853, HarmonicOscillatorToTolerance) {
   EXPECT_LT(steps, 200);
 }
 
-TEST(Dop853, ErrorFallsAsTheEighthPowerOfTheTolerance) {
-  // Global error against tolerance over a decade: for an 8th-order method with an error per
-  // unit step control, the error scales about linearly with the tolerance, with far fewer
-  // steps than DOPRI5 needs at the same error.
-  auto rhs = [](double t, const V2& y) { return V2(y[1], -std::sin(y[0]) + 0.1 * std::cos(t)); };
-  auto solve = [&](double tol, int* steps) {
-    Dop853<2> s(tol, tol, 1.0);
-    s.reset(rhs, 0.0, V2(1.0, 0.0));
-    *steps = 0;
-    while (s.t() < 10.0) {
-      EXPECT_TRUE(s.step(rhs, 10.0));
-      ++*steps;
-    }
-    return s.y();
+// A nonlinear problem with a closed-form solution: y1' = 1 + y1², y2' = y1, y(0) = 0, so
+// y = (tan t, -ln cos t), integrated to t = 1.4 (tan 1.4 = 5.8: the solution steepens).
+V2 riccati(double, const V2& y) { return V2(1 + y[0] * y[0], y[0]); }
+V2 riccati_exact(double t) { return V2(std::tan(t), -std::log(std::cos(t))); }
+constexpr double kRiccatiEnd = 1.4;
+
+TEST(Dop853, FixedStepErrorFallsAsTheEighthPowerOfTheStep) {
+  // With the error control switched off (tolerances of 1e6 accept every trial) and h_max = h,
+  // the stepper takes n steps of exactly h: the global error at the end is C h^8, and the dense
+  // output (7th order: a local error O(h^8)) follows within a step. The measured order
+  // log2(e(h) / e(h/2)) from 48 to 96 steps is 7.94 at the end and 7.40 for the dense output
+  // (approaching 8 from below as h falls; 7.77 and 6.88 from 24 to 48).
+  struct Errors {
+    double end, dense;
   };
-  int n_ref, n6, n9;
-  const V2 ref = solve(1e-14, &n_ref);
-  const double e6 = (solve(1e-6, &n6) - ref).norm(), e9 = (solve(1e-9, &n9) - ref).norm();
-  EXPECT_LT(e6, 1e-4);
-  EXPECT_LT(e9, 1e-7);
-  EXPECT_GT(e6 / e9, 30);  // three decades of tolerance give well over one of error
-  // Steps grow as tol^(-1/8): three decades, about 2.4x.
-  EXPECT_LT(static_cast<double>(n9) / n6, 4.0);
-  DormandPrince5<2> d(1e-9, 1e-9, 1.0);
-  d.reset(rhs, 0.0, V2(1.0, 0.0));
+  auto run = [](int n) {
+    const double h = kRiccatiEnd / n;
+    Dop853<2> s(1e6, 1e6, h);
+    auto rhs = [](double t, const V2& y) { return riccati(t, y); };
+    s.reset(rhs, 0.0, riccati_exact(0), h);
+    Errors e{0, 0};
+    int steps = 0;
+    while (s.t() < kRiccatiEnd) {
+      EXPECT_TRUE(s.step(rhs, kRiccatiEnd));
+      ++steps;
+      EXPECT_NEAR(s.last_t1() - s.last_t0(), h, 1e-14);
+      const Dense8Segment<2>& seg = s.dense(rhs);
+      for (double q : {0.25, 0.5, 0.75}) {
+        const double t = seg.t0 + q * seg.h;
+        e.dense = std::max(e.dense, (seg(t) - riccati_exact(t)).norm());
+      }
+    }
+    EXPECT_EQ(steps, n);
+    e.end = (s.y() - riccati_exact(kRiccatiEnd)).norm();
+    return e;
+  };
+  const Errors coarse = run(48), fine = run(96);
+  EXPECT_GT(fine.end, 1e-13);  // well above round-off (5.8e-16 at |y| = 5.8)
+  const double order = std::log2(coarse.end / fine.end);
+  const double dense_order = std::log2(coarse.dense / fine.dense);
+  EXPECT_GE(order, 7.5);
+  EXPECT_LE(order, 8.5);
+  EXPECT_GE(dense_order, 7.0);
+  EXPECT_LE(dense_order, 8.5);
+}
+
+TEST(Dop853, GlobalErrorIsProportionalToTheTolerance) {
+  // Error per step control with an 8th-order solution: the global error scales as tol^1 and the
+  // steps as tol^(-1/8). Over tol = 1e-5 ... 1e-11 (rtol = atol) the least-squares slope of
+  // log(error) against log(tol) is 1.065 and error / tol stays in [0.18, 0.89].
+  auto rhs = [](double t, const V2& y) { return riccati(t, y); };
+  auto slope = [](const std::vector<double>& x, const std::vector<double>& y) {
+    double mx = 0, my = 0;
+    for (std::size_t i = 0; i < x.size(); ++i) mx += x[i] / x.size(), my += y[i] / x.size();
+    double sxy = 0, sxx = 0;
+    for (std::size_t i = 0; i < x.size(); ++i)
+      sxy += (x[i] - mx) * (y[i] - my), sxx += (x[i] - mx) * (x[i] - mx);
+    return sxy / sxx;
+  };
+  std::vector<double> log_tol, log_err;
+  for (double tol : {1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10, 1e-11}) {
+    Dop853<2> s(tol, tol, 10.0);
+    s.reset(rhs, 0.0, riccati_exact(0));
+    while (s.t() < kRiccatiEnd) ASSERT_TRUE(s.step(rhs, kRiccatiEnd));
+    const double err = (s.y() - riccati_exact(kRiccatiEnd)).norm();
+    EXPECT_GT(err / tol, 0.1) << "tol " << tol;
+    EXPECT_LT(err / tol, 1.5) << "tol " << tol;
+    log_tol.push_back(std::log10(tol));
+    log_err.push_back(std::log10(err));
+  }
+  const double err_slope = slope(log_tol, log_err);
+  EXPECT_GE(err_slope, 0.85);
+  EXPECT_LE(err_slope, 1.15);
+
+  // Steps, on a longer problem (x' = x c, c' = -sin t: x = exp(sin t), c = cos t, to t = 30)
+  // where the first step's heuristic does not dominate: the slope of log(steps) is -0.117. DOPRI5
+  // takes 349 steps at 1e-9 to DOP853's 79 (its slope is -0.19, about -1/5).
+  auto periodic = [](double t, const V2& y) { return V2(y[0] * y[1], -std::sin(t)); };
+  const V2 y0(1, 1);
+  std::vector<double> log_steps;
+  int n9 = 0;
+  for (double tol : {1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10, 1e-11}) {
+    Dop853<2> s(tol, tol, 10.0);
+    s.reset(periodic, 0.0, y0);
+    int steps = 0;
+    while (s.t() < 30.0) {
+      ASSERT_TRUE(s.step(periodic, 30.0));
+      ++steps;
+    }
+    if (tol == 1e-9) n9 = steps;
+    log_steps.push_back(std::log10(steps));
+  }
+  const double step_slope = slope(log_tol, log_steps);
+  EXPECT_GE(step_slope, -0.15);
+  EXPECT_LE(step_slope, -0.10);
+  DormandPrince5<2> d(1e-9, 1e-9, 10.0);
+  d.reset(periodic, 0.0, y0);
   int n_dopri = 0;
-  while (d.t() < 10.0) {
-    ASSERT_TRUE(d.step(rhs, 10.0));
+  while (d.t() < 30.0) {
+    ASSERT_TRUE(d.step(periodic, 30.0));
     ++n_dopri;
   }
-  EXPECT_GT(n_dopri, 2 * n9);
+  EXPECT_GT(n_dopri, 3 * n9);
 }
 
 TEST(Dop853, NonFiniteRightHandSideFails) {
