@@ -321,16 +321,17 @@ void Server::on_request(const Route& route, const std::string& user, zmq::messag
     return;
   }
   const auto now = Clock::now();
-  const std::string bytes(static_cast<const char*>(body.data()), body.size());
   if (q.has_handshake()) {
     on_handshake(route, user, q);
     return;
   }
+  // The cache keeps this digest, not the bytes: only a byte-identical retry matches it.
+  const RequestDigest digest = RequestDigest::of(body.data(), body.size());
   Session* s = sessions_->find(q.session());
   if (!s) {
     const auto ended = ended_.find(q.session());
     if (ended != ended_.end() && ended->second.owner_key == user &&
-        ended->second.request_bytes == bytes) {
+        ended->second.request == digest) {
       ++stats_.replays;  // a retry of the EndSessionRequest
       reply(route, ended->second.reply);
       return;
@@ -357,7 +358,7 @@ void Server::on_request(const Route& route, const std::string& user, zmq::messag
   }
   switch (SessionTable::classify(*s, seq)) {
     case SequenceDecision::kReplay:
-      if (s->request_bytes != bytes) {
+      if (s->request != digest) {
         reply_error(route, id, q.session(), seq, v1::STATUS_CODE_ABORTED,
                     "sequence " + std::to_string(seq) +
                         " was used by a different request (only a byte-identical retry gets the "
@@ -370,7 +371,7 @@ void Server::on_request(const Route& route, const std::string& user, zmq::messag
       reply(route, s->cached_reply);
       return;
     case SequenceDecision::kInFlight:
-      if (s->request_bytes != bytes) {
+      if (s->request != digest) {
         reply_error(route, id, q.session(), seq, v1::STATUS_CODE_ABORTED,
                     "sequence " + std::to_string(seq) +
                         " is in flight with a different request; one request per session at a "
@@ -395,7 +396,7 @@ void Server::on_request(const Route& route, const std::string& user, zmq::messag
   // The sequence is accepted: from here every reply is cached.
   if (q.payload_case() == v1::Request::PAYLOAD_NOT_SET) {
     const bool unknown = !q.GetReflection()->GetUnknownFields(q).empty();
-    refuse_accepted(route, s->id, bytes, q,
+    refuse_accepted(route, s->id, digest, q,
                     unknown ? v1::STATUS_CODE_UNIMPLEMENTED : v1::STATUS_CODE_INVALID_ARGUMENT,
                     unknown ? "unknown request payload (this server speaks wheelgait.v1, protocol "
                               "1.1)"
@@ -403,7 +404,7 @@ void Server::on_request(const Route& route, const std::string& user, zmq::messag
     return;
   }
   if (q.has_end_session()) {
-    end_session(route, s->id, bytes, q);
+    end_session(route, s->id, digest, q);
     return;
   }
   if (names_handle(q)) {
@@ -412,18 +413,18 @@ void Server::on_request(const Route& route, const std::string& user, zmq::messag
       case HandleAccess::kOwned:
         break;
       case HandleAccess::kNotFound:
-        refuse_accepted(route, s->id, bytes, q, v1::STATUS_CODE_NOT_FOUND,
+        refuse_accepted(route, s->id, digest, q, v1::STATUS_CODE_NOT_FOUND,
                         "unknown handle " + std::to_string(h));
         return;
       case HandleAccess::kOtherSession:
-        refuse_accepted(route, s->id, bytes, q, v1::STATUS_CODE_PERMISSION_DENIED,
+        refuse_accepted(route, s->id, digest, q, v1::STATUS_CODE_PERMISSION_DENIED,
                         "handle " + std::to_string(h) + " belongs to another session");
         return;
     }
   }
   if (q.has_create()) {
     if (s->handles.size() >= options_.limits.max_environments_per_session) {
-      refuse_accepted(route, s->id, bytes, q, v1::STATUS_CODE_RESOURCE_EXHAUSTED,
+      refuse_accepted(route, s->id, digest, q, v1::STATUS_CODE_RESOURCE_EXHAUSTED,
                       "the session already has its maximum of " +
                           std::to_string(options_.limits.max_environments_per_session) +
                           " environment handles; close one first");
@@ -431,7 +432,7 @@ void Server::on_request(const Route& route, const std::string& user, zmq::messag
     }
     const std::uint32_t n = q.create().num_envs();
     if (total_envs_ + n > options_.limits.max_total_environments) {
-      refuse_accepted(route, s->id, bytes, q, v1::STATUS_CODE_RESOURCE_EXHAUSTED,
+      refuse_accepted(route, s->id, digest, q, v1::STATUS_CODE_RESOURCE_EXHAUSTED,
                       "the server holds " + std::to_string(total_envs_) + " sub-environments; " +
                           std::to_string(n) + " more would exceed its limit of " +
                           std::to_string(options_.limits.max_total_environments));
@@ -455,7 +456,7 @@ void Server::on_request(const Route& route, const std::string& user, zmq::messag
   ++outstanding_;
   job->session = s->id;
   SessionTable::begin(s, seq, route, now);
-  s->request_bytes = bytes;
+  s->request = digest;
   workers_[static_cast<std::size_t>(s->worker)]->submit(job.release());
 }
 
@@ -522,7 +523,7 @@ void Server::on_handshake(const Route& route, const std::string& user, const v1:
   reply(route, r.SerializeAsString());
 }
 
-void Server::refuse_accepted(const Route& route, std::uint64_t session, const std::string& bytes,
+void Server::refuse_accepted(const Route& route, std::uint64_t session, const RequestDigest& digest,
                              const v1::Request& q, int code, const std::string& message) {
   ++stats_.errors;
   Log(LogLevel::kDebug) << "request " << q.request_id() << " refused: " << message;
@@ -534,12 +535,12 @@ void Server::refuse_accepted(const Route& route, std::uint64_t session, const st
   set_error(&r, static_cast<v1::StatusCode>(code), message);
   const auto now = Clock::now();
   SessionTable::begin(s, q.sequence(), route, now);
-  s->request_bytes = bytes;
+  s->request = digest;
   SessionTable::complete(s, r.SerializeAsString(), now);
   reply(route, s->cached_reply);
 }
 
-void Server::end_session(const Route& route, std::uint64_t id, const std::string& bytes,
+void Server::end_session(const Route& route, std::uint64_t id, const RequestDigest& digest,
                          const v1::Request& q) {
   Session s = sessions_->close(id);
   std::uint64_t released = 0;
@@ -565,7 +566,7 @@ void Server::end_session(const Route& route, std::uint64_t id, const std::string
   r.mutable_end_session()->set_environments_released(released);
   Ended& e = ended_[id];
   e.owner_key = s.owner_key;
-  e.request_bytes = bytes;
+  e.request = digest;
   e.reply = r.SerializeAsString();
   e.at = Clock::now();
   // Bounded: at most max_sessions ended sessions are remembered (the oldest go first).

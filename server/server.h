@@ -14,6 +14,7 @@
 #include <zmq.hpp>
 
 #include "options.h"
+#include "request_digest.h"
 
 namespace wheelgait::v1 {
 class Request;
@@ -99,16 +100,17 @@ class Server {
 
   // Protocol 1.1, router thread only: idempotent handshakes and ended sessions.
   struct Ended {  ///< an ended session: answers byte-identical retries of its EndSessionRequest
-    std::string owner_key, request_bytes, reply;
+    std::string owner_key, reply;
+    RequestDigest request;
     std::chrono::steady_clock::time_point at;
   };
   std::map<std::pair<std::string, std::uint64_t>, std::uint64_t> nonces_;  ///< (key, nonce) -> id
   std::unordered_map<std::uint64_t, Ended> ended_;
   void on_handshake(const Route& route, const std::string& user, const v1::Request& q);
-  void end_session(const Route& route, std::uint64_t id, const std::string& bytes,
+  void end_session(const Route& route, std::uint64_t id, const RequestDigest& digest,
                    const v1::Request& q);
   /// A refusal after the session accepted the sequence: cached like any reply.
-  void refuse_accepted(const Route& route, std::uint64_t session, const std::string& bytes,
+  void refuse_accepted(const Route& route, std::uint64_t session, const RequestDigest& digest,
                        const v1::Request& q, int code, const std::string& message);
   void forget_session(std::uint64_t id, std::uint64_t nonce, const std::string& owner_key);
 };

@@ -10,6 +10,8 @@
 #include <unordered_map>
 #include <vector>
 
+#include "request_digest.h"
+
 namespace wheelgait::server {
 
 using Clock = std::chrono::steady_clock;
@@ -36,9 +38,9 @@ struct Session {
   std::string queued_peer;  ///< routing id the in-flight request is counted against
   std::size_t in_flight_bytes = 0;  ///< its size on the wire
   std::set<std::uint64_t> handles;
-  // Protocol 1.1 (server.cc): the bytes of the in-flight or last completed request (the cache
+  // Protocol 1.1 (server.cc): the digest of the in-flight or last completed request (the cache
   // answers only a byte-identical retry), and the handshake nonce that opened the session.
-  std::string request_bytes;
+  RequestDigest request;
   std::uint64_t nonce = 0;
 };
 
