@@ -368,7 +368,7 @@ TEST(ServerIntegration, OversizedFrameIsRefused) {
 }
 
 TEST(ServerIntegration, RetriedRequestStepsOnce) {
-  auto server = start_server();
+  auto server = start_server(test_options(1));  // one worker: every session's jobs in one queue
   GoodClient c(*server, 2);
   const auto before = c.c.get_state(c.env.handle());
   // The same (session, sequence) three times, the last from a new connection (Lazy Pirate).
@@ -394,12 +394,76 @@ TEST(ServerIntegration, RetriedRequestStepsOnce) {
   ASSERT_TRUE(resp.ParseFromString(*r1));
   ASSERT_TRUE(resp.has_step()) << resp.ShortDebugString();
   EXPECT_GE(server->stats().replays.load(), 2);
-  // A retry while the request is in flight: the reply goes to the newest connection.
-  q.set_sequence(1001);
-  RawPeer c1(server->endpoint()), c2(server->endpoint());
-  c1.send(q);
-  c2.send(q);
-  EXPECT_TRUE(c2.receive().has_value());
+  // A retry from a second connection while the request is in flight: the reply goes to the
+  // newest connection. Two connections are not ordered with each other, so every order here is
+  // made by messages: a peer sends a request, then a marker the router answers itself (a request
+  // for session 0, never issued: NOT_FOUND); one connection's messages are taken in order, so
+  // the marker's reply means the router has taken the request. A sweep of another session,
+  // taken first, holds the one worker. If c2's marker is answered before the step, the retry
+  // found the step in flight (a replay would have been sent before the marker's reply); if the
+  // step's reply comes first, the sweep may have ended too soon, and it grows for another round.
+  client::Client sweeper(client_options(*server));
+  sweeper.handshake();
+  RawPeer s_peer(server->endpoint()), c1(server->endpoint()), c2(server->endpoint());
+  std::uint64_t marker_id = 5000;
+  auto send_marker = [&](RawPeer& peer) {
+    v1::Request m;
+    m.set_request_id(++marker_id);
+    m.set_sequence(1);
+    m.mutable_get_state()->set_handle(1);
+    peer.send(m);
+    return marker_id;
+  };
+  // The replies on `peer` up to the marker's (included), in order.
+  auto replies_until = [](RawPeer& peer, std::uint64_t marker) {
+    std::vector<v1::Response> replies;
+    while (replies.empty() || replies.back().request_id() != marker) {
+      const auto body = peer.receive();
+      if (!body) {
+        ADD_FAILURE() << "no reply to marker " << marker;
+        break;
+      }
+      replies.emplace_back();
+      EXPECT_TRUE(replies.back().ParseFromString(*body));
+    }
+    return replies;
+  };
+  auto expect_step_reply = [&](const v1::Response& r) {
+    EXPECT_EQ(r.request_id(), 777u);
+    EXPECT_EQ(r.sequence(), q.sequence());
+    EXPECT_TRUE(r.has_step()) << r.ShortDebugString();
+  };
+  replies_until(c2, send_marker(c2));  // c2 is connected
+  int stepped = 1;                     // sequences 1000, ... executed on the handle
+  bool in_flight = false;
+  for (int n = 8; n <= 8192 && !in_flight; n *= 4) {
+    v1::Request sweep;
+    sweep.set_session(sweeper.session());
+    sweep.set_sequence(100 + stepped);
+    auto* sw = sweep.mutable_sweep();
+    sw->mutable_dtheta1_first()->set_min(1.0), sw->mutable_dtheta1_first()->set_max(1.3);
+    sw->mutable_dtheta1_first()->set_n(n);
+    sw->mutable_t_set()->set_min(1.1), sw->mutable_t_set()->set_max(1.1);
+    sw->mutable_t_set()->set_n(1);
+    s_peer.send(sweep);
+    replies_until(s_peer, send_marker(s_peer));  // the sweep is on the worker (or done)
+    q.set_sequence(1000 + stepped++);
+    c1.send(q);
+    replies_until(c1, send_marker(c1));  // the step is taken
+    c2.send(q);
+    const auto replies = replies_until(c2, send_marker(c2));
+    ASSERT_FALSE(replies.empty());
+    in_flight = replies.size() == 1;
+    if (in_flight) {
+      const auto body = c2.receive();  // the step's reply, routed to the retry's connection
+      ASSERT_TRUE(body.has_value());
+      ASSERT_TRUE(resp.ParseFromString(*body));
+      expect_step_reply(resp);
+    } else {
+      expect_step_reply(replies.front());
+    }
+  }
+  EXPECT_TRUE(in_flight) << "every sweep ended before the retry came";
   EnvConfig config;
   VectorEnvironment twin(config, 2, AutoresetMode::kNextStep, 1);
   // The server's blobs carry its MAC after the environment's blob.
@@ -408,11 +472,10 @@ TEST(ServerIntegration, RetriedRequestStepsOnce) {
     twin.set_state(i, std::string_view(sealed).substr(0, sealed.size() - StateMac::kTagBytes));
   }
   VectorStepResult out;
-  twin.step({1.12842, 1.12842}, &out);
-  twin.step({1.12842, 1.12842}, &out);  // sequences 1000 and 1001, once each
+  for (int k = 0; k < stepped; ++k) twin.step({1.12842, 1.12842}, &out);  // each sequence once
   v1::Request g;
   g.set_session(c.c.session());
-  g.set_sequence(1002);
+  g.set_sequence(1000 + stepped);
   g.mutable_get_state()->set_handle(c.env.handle());
   const auto reply = a.call(g);
   ASSERT_TRUE(reply && reply->has_get_state());
