@@ -49,7 +49,8 @@ TEST(ReplyCache, OnlyAByteIdenticalRetryOfALargeRequestGetsTheCachedReply) {
   c.handshake();
   const auto env = c.create(v1::EnvConfig(), 1);
   RawPeer raw(server->endpoint());
-  const std::string bytes = large_set_state(c.session(), 1000, env.handle(), 16).SerializeAsString();
+  const std::string bytes =
+      large_set_state(c.session(), 1000, env.handle(), 16).SerializeAsString();
   ASSERT_GT(bytes.size(), 1000000u);
   raw.send(bytes);
   const auto first = raw.receive();
