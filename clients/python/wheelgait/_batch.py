@@ -13,8 +13,10 @@ that failed.
 """
 import numpy as np
 
-from . import _wire
+from . import _layout, _wire
 from ._proto import pb
+from ._replies import (EPISODE_PARAMETERS, EPISODE_STATISTICS, FLAG_BITS,  # noqa: F401
+                       aligned, decode_info, outcome_names)
 from .client import Client
 from .errors import EnvClosed, InvalidArgument, ProtocolError, ServerUnavailable, SessionLost
 
@@ -23,60 +25,7 @@ _STEP = pb.StepRequest.DESCRIPTOR.fields_by_name
 _TAG_HANDLE = _wire.varint_bytes(_STEP["handle"].number << 3 | 0)
 _TAG_ACTIONS = _wire.varint_bytes(_STEP["actions"].number << 3 | 2)
 _TAG_TICKS = _wire.varint_bytes(_STEP["ticks"].number << 3 | 0) if "ticks" in _STEP else None
-_OUTCOMES = np.array([v.name[len("OUTCOME_"):].lower()
-                      for v in sorted(pb.Outcome.DESCRIPTOR.values, key=lambda v: v.number)])
-_OUTCOME_NUMBERS = sorted(v.number for v in pb.Outcome.DESCRIPTOR.values)
-assert _OUTCOME_NUMBERS == list(range(len(_OUTCOME_NUMBERS))), "Outcome numbers are not dense"
-
-# Info flag bits (Info.flags): name -> bit.
-FLAG_BITS = {"stride_ended": 1, "early_contact": 2, "out_of_bounds": 4, "reset": 8}
-# Info.episode_parameters, per sub-environment.
-EPISODE_PARAMETERS = ("phi", "m_H", "m_L", "a", "b")
-# Info.episode_* -> the keys of Gymnasium's RecordEpisodeStatistics info["episode"].
-EPISODE_STATISTICS = {"episode_return": "r", "episode_length": "l", "episode_time": "t"}
-
-
-def _aligned(array):
-    """The learner-facing arrays (observations, rewards) aligned, as numpy and torch like."""
-    return array if array.flags.aligned else array.copy()
-
-
-def outcome_names(values):
-    """Outcome enum values -> names ("impact", "lift_off", ...), vectorized."""
-    values = np.asarray(values, dtype=np.int64)
-    if values.size and (values.min() < 0 or values.max() >= len(_OUTCOMES)):
-        bad = values[(values < 0) | (values >= len(_OUTCOMES))][0]
-        raise ValueError("unknown Outcome value %d from the server" % bad)
-    return _OUTCOMES[values]
-
-
-def decode_info(info, num_envs):
-    """An Info message (as decoded by _wire) -> dict of arrays, num_envs entries each."""
-    out = {}
-    for name, values in info.items():
-        if name == "outcome":
-            out["outcome"] = outcome_names(values)
-        elif name == "flags":
-            bits = np.unpackbits(values.astype(np.uint8)[:, None], axis=1, bitorder="little")
-            bits = bits.view(np.bool_)
-            for flag, bit in FLAG_BITS.items():
-                out[flag] = bits[:, bit.bit_length() - 1]
-        elif isinstance(values, np.ndarray):
-            if len(values) == num_envs:
-                out[name] = values
-            elif len(values) and len(values) % num_envs == 0:
-                out[name] = values.reshape(num_envs, -1)
-        elif isinstance(values, dict):
-            sub = decode_info(values, num_envs)
-            if sub:
-                out[name] = sub
-    parameters = out.pop("episode_parameters", None)
-    if parameters is not None and parameters.ndim == 2:
-        out["parameters"] = {k: parameters[:, j] for j, k in enumerate(EPISODE_PARAMETERS)}
-    if "episode_return" in out:
-        out["episode"] = {short: out.pop(name) for name, short in EPISODE_STATISTICS.items()
-                          if name in out}
-    return out
+_F8 = np.dtype("<f8")
 
 
 class Batch:
@@ -110,17 +59,20 @@ class Batch:
         self.num_envs = reply.num_envs
         self.obs_dim = len(reply.observation_spec.lower)
         self.act_dim = len(reply.action_spec.lower)
+        self._step_head = _TAG_HANDLE + _wire.varint_bytes(self.handle) + _TAG_ACTIONS
+        self._steps = _layout.StepDecoder(
+            self.num_envs, self.obs_dim,
+            self._create_request.autoreset_mode == pb.AUTORESET_MODE_SAME_STEP)
 
     # ---- requests ------------------------------------------------------------------------
 
     def _payload(self, kind, args):
         if kind == "step":  # the hot one, by hand: handle, packed actions, ticks
-            actions = np.ascontiguousarray(args["actions"], dtype="<f8").tobytes()
-            parts = [_TAG_HANDLE, _wire.varint_bytes(self.handle),
-                     _TAG_ACTIONS, _wire.varint_bytes(len(actions)), actions]
+            actions = np.ascontiguousarray(args["actions"], dtype=_F8)
+            parts = [self._step_head, _wire.varint_bytes(actions.nbytes), actions]
             if "ticks" in args:
                 parts += [_TAG_TICKS, _wire.varint_bytes(args["ticks"])]
-            return b"".join(parts)
+            return b"".join(parts)  # the array's bytes, read through the buffer protocol
         values = dict(args)
         values["handle"] = self.handle
         return _wire.encode(_RESET, values)
@@ -137,16 +89,18 @@ class Batch:
             self._op = None
             raise
 
-    def _finish(self):
+    def _finish(self, decode=True):
+        """The reply of the pending request, decoded by `decode` (a function of the payload's
+        bytes) or (True) by _wire."""
         kind, args = self._op
         self._op = None
         try:
-            reply = self.client.finish(fast=True)
+            reply = self.client.finish(fast=decode)
         except SessionLost:
             if not self.resume:
                 raise
             self._restore()
-            reply = self.client.call(kind, self._payload(kind, args), fast=True)
+            reply = self.client.call(kind, self._payload(kind, args), fast=decode)
         except ServerUnavailable:
             self._broken = True  # with resume, the next call opens a new session
             raise
@@ -194,7 +148,7 @@ class Batch:
         """-> (observations (n, obs_dim), info dict, reset mask, the decoded reply)."""
         reply = self._finish()
         n = self.num_envs
-        obs = _aligned(reply["observation"]).reshape(n, self.obs_dim)
+        obs = aligned(reply["observation"]).reshape(n, self.obs_dim)
         info = decode_info(reply.get("info", {}), n)
         info.pop("episode", None)  # statistics belong to steps that end an episode
         self._keep_parameters(info)
@@ -210,24 +164,12 @@ class Batch:
         self._begin("step", args)
 
     def finish_step(self):
-        """-> the decoded StepResponse dict with arrays shaped per sub-environment."""
-        reply = self._finish()
-        n = self.num_envs
-        reply["observation"] = _aligned(reply["observation"]).reshape(n, self.obs_dim)
-        reply["reward"] = _aligned(reply["reward"])
-        reply["info"] = decode_info(reply.get("info", {}), n)
-        if len(reply.get("ticks", ())) == n:
-            reply["info"]["ticks"] = reply["ticks"]
-        self._keep_parameters(reply["info"])
-        if self._create_request.autoreset_mode == pb.AUTORESET_MODE_SAME_STEP:
-            if len(reply.get("final_observation", ())):
-                reply["final_observation"] = _aligned(reply["final_observation"]).reshape(
-                    n, self.obs_dim)
-                reply["final_info"] = decode_info(reply.get("final_info", {}), n)
-            else:  # nothing ended: the same layout, masked out by autoreset
-                reply["final_observation"] = np.zeros((n, self.obs_dim))
-                reply["final_info"] = dict(reply["info"])
-        return reply
+        """-> the decoded StepResponse dict with arrays shaped per sub-environment (see
+        _replies.finish_step; _layout decodes it)."""
+        return self._finish(self._decode_step)
+
+    def _decode_step(self, view):
+        return self._steps.decode(view, self._keep_parameters)
 
     def _keep_parameters(self, info):
         """The server sends the episode parameters only when some sub-environment was reset;

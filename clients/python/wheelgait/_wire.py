@@ -256,7 +256,15 @@ def _join(field, parts):
     return _typed_varints(raw, field.type)
 
 
+_ONE_BYTE = [bytes((v,)) for v in range(0x80)]
+
+
 def varint_bytes(value):
+    """The varint of `value` (taken mod 2^64, so negatives are ten bytes, as protobuf's)."""
+    if 0 <= value < 0x80:
+        return _ONE_BYTE[value]
+    if 0 < value < 0x4000:
+        return bytes((value & 0x7F | 0x80, value >> 7))
     out = bytearray()
     value &= (1 << 64) - 1
     while True:
@@ -317,27 +325,40 @@ def encode(descriptor, values):
 
 def split(data):
     """The top-level fields of a message: a list of (field number, value), where a
-    length-delimited value is a memoryview of its bytes and any other the integer read."""
+    length-delimited value is a memoryview of its bytes and any other the integer read.
+    (Every reply passes here: keys and varints of up to three bytes are read inline.)"""
     view = memoryview(data)
     pos, end = 0, len(view)
     out = []
     while pos < end:
-        key, pos = read_varint(view, pos)
+        key = view[pos]
+        if key < 0x80:
+            pos += 1
+        else:
+            key, pos = read_varint(view, pos)
         number, wire = key >> 3, key & 7
-        if wire == _VARINT:
-            value, pos = read_varint(view, pos)
+        if wire == _VARINT or wire == _LEN:
+            if pos + 3 <= end and view[pos] < 0x80:
+                value = view[pos]
+                pos += 1
+            elif pos + 3 <= end and view[pos + 1] < 0x80:
+                value = (view[pos] & 0x7F) | view[pos + 1] << 7
+                pos += 2
+            elif pos + 3 <= end and view[pos + 2] < 0x80:
+                value = (view[pos] & 0x7F) | (view[pos + 1] & 0x7F) << 7 | view[pos + 2] << 14
+                pos += 3
+            else:
+                value, pos = read_varint(view, pos)
+            if wire == _LEN:
+                if pos + value > end:
+                    raise WireError("truncated field %d" % number)
+                value, pos = view[pos:pos + value], pos + value
         elif wire == _I64 or wire == _I32:
             width = 8 if wire == _I64 else 4
             if pos + width > end:
                 raise WireError("truncated fixed-width field %d" % number)
             value = int.from_bytes(view[pos:pos + width], "little")
             pos += width
-        elif wire == _LEN:
-            length, pos = read_varint(view, pos)
-            if pos + length > end:
-                raise WireError("truncated field %d" % number)
-            value = view[pos:pos + length]
-            pos += length
         else:
             raise WireError("unsupported wire type %d of field %d" % (wire, number))
         out.append((number, value))

@@ -19,7 +19,7 @@ import numpy as np
 import zmq
 from zmq.utils.monitor import recv_monitor_message
 
-from . import _wire
+from . import _fastwire, _wire
 from ._proto import pb
 from .errors import (EnvClosed, ProtocolError, ServerTimeout, ServerUnavailable, SessionLost,
                      server_error)
@@ -107,6 +107,7 @@ class Client:
         s.setsockopt(zmq.HEARTBEAT_TIMEOUT, max(ivl, int(self.timeout * 500)))
         s.setsockopt(zmq.HEARTBEAT_TTL, max(ivl, int(self.timeout * 500)) // 100 * 100 or 100)
         s.setsockopt(zmq.HANDSHAKE_IVL, max(100, int(self.timeout * 1000)))
+        s.setsockopt(zmq.RCVTIMEO, _SLICE_MS)  # finish()'s first wait
         if self.curve:
             server_key, public, secret = (k.encode() if isinstance(k, str) else k
                                           for k in self.curve)
@@ -180,34 +181,50 @@ class Client:
             payload = payload.SerializeToString()
         request_id = next(self._ids)
         # The envelope by hand (Request: request_id, session, sequence, then the payload).
-        head = [_TAG_REQUEST_ID, _wire.varint_bytes(request_id),
-                _TAG_SESSION, self.session.to_bytes(8, "little")]
+        varint = _wire.varint_bytes
         if field != "handshake":
             self._sequence += 1
-            head += [_TAG_SEQUENCE, _wire.varint_bytes(self._sequence)]
-        head += [_PAYLOAD_TAGS[field], _wire.varint_bytes(len(payload))]
-        body = b"".join(head) + payload
+            body = b"".join((_TAG_REQUEST_ID, varint(request_id), _TAG_SESSION,
+                             self.session.to_bytes(8, "little"), _TAG_SEQUENCE,
+                             varint(self._sequence), _PAYLOAD_TAGS[field],
+                             varint(len(payload)), payload))
+        else:
+            body = b"".join((_TAG_REQUEST_ID, varint(request_id), _TAG_SESSION,
+                             self.session.to_bytes(8, "little"), _PAYLOAD_TAGS[field],
+                             varint(len(payload)), payload))
         self._socket.send(body, copy=len(body) < 65536)
         self._pending = (request_id, body, field, time.monotonic(), self._epoch)
         return request_id
 
     def finish(self, fast=False, limit=None):
         """Waits for the pending request's reply and returns its payload: the protobuf message,
-        or (fast=True) a dict of numpy arrays decoded by _wire. Raises ServerError subclasses on
-        a Status reply, ServerUnavailable, ServerTimeout. limit: at most this many seconds in
-        all (for requests that must not hold the caller up, such as ending a session)."""
+        or (fast=True) a dict of numpy arrays decoded by _wire (views of the received frame),
+        or (fast a function) what fast(the payload's bytes, a memoryview) returns. Raises
+        ServerError subclasses on a Status reply, ServerUnavailable, ServerTimeout. limit: at
+        most this many seconds in all (for requests that must not hold the caller up, such as
+        ending a session)."""
         request_id, body, field, started, epoch = self._pending
         hard = None if limit is None else started + limit
         socket = self._socket
         poll = self._poller.poll
         wait_ms = _SLICE_MS
+        first = True
         try:
             while True:
-                # The usual case costs one poll and one recv. Without a reply within a slice,
-                # the connection's state (monitor events, deadlines) is looked at, and the
-                # client then sleeps until a reply, a connection event or the next deadline.
-                if poll(wait_ms):
+                # The usual case costs one recv, which waits up to a slice (RCVTIMEO). Without
+                # a reply within a slice, the connection's state (monitor events, deadlines) is
+                # looked at, and the client then sleeps until a reply, a connection event or
+                # the next deadline.
+                frame = None
+                if first:
+                    first = False
+                    try:
+                        frame = socket.recv(copy=False)
+                    except zmq.Again:
+                        pass
+                elif poll(wait_ms):
                     frame = socket.recv(copy=False)
+                if frame is not None:
                     result = self._parse(frame.buffer, request_id, field, fast)
                     if result is _BUSY:
                         # The session still serves an earlier request that we gave up on
@@ -298,8 +315,10 @@ class Client:
             raise error
         if kind != field:
             raise ProtocolError("%s: a %s reply to a %s request" % (self.endpoint, kind, field))
-        if fast:
-            return _wire.decode(_RESPONSE_DESCRIPTORS[kind], raw)
+        if callable(fast):
+            return fast(raw)
+        if fast:  # in place: a frame received with copy=False is this reply's own memory
+            return _fastwire.decode(_RESPONSE_DESCRIPTORS[kind], raw, copy=False)
         return _RESPONSE_CLASSES[kind].FromString(bytes(raw))
 
     # ---- the protocol -------------------------------------------------------------------

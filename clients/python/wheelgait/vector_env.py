@@ -43,6 +43,7 @@ class WheelGaitVectorEnv(VectorEnvBase):
         self.ticks = _common.check_ticks(ticks, action_mode)
         mode, mode_name = autoreset_mode_of(autoreset_mode)
         self.autoreset_mode = mode
+        self._autoresets = mode.value != "Disabled"
         if endpoints is None:
             endpoints = [endpoint]
         endpoints = list(endpoints)
@@ -166,14 +167,19 @@ class WheelGaitVectorEnv(VectorEnvBase):
                 raise ValueError("actions of shape %s; this vector env's action_space has shape "
                                  "%s (%s per sub-environment)" %
                                  (actions.shape, shape, ", ".join(self.action_names)))
-        for k, batch in enumerate(self._batches):
-            batch.begin_step(actions[self._bounds[k]:self._bounds[k + 1]], self.ticks)
-        replies = [batch.finish_step() for batch in self._batches]
-        r = replies[0] if len(replies) == 1 else _concat_replies(replies)
+        batches = self._batches
+        if len(batches) == 1:
+            batches[0].begin_step(actions, self.ticks)
+            r = batches[0].finish_step()
+        else:
+            for k, batch in enumerate(batches):
+                batch.begin_step(actions[self._bounds[k]:self._bounds[k + 1]], self.ticks)
+            r = _concat_replies([batch.finish_step() for batch in batches])
         obs = r["observation"]
         info = r["info"]
         all_envs = self._all_envs
-        ended = _common.frozen(r["terminated"] | r["truncated"])
+        ended = r["terminated"] | r["truncated"]  # a new array: frozen without a copy
+        ended.flags.writeable = False
         autoreset = r["autoreset"]
         same_step = "final_info" in r
         if same_step and "episode" in r["final_info"]:
@@ -193,7 +199,7 @@ class WheelGaitVectorEnv(VectorEnvBase):
             infos["_final_info"] = done_mask
         self._last_obs = obs
         self._last_info = info
-        fresh = autoreset if self.autoreset_mode.value != "Disabled" else ~all_envs
+        fresh = autoreset if self._autoresets else ~all_envs
         self._track_geometry(info, fresh, obs)
         return obs, r["reward"], r["terminated"], r["truncated"], infos
 
