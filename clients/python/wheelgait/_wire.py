@@ -162,6 +162,8 @@ def _decode(plan, data):
         number, wire = key >> 3, key & 7
         field = fields.get(number)
         if wire == _LEN:
+            if pos >= end:
+                raise WireError("truncated field %d (no length)" % number)
             length = view[pos]
             if length < 0x80:
                 pos += 1
