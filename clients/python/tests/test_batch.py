@@ -53,6 +53,32 @@ def test_checkpoints_and_replay(servers):
     batch.close()
 
 
+def test_replay_sends_the_actions_that_were_sent(servers):
+    """A caller that reuses its action buffer in place: after a restart the replayed steps
+    must be the ones sent, so the resumed state is bit for bit the one without a restart."""
+    server = servers()
+    _, request = _common.create_request(2, "tick", "next_step", None, {}, "full")
+    last = []
+    for restart in (False, True):
+        batch = _batch.Batch(server.endpoint, request, {"timeout": 2.0}, resume=True,
+                             checkpoint_interval=100)
+        batch.begin_reset(seeds=[3, 4])
+        batch.finish_reset()
+        actions = np.zeros((2, 1))
+        for k in range(5):
+            actions[:] = 0.3 * (k % 2) - 0.1
+            batch.begin_step(actions)
+            batch.finish_step()
+        if restart:
+            server.restart()
+        actions[:] = 0.0
+        batch.begin_step(actions)
+        last.append(batch.finish_step()["observation"])
+        assert batch.resumes == int(restart)
+        batch.close()
+    assert np.array_equal(last[0], last[1])
+
+
 def test_close_does_not_wait_for_a_dead_server(servers):
     server = servers()
     _, request = _common.create_request(1, "stride", "next_step", None, {}, "full")

@@ -158,7 +158,9 @@ class Batch:
         return obs, info, reply["reset"], reply
 
     def begin_step(self, actions, ticks=1):
-        args = {"actions": actions}
+        # Resume replays the logged steps: their actions as sent, not as the caller's buffer
+        # (often reused in place) holds them by then.
+        args = {"actions": np.array(actions, dtype=_F8) if self.resume else actions}
         if ticks != 1:
             args["ticks"] = int(ticks)
         self._begin("step", args)
