@@ -3,14 +3,14 @@ import numpy as np
 import pytest
 
 import wheelgait
-from wheelgait import _batch, _common
+from wheelgait import _batch, _common, _replies
 
 
 def test_outcome_names_follow_the_enum():
-    names = _batch.outcome_names(np.array([1, 3, 8, 0]))
+    names = _replies.outcome_names(np.array([1, 3, 8, 0]))
     assert names.tolist() == ["impact", "lift_off", "numerical_error", "none"]
     with pytest.raises(ValueError, match="unknown Outcome value 99"):
-        _batch.outcome_names([1, 99])
+        _replies.outcome_names([1, 99])
 
 
 def test_decode_info_flags_and_columns():
@@ -19,7 +19,7 @@ def test_decode_info_flags_and_columns():
             "fz_min": np.zeros(0), "post_impact": np.arange(8.0),
             "episode_parameters": np.arange(10.0), "episode_return": np.array([0.0, 1.5]),
             "episode_length": np.array([0, 7], np.uint32), "episode_time": np.array([0, 2.5])}
-    out = _batch.decode_info(info, 2)
+    out = _replies.decode_info(info, 2)
     assert out["outcome"].tolist() == ["impact", "fall"]
     assert out["stride_ended"].tolist() == [True, False]
     assert out["early_contact"].tolist() == [False, True]

@@ -15,8 +15,7 @@ import numpy as np
 
 from . import _layout, _wire
 from ._proto import pb
-from ._replies import (EPISODE_PARAMETERS, EPISODE_STATISTICS, FLAG_BITS,  # noqa: F401
-                       aligned, decode_info, outcome_names)
+from ._replies import aligned, decode_info
 from .client import Client
 from .errors import EnvClosed, InvalidArgument, ProtocolError, ServerUnavailable, SessionLost
 

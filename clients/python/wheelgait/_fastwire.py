@@ -11,8 +11,8 @@ speed) then np.frombuffer and astype. Anything else (another wire type, a field 
 that is not a whole number of elements, a truncated field, a zigzag or multi-byte varint field)
 is handed on: a whole message to _wire.decode, a multi-byte varint field to _wire's vectorized
 varint decoder. So the result is always what _wire.decode returns (the same dict, keys in the
-same order, arrays of the same dtypes bit for bit; tests/test_fastwire.py compares them on real
-server replies), and every error is _wire.decode's.
+same order, arrays of the same dtypes bit for bit: tests/test_fastwire.py on made-up messages,
+tests/test_layout.py on real server replies), and every error is _wire.decode's.
 
 Zero copy: a writable buffer (such as a ZeroMQ frame received with copy=False) is decoded in
 place, the arrays are views of it; read-only bytes are first copied once into a private

@@ -18,7 +18,7 @@ from typing import Optional
 
 import numpy as np
 
-from ._batch import outcome_names
+from ._replies import outcome_names
 from ._proto import pb
 from .client import Client
 from .config import Parameters, Simulation, _fill, _from_dict
