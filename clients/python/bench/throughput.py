@@ -5,7 +5,10 @@ For each mode (tick, stride) and batch (1, 16, 256, 1024) it alternates rounds o
 loop (build/bin/client_step_bench) and of WheelGaitVectorEnv.step on the same server with the
 same configuration (next-step autoreset, full info, constant actions), and prints the median
 call time of each, the env steps per second, the ratio Python / C++ of the throughputs (median
-of the per-round ratios) and each client's CPU time per call (its process, all threads).
+of the per-round ratios) and each client's CPU time per call (its process, all threads). Each
+loop goes first in turn; --json also keeps every round's (median call, CPU per call) [us]. On a
+shared machine single rounds vary by 2x: take many short rounds (e.g. --rounds 20 --seconds
+0.8) and read the ratios as medians.
 
 --baseline DIR adds, in the same interleaved rounds, the Python client imported from DIR (a
 directory holding another copy of the `wheelgait` package, e.g. an earlier commit's installed
