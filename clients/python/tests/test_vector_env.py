@@ -243,3 +243,17 @@ def test_randomized_parameters_and_multi_tick_steps(endpoint):
         assert np.array_equal(infos["parameters"]["phi"], phi)  # the same episodes go on
         assert envs._geometry["phi"].tolist() == phi.tolist()  # drawn on their own slopes
         assert len(envs.render()) == 4
+
+
+def test_no_server_is_server_unavailable():
+    """Construction against an endpoint nobody serves raises ServerUnavailable (close() on the
+    half-built env must not hide it behind an AttributeError)."""
+    import socket
+    with socket.socket() as s:  # a port that was free a moment ago: nothing listens on it
+        s.bind(("127.0.0.1", 0))
+        endpoint = "tcp://127.0.0.1:%d" % s.getsockname()[1]
+    for make in (lambda: wheelgait.WheelGaitVectorEnv(2, endpoint, action_mode="tick",
+                                                      timeout=0.3),
+                 lambda: wheelgait.WheelGaitEnv(endpoint, "tick", timeout=0.3)):
+        with pytest.raises(wheelgait.ServerUnavailable):
+            make()

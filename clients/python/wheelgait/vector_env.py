@@ -33,6 +33,7 @@ class WheelGaitVectorEnv(VectorEnvBase):
                  info_detail="full", timeout=5.0, request_timeout=300.0, heartbeat_interval=None,
                  curve=None, resume=False, checkpoint_interval=32, ticks=1, **config_keys):
         self._batches = []
+        self._renderers = {}  # before anything can fail: close() runs on a failed construction
         self.closed = False
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or \
                 num_envs < 1:
@@ -81,7 +82,6 @@ class WheelGaitVectorEnv(VectorEnvBase):
         self.metadata = {"autoreset_mode": mode, "render_modes": list(_common.RENDER_MODES),
                          "render_fps": 30}
         self.spec = None
-        self._renderers = {}
         self._last_obs = None
         self._last_info = {}
         self._hip_x0 = np.zeros(self.num_envs)
