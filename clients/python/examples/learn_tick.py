@@ -46,7 +46,8 @@ Saved policy (DIR/learn_tick.json):
 with j the index of the hold of `hold` ticks since the stride's impact.
 
 Outputs in --out DIR: learn_tick.json, learn_tick_curve.png and learn_tick_results.json (names
-end in _umax<u_max> for a --u-max other than 5; the
+end in _umax<u_max> for a --u-max other than 5, then _train<f> for a --train-noise other than
+the default; the
 learning curve; the evaluation from the paper's start and --eval-starts unseen noisy starts —
 seeds 2^32 + i, never used in training — at the full noise and at --small-noise times it,
 against the zero residual; env steps, ticks and wall time).
@@ -264,6 +265,15 @@ def ars(endpoint, args, log):
                           "kept_generation": best["generation"]}
 
 
+def output_stem(base, args):
+    """The outputs' name: base, then _umax<u> for a --u-max other than 5 and _train<f> for a
+    --train-noise other than the algorithm's default (learn_tick_ppo_umax40_train1, ...)."""
+    stem = base + ("" if args.u_max == 5 else "_umax%g" % args.u_max)
+    if args.train_noise != ALGO_DEFAULTS[args.algo]["train_noise"]:
+        stem += "_train%g" % args.train_noise
+    return stem
+
+
 def print_summary(evaluations, stats, strides):
     """The closing lines of a run: each evaluation (learn_tick.evaluate's dict) and training."""
     print("\nsummary (unseen starts: seeds %d.., %d strides)" % (EVAL_SEED_BASE, strides))
@@ -345,7 +355,7 @@ def main(argv=None):
                                                args.starts, args.horizon, args.segments,
                                                args.hold))
     saved, curve, stats = ars(args.endpoint, args, log)
-    stem = "learn_tick" + ("" if args.u_max == 5 else "_umax%g" % args.u_max)
+    stem = output_stem("learn_tick", args)
     policy_path = args.out / (stem + ".json")
     policy_path.write_text(json.dumps(saved, indent=1) + "\n")
     curve_path = args.out / (stem + "_curve.png")

@@ -233,8 +233,9 @@ def quick(args):
 
 
 def tag(args):
-    """Output names: learn_tick_ppo (u_max 5), learn_tick_ppo_umax20 (--u-max 20), ..."""
-    return "learn_tick_ppo" + ("" if args.u_max == 5 else "_umax%g" % args.u_max)
+    """Output names: learn_tick_ppo (u_max 5), learn_tick_ppo_umax20 (--u-max 20),
+    learn_tick_ppo_umax40_train1 (--u-max 40 --train-noise 1), ... (learn_tick.output_stem)."""
+    return learn_tick.output_stem("learn_tick_ppo", args)
 
 
 # ---------------------------------------------------------------------------------------------

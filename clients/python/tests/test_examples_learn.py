@@ -127,3 +127,16 @@ def test_tick_walker_reports_the_start_states_it_acted_on(endpoint):
     np.testing.assert_array_equal(seen[0], obs[:, :4])
     np.testing.assert_array_equal(seen[0][:, :2], np.tile([-0.25, 0.25], (6, 1)))  # -α/2, α/2
     assert len(seen) > 1  # and the post-impact states of later strides
+
+
+def test_output_names_and_defaults_follow_the_algorithm():
+    """ARS and PPO share options with their own defaults; outputs name a non-default bound and
+    training noise, so runs of several settings can share one results directory."""
+    ars, ppo = learn_tick.parse_args([]), learn_tick.parse_args(["--algo", "ppo"])
+    assert (ars.hold, ars.train_noise, ars.horizon) == (10, 1.0, 30)
+    assert (ppo.hold, ppo.train_noise, ppo.horizon) == (30, 0.05, 200)
+    assert learn_tick.parse_args(["--hold", "7"]).hold == 7
+    names = {tuple(argv): learn_tick.output_stem("x", learn_tick.parse_args(argv)) for argv in (
+        [], ["--u-max", "20"], ["--train-noise", "0.05"], ["--algo", "ppo"],
+        ["--algo", "ppo", "--u-max", "40", "--train-noise", "1"])}
+    assert list(names.values()) == ["x", "x_umax20", "x_train0.05", "x", "x_umax40_train1"]
