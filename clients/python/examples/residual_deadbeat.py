@@ -40,7 +40,8 @@ stride; the counts against u_max) and learn_tick_deadbeat_<u_max>.json (the poli
 Usage (a server from the README running):
   /usr/bin/python3 clients/python/examples/residual_deadbeat.py [--endpoint tcp://127.0.0.1:5555]
       [--hold 10] [--u-max 5 10 20 40] [--eval-starts 64] [--eval-strides 1000] [--out DIR]
-      [--search-u-max 5 20 40] [--population 32] [--rounds 10] [--seed 0] [--quick]
+      [--search-u-max 5 20 40] [--search-windows 25] [--population 32] [--rounds 10]
+      [--seed 0] [--quick]
 """
 import argparse
 import json
