@@ -19,7 +19,8 @@ leg's rate ± 0.05 rad/s more, uniform) in stride mode until each fails or reach
                   tick-mode residual policy of learn_tick.py (ARS or PPO) or
                   residual_deadbeat.py, walked in tick mode (its hold, its u_max) on the same
                   starts, with the same parameters and tolerance, on top of the printed
-                  T_set = 1.12842
+                  T_set = 1.12842 (the learners train and evaluate at the environment's
+                  default 1e-8, so their counts here can differ from their own evaluation's)
 
 It prints and writes the median, quartiles and the outcomes that ended the walks as a Markdown
 table (--out DIR: baseline.md, baseline.json) and a survival plot (--plot, default

@@ -19,7 +19,7 @@ the evaluation's start noise.
 
 The defaults (13 holds of 10 ticks, which cover the 1.23 s stride, trained at the full noise on
 30-stride episodes) matter: the residual must be able to change sign within the stride. Its
-effect on the unstable mode has one sign in the first second and the other in the last 0.1 s
+effect on the unstable mode has one sign in the first 1.1 s and the other in the last 0.13 s
 before the impact (residual_deadbeat.py measures it), so two coarse segments (the earlier
 default, 0.3 s and the rest) cancel themselves. The residual has little authority (the hip torque
 is internal: only gravity changes the angular momentum about the stance foot, and the stiff PD,
@@ -47,10 +47,10 @@ with j the index of the hold of `hold` ticks since the stride's impact.
 
 Outputs in --out DIR: learn_tick.json, learn_tick_curve.png and learn_tick_results.json (names
 end in _umax<u_max> for a --u-max other than 5, then _train<f> for a --train-noise other than
-the default; the
-learning curve; the evaluation from the paper's start and --eval-starts unseen noisy starts —
-seeds 2^32 + i, never used in training — at the full noise and at --small-noise times it,
-against the zero residual; env steps, ticks and wall time).
+the algorithm's default; PPO's start with learn_tick_ppo). The results hold the learning curve
+and the evaluation from the paper's start and --eval-starts unseen noisy starts (seeds 2^32 + i,
+never used in training) at the full noise and at --small-noise times it, against the zero
+residual, with env steps, ticks and wall time.
 
 Usage (a server from the README running):
   /usr/bin/python3 clients/python/examples/learn_tick.py [--endpoint tcp://127.0.0.1:5555]
@@ -207,12 +207,12 @@ def evaluate(endpoint, act, n_starts, strides, hold, label=None, small_noise=Non
         starts.append(("unseen_small_noise", {k: v * small_noise for k, v in NOISE.items()},
                        seeds))
     for name, noise, start_seeds in starts:
-        walker = walker_class(endpoint, 1, len(start_seeds), config(strides, noise, u_max), hold)
+        walking = walker_class(endpoint, 1, len(start_seeds), config(strides, noise, u_max), hold)
         try:
-            _, k, outcome, n = walker.walk(walk_act, start_seeds, progress=progress)
+            _, k, outcome, n = walking.walk(walk_act, start_seeds, progress=progress)
         finally:
-            walker.close()
-        steps, ticks = steps + n, ticks + walker.ticks
+            walking.close()
+        steps, ticks = steps + n, ticks + walking.ticks
         result[name] = {"strides": k[0].tolist(), "outcomes": outcome[0].tolist()}
     unseen = np.array(result["unseen"]["strides"])
     result.update(cap=strides, seeds=[seeds[0], seeds[-1]], env_steps=steps, ticks=ticks,

@@ -31,7 +31,8 @@ After every --valid-every iterations the deterministic policy walks the paper's 
 --valid-starts starts (seeds VALID_SEED_BASE + i) at the training noise for up to --horizon
 strides; that is the learning curve, and the saved policy is the one with the best validation
 return (the latest of equals). Its evaluation is learn_tick's: the paper's start, --eval-starts
-unseen starts (seeds EVAL_SEED_BASE + i) at the full and at the training noise, --eval-strides.
+unseen starts (seeds EVAL_SEED_BASE + i) at the full noise and at --small-noise times it,
+--eval-strides.
 
 Saved policy (DIR/learn_tick_ppo.json; numpy is enough to run it, see load_policy):
     {"format": "wheelgait-tick-mlp-policy-1", "mode": "tick", "observation_names": [9 names],
@@ -554,11 +555,11 @@ def main(args):
     for label, a, evaluator in (
             ("PPO residual", act, lambda a, label: evaluate(
                 args.endpoint, a, args.eval_starts, args.eval_strides, args.hold, args.u_max,
-                label=label, small_noise=args.train_noise)),
+                label=label, small_noise=args.small_noise)),
             ("zero residual", lambda post, j: np.zeros((len(post), 1)),
              lambda a, label: learn_tick.evaluate(args.endpoint, a, args.eval_starts,
                                                   args.eval_strides, args.hold, label=label,
-                                                  small_noise=args.train_noise))):
+                                                  small_noise=args.small_noise))):
         log("evaluating %s on the paper's start and %d unseen starts, %d strides" %
             (label, args.eval_starts, args.eval_strides))
         evaluations[label] = evaluator(a, label)

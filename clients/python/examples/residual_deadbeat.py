@@ -19,19 +19,21 @@ by any residual policy, learned or not.
 
 Deadbeat residual: the smallest peak torque that cancels λz in one stride,
 u_j = -sign(g_j) λ z / ‖g‖₁, clipped to ±u_max (bang-bang once saturated). It is linear in x⁺
-per window, so it is saved as a learn_tick policy (W[j] = -sign(g_j) λ [w_θ1, 0, w_θ̇1, w_θ̇2] /
-(‖g‖₁ u_max), mean = x*, std = 1, a last row of zeros for holds past the windows) that
+per window, so it is saved as a learn_tick policy (W[j] = -sign(g_j) λ [w_θ1, 0, w_θ̇1, w_θ̇2, 0]
+/ (‖g‖₁ u_max), the last entry the bias; mean = x*, std = 1, a last row of zeros for holds past
+the windows) that
 learn_tick.load_policy and learn_tick.evaluate run.
 
 Search (--search-u-max): the bound is first order. Per unseen start, a cross-entropy search over
-open-loop profiles (u_0 .. u_{m-1}) ∈ [-u_max, u_max]^m of the first stride (--population
-profiles a round, the best quarter kept, --rounds rounds, seeded by --seed) looks for a profile
-under which the first stride ends in an impact with |z| reduced (|z1| < |z0|), the least any
-policy must do there; the starts it found no impact for are searched again, longer. The stride
+open-loop profiles (u_0 .. u_{m-1}) ∈ [-u_max, u_max]^m of the first stride (--search-windows
+windows; --population profiles a round, the best quarter kept, --rounds rounds, seeded by
+--seed; the bounds in increasing order, each starting from the last one's profiles, which are
+admissible at the larger bound) looks for a profile under which the first stride ends in an
+impact, and ends it inside the bound (|z1| < u_max ‖g‖₁ / (λ - 1), from where the residual can
+hold z to first order); the starts it found no impact for are searched again, longer. The stride
 is deterministic given the start, so whatever a feedback policy does from a start is one such
 profile (at the windows' resolution): a start for which no profile ends stride 1 in an impact is
-lost to every residual policy. It reports the counts and the lost starts: a search, not a proof,
-but an estimate of what a residual of that bound can do at all.
+lost to every residual policy. It reports the counts and the lost starts: a search, not a proof.
 
 Outputs in --out DIR: residual_deadbeat.json (x*, A, B, λ, w, g, the bound per u_max, the
 evaluation of each deadbeat policy, the search's counts), residual_deadbeat.png (g_j over the
@@ -123,15 +125,20 @@ def linearize(endpoint, hold, h=1e-6, eps=0.5, newton=4):
     if not (outcomes == "impact").all():
         raise RuntimeError("the input-sensitivity strides did not all end in an impact")
     B = np.column_stack([(out[2 * j] - out[2 * j + 1])[SECTION] / (2 * eps) for j in range(m)])
+    lam, w = unstable_mode(A)
+    return {"x": x.tolist(), "residual": float(np.abs(f).max()), "A": A.tolist(),
+            "B": B.tolist(), "lambda": lam, "w": w.tolist(), "g": (w @ B).tolist(),
+            "hold": int(hold), "windows": m, "stride_ticks": ticks}
+
+
+def unstable_mode(A):
+    """(λ, w): A's eigenvalue of largest modulus (real here) and its left eigenvector, scaled so
+    that w·v = 1 for the right one (z = w·δx is then the coordinate along v)."""
     values, right = np.linalg.eig(A)
     i = int(np.argmax(np.abs(values)))
     left_values, left = np.linalg.eig(A.T)
     w = np.real(left[:, int(np.argmax(np.abs(left_values)))])
-    v = np.real(right[:, i])
-    w = w / (w @ v)
-    return {"x": x.tolist(), "residual": float(np.abs(f).max()), "A": A.tolist(),
-            "B": B.tolist(), "lambda": float(np.real(values[i])), "w": w.tolist(),
-            "g": (w @ B).tolist(), "hold": int(hold), "windows": m, "stride_ticks": ticks}
+    return float(np.real(values[i])), w / (w @ np.real(right[:, i]))
 
 
 def bound(lin, u_max):
@@ -151,10 +158,15 @@ def start_z(endpoint, lin, seeds, noise=NOISE):
 
 
 def search_first_stride(endpoint, lin, seeds, u_max, population, rounds, rng, log=None,
-                        windows=None):
-    """The per-start search of the module docstring -> {"reduced": starts with a profile found
-    that ends stride 1 in an impact with |z1| < |z0|, "impact": starts with a profile found that
-    ends it in an impact, "best_abs_z1": per start (inf: none ends in an impact), "z0"}."""
+                        windows=None, start=None):
+    """The per-start search of the module docstring. start: (mean profiles (S, m), best |z1|
+    (S,)) of a search at a smaller bound, whose profiles are admissible here too, to start from.
+
+    A profile's score is |z1| when stride 1 ends in an impact, else 1000 minus the ticks it
+    lasted (a failure that comes later is better), and each round keeps the best quarter.
+    Returns {"impact": starts with a profile found that ends stride 1 in an impact, "inside":
+    starts with one that ends it inside the first-order bound (|z1| < bound), "best_abs_z1"
+    per start (inf: none ends in an impact), "z0", "mean" (the last mean profiles)}."""
     S, P, m = len(seeds), int(population), int(windows or lin["windows"])
     x, w = np.asarray(lin["x"]), np.asarray(lin["w"])
     env = make_vector_env(endpoint, S * P, "tick", {"max_strides": 2, "u_max": float(u_max),
@@ -162,6 +174,9 @@ def search_first_stride(endpoint, lin, seeds, u_max, population, rounds, rng, lo
                           ticks=lin["hold"])
     mu, sd = np.zeros((S, m)), np.full((S, m), u_max / 2)
     best = np.full(S, np.inf)
+    if start is not None:
+        mu, best = np.clip(np.array(start[0], dtype=float), -u_max, u_max), np.array(start[1])
+    radius = bound(lin, u_max)
     try:
         for k in range(int(rounds)):
             U = np.clip(mu[:, None] + sd[:, None] * rng.standard_normal((S, P, m)), -u_max, u_max)
@@ -170,54 +185,64 @@ def search_first_stride(endpoint, lin, seeds, u_max, population, rounds, rng, lo
             z0 = ((obs[::P, SECTION] - x[SECTION]) @ w)
             flat, n = U.reshape(S * P, m), S * P
             done, z1 = np.zeros(n, bool), np.full(n, np.inf)
+            lasted = np.zeros(n)
             j = 0
             while not done.all():
                 u = flat[:, j] if j < m else np.zeros(n)
                 _, _, terminated, _, info = env.step(np.where(done, 0.0, u)[:, None])
+                lasted[~done] += np.asarray(info["ticks"])[~done]
                 ended = ~done & (np.asarray(info["stride_ended"]) | terminated)
                 impact = ended & (np.asarray(info["outcome"]) == "impact")
                 post = np.asarray(info["post_impact"]).reshape(n, 4)
                 z1[impact] = np.abs((post[impact][:, SECTION] - x[SECTION]) @ w)
                 done |= ended
                 j += 1
-            score = z1.reshape(S, P)
+            score = np.where(np.isfinite(z1), z1, 1000.0 - lasted).reshape(S, P)
             elite = np.argsort(score, axis=1)[:, :max(1, P // 4)]
             chosen = np.take_along_axis(U, elite[:, :, None], axis=1)
             mu, sd = chosen.mean(axis=1), chosen.std(axis=1) + 0.02 * u_max
-            best = np.minimum(best, score.min(axis=1))
+            best = np.minimum(best, z1.reshape(S, P).min(axis=1))
             if log:
                 log("search u_max %g, round %d of %d: %d of %d starts end stride 1 in an impact, "
-                    "%d with |z| reduced" % (u_max, k + 1, rounds, np.isfinite(best).sum(), S,
-                                             (best < np.abs(z0)).sum()))
+                    "%d inside the bound" % (u_max, k + 1, rounds, np.isfinite(best).sum(), S,
+                                             (best < radius).sum()))
     finally:
         env.close()
     return {"u_max": float(u_max), "impact": int(np.isfinite(best).sum()),
-            "reduced": int((best < np.abs(z0)).sum()), "starts": S, "rounds": int(rounds),
-            "population": P, "best_abs_z1": [float(b) for b in best], "z0": z0.tolist()}
+            "inside": int((best < radius).sum()), "bound_z": radius, "starts": S,
+            "rounds": int(rounds), "population": P, "best_abs_z1": [float(b) for b in best],
+            "z0": z0.tolist(), "mean": mu.tolist()}
 
 
-def search(args, lin, seeds, u_max, rng, log):
-    """search_first_stride over --search-windows windows, then again, with twice the population
-    and 2.5 times the rounds, on the starts for which it found no profile ending in an impact
-    (the second pass's finds replace the first's)."""
+def search(args, lin, seeds, u_max, rng, log, start=None):
+    """search_first_stride over --search-windows windows (from `start`, the result of a search
+    at a smaller bound, if given), then again, with twice the population and 2.5 times the
+    rounds, on the starts for which it found no profile ending in an impact (the second pass's
+    finds replace the first's)."""
+    begin = None if start is None else (start["mean"], start["best_abs_z1"])
     found = search_first_stride(args.endpoint, lin, seeds, u_max, args.population, args.rounds,
-                                rng, log, args.search_windows)
+                                rng, log, args.search_windows, begin)
     lost = [i for i, b in enumerate(found["best_abs_z1"]) if not np.isfinite(b)]
     found.update(windows=args.search_windows, lost_first_pass=[int(seeds[i]) for i in lost])
     if lost:
         again = search_first_stride(args.endpoint, lin, [seeds[i] for i in lost], u_max,
                                     2 * args.population, -(-5 * args.rounds // 2), rng, log,
-                                    args.search_windows)
-        for k, i in enumerate(lost):
-            found["best_abs_z1"][i] = again["best_abs_z1"][k]
-        best = np.asarray(found["best_abs_z1"])
-        found.update(impact=int(np.isfinite(best).sum()),
-                     reduced=int((best < np.abs(found["z0"])).sum()),
-                     second_pass={"population": again["population"], "rounds": again["rounds"],
-                                  "starts": len(lost), "impact": again["impact"]})
+                                    args.search_windows)  # afresh: the first pass found nothing
+        merge_second_pass(found, lost, again)
     found["lost"] = [int(seeds[i]) for i, b in enumerate(found["best_abs_z1"])
                      if not np.isfinite(b)]
     return found
+
+
+def merge_second_pass(found, lost, again):
+    """Puts a second pass's results (on the starts `lost`, indices into found's) into found."""
+    for k, i in enumerate(lost):
+        found["best_abs_z1"][i] = min(found["best_abs_z1"][i], again["best_abs_z1"][k])
+        found["mean"][i] = again["mean"][k]
+    best = np.asarray(found["best_abs_z1"])
+    found.update(impact=int(np.isfinite(best).sum()), inside=int((best < found["bound_z"]).sum()),
+                 second_pass={"population": again["population"], "rounds": again["rounds"],
+                              "starts": len(lost), "impact": again["impact"]})
 
 
 def deadbeat_policy(lin, u_max):
@@ -258,8 +283,8 @@ def plot(result, path):
     right.plot([r["u_max"] for r in rows], [r["evaluation"]["walked_cap"] for r in rows], "s-",
                label="deadbeat residual: walk %d strides" % rows[0]["evaluation"]["cap"])
     if searches:
-        right.plot([f["u_max"] for f in searches], [f["reduced"] for f in searches], "^--",
-                   label="search: a stride-1 profile reduces |z|")
+        right.plot([f["u_max"] for f in searches], [f["inside"] for f in searches], "^--",
+                   label="search: a stride-1 profile ends inside the bound")
         right.plot([f["u_max"] for f in searches], [f["impact"] for f in searches], "v:",
                    label="search: a stride-1 profile ends in an impact")
     right.axhline(0.9 * n, color="0.5", lw=0.8, ls="--", label="90% of the starts")
@@ -342,7 +367,10 @@ def main(argv=None):
                      "policy": path.name, "evaluation": ev})
     seeds = [EVAL_SEED_BASE + i for i in range(args.eval_starts)]
     rng = np.random.default_rng(args.seed)
-    searches = [search(args, lin, seeds, u_max, rng, log) for u_max in args.search_u_max]
+    searches = []
+    for u_max in sorted(args.search_u_max):  # each starts from the last: its profiles fit
+        searches.append(search(args, lin, seeds, u_max, rng, log,
+                               searches[-1] if searches else None))
     result = {"linearization": lin, "start_z": z.tolist(), "rows": rows, "search": searches,
               "eval_seed_base": EVAL_SEED_BASE, "noise": NOISE}
     (args.out / "residual_deadbeat.json").write_text(json.dumps(result, indent=1) + "\n")
@@ -361,9 +389,9 @@ def main(argv=None):
             ev["walked_cap_small_noise"], ev["starts"]))
     for found in searches:
         print("search, u_max %g: of %d unseen starts, a stride-1 profile ending in an impact was "
-              "found for %d, one that also reduces |z| for %d (%d rounds of %d profiles, %d "
+              "found for %d, one ending it inside the bound for %d (%d rounds of %d profiles, %d "
               "windows); none ends stride 1 in an impact for seeds %s" % (
-                  found["u_max"], found["starts"], found["impact"], found["reduced"],
+                  found["u_max"], found["starts"], found["impact"], found["inside"],
                   found["rounds"], found["population"], found["windows"],
                   [s - EVAL_SEED_BASE for s in found["lost"]] or "none"))
     log("done; outputs in %s" % args.out)

@@ -6,6 +6,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 
 EXAMPLES = pathlib.Path(__file__).resolve().parents[1] / "examples"
 sys.path.insert(0, str(EXAMPLES))
@@ -46,6 +47,31 @@ def test_the_saved_policy_is_the_deadbeat_law(tmp_path):
     np.testing.assert_allclose(U @ g, -lin["lambda"] * z[small], rtol=1e-10, atol=1e-15)
 
 
+def test_unstable_mode_is_the_left_eigenvector_scaled_to_the_right_one():
+    rng = np.random.default_rng(6)
+    V = rng.normal(size=(3, 3))
+    A = V @ np.diag([3.8, 0.3, -0.1]) @ np.linalg.inv(V)
+    lam, w = residual_deadbeat.unstable_mode(A)
+    assert lam == pytest.approx(3.8, rel=1e-12)
+    np.testing.assert_allclose(w @ A, lam * w, rtol=0, atol=1e-12 * np.abs(w).max())
+    # w·v = 1 for the unit right eigenvector v (of either sign): z = w·δx is the coordinate
+    # along v
+    v = V[:, 0] / np.linalg.norm(V[:, 0])
+    assert abs(w @ v) == pytest.approx(1.0, rel=1e-12)
+    assert abs(w @ V[:, 1]) < 1e-12 and abs(w @ V[:, 2]) < 1e-12
+
+
+def test_second_pass_results_replace_the_lost_starts():
+    found = {"best_abs_z1": [0.01, np.inf, 0.5, np.inf], "mean": [[0.0]] * 4, "bound_z": 0.1}
+    again = {"best_abs_z1": [0.05, np.inf], "mean": [[1.0], [2.0]], "population": 8,
+             "rounds": 5, "impact": 1}
+    residual_deadbeat.merge_second_pass(found, [1, 3], again)
+    assert found["best_abs_z1"] == [0.01, 0.05, 0.5, np.inf]
+    assert (found["impact"], found["inside"]) == (3, 2)
+    assert found["mean"] == [[0.0], [1.0], [0.0], [2.0]]
+    assert found["second_pass"] == {"population": 8, "rounds": 5, "starts": 2, "impact": 1}
+
+
 def test_bound_is_where_the_best_residual_stops_holding_z():
     lin = synthetic_linearization()
     radius = residual_deadbeat.bound(lin, 5.0)
@@ -84,7 +110,8 @@ def test_residual_deadbeat_quick(endpoint, tmp_path):
     np.testing.assert_allclose(found["z0"], result["start_z"], rtol=0, atol=1e-15)
     best = np.array(found["best_abs_z1"])
     assert found["impact"] == int(np.isfinite(best).sum())
-    assert found["reduced"] == int((best < np.abs(found["z0"])).sum()) <= found["impact"]
+    assert found["bound_z"] == row["bound_z"]
+    assert found["inside"] == int((best < row["bound_z"]).sum()) <= found["impact"]
     assert found["lost"] == [residual_deadbeat.EVAL_SEED_BASE + i for i in range(4)
                              if not np.isfinite(best[i])]
     assert "search, u_max 5: of 4 unseen starts" in done.stdout
