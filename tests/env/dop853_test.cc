@@ -223,6 +223,57 @@ TEST(Dop853, AStepTooShortToTryKeepsThePreviousStep) {
   EXPECT_NEAR(prev(t)[0], std::cos(t), 1e-9);
 }
 
+TEST(Dop853, AStepWhoseResultOverflowsIsRejected) {
+  // After t = 1 the rate becomes 3e307: the 8th-order weights' partial sum b1 + b6 + b7 = 6.40
+  // takes Σ b_i k_i past the largest double (1.8e308), so every trial's result is +inf while
+  // its error estimate is finite (0: the 5th-order term over the infinite scale, the 3rd-order
+  // one inf/inf = NaN, Hairer's denominator then 1). The step must fail and leave the stepper
+  // at its last good point, not take the infinite state.
+  auto good = [](double, const V2& y) { return V2(y[1], -y[0]); };  // y = (cos t, -sin t)
+  auto fast = [](double, const V2&) { return V2(3e307, 0); };
+  Dop853<2> stepper(1e-10, 1e-10, 0.1);
+  stepper.reset(good, 0.0, V2(1, 0));
+  while (stepper.t() < 1.0) ASSERT_TRUE(stepper.step(good, 1.0));
+  const V2 y1 = stepper.y();
+  const double last_t0 = stepper.last_t0();
+  ASSERT_EQ(stepper.t(), 1.0);
+  stepper.reset(fast, 1.0, y1, 0.1);  // the right-hand side changed: restart there
+  EXPECT_FALSE(stepper.step(fast, 2.0));
+  EXPECT_EQ(stepper.t(), 1.0);
+  EXPECT_EQ(stepper.y(), y1);  // bit for bit
+  EXPECT_TRUE(stepper.f().allFinite());
+  EXPECT_TRUE(stepper.consistent());
+  // The last accepted step (of `good`) is intact; the one before it was overwritten by trials.
+  ASSERT_TRUE(stepper.has_last());
+  EXPECT_EQ(stepper.last_t0(), last_t0);
+  EXPECT_EQ(stepper.last_t1(), 1.0);
+  EXPECT_FALSE(stepper.has_prev());
+  const Dense8Segment<2>& seg = stepper.dense(good);
+  for (double s : {0.0, 0.5, 1.0}) {
+    const double t = seg.t0 + s * seg.h;
+    EXPECT_NEAR(seg(t)[0], std::cos(t), 1e-9) << t;
+  }
+}
+
+TEST(Dop853, ATrialWithANonFiniteRateAtItsEndIsRejected) {
+  // f(t + h, y1), the trial's 12th evaluation, enters no error term: a right-hand side that is
+  // NaN just there (once: its 13th call, after the one in reset) gave an accepted step with
+  // f() = NaN and true. The trial must be rejected and the step retried at h / 10.
+  int calls = 0;
+  auto rhs = [&](double, const V2& y) {
+    return ++calls == 13 ? V2(std::nan(""), std::nan("")) : V2(y[1], -y[0]);
+  };
+  Dop853<2> stepper(1e-10, 1e-10, 0.1);
+  stepper.reset(rhs, 0.0, V2(1, 0), 0.1);
+  ASSERT_TRUE(stepper.step(rhs, 2.0));
+  EXPECT_EQ(calls, 1 + 12 + 12);  // the bad trial, then the retry
+  EXPECT_DOUBLE_EQ(stepper.t(), 0.01);
+  EXPECT_TRUE(stepper.f().allFinite());
+  EXPECT_NEAR(stepper.y()[0], std::cos(0.01), 1e-12);
+  EXPECT_NEAR(stepper.f()[0], -std::sin(0.01), 1e-12);
+  EXPECT_FALSE(stepper.has_prev());
+}
+
 TEST(Dop853, CopiesContinueBitForBit) {
   auto rhs = [](double, const V2& y) { return V2(y[1], -std::sin(y[0])); };
   Dop853<2> a(1e-9, 1e-9, 0.2);

@@ -1,10 +1,11 @@
 // Tests of the DOPRI5 stepper (integrator.h): accuracy against exact solutions, dense output,
-// stopping exactly at a given time, and failure on a non-finite right-hand side.
+// stopping exactly at a given time, and failure on a non-finite right-hand side or result.
 #include "wheelgait/integrator.h"
 
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
 
 namespace wheelgait {
 namespace {
@@ -54,6 +55,44 @@ TEST(Integrator, NonFiniteRightHandSideFails) {
   EXPECT_FALSE(ok);
   EXPECT_LE(stepper.t(), 0.5 + 1e-12);
   EXPECT_TRUE(stepper.y().allFinite());  // left at its last good point
+}
+
+TEST(Integrator, AStepWhoseResultOverflowsIsRejected) {
+  // After t = 1 the rate becomes 3e307: y0 = cos 1 + 3e307 (t - 1) passes the largest double
+  // (1.8e308) at t = 1 + 5.99. A trial that overflows has y_new = inf and the error 0 (the error
+  // over the infinite scale); it must be rejected, so the stepper fails at its last good point
+  // instead of taking the infinite state.
+  auto good = [](double, const V2& y) { return V2(y[1], -y[0]); };
+  auto fast = [](double, const V2&) { return V2(3e307, 0); };
+  DormandPrince5<2> stepper(1e-8, 1e-8, 0.5);
+  stepper.reset(good, 0.0, V2(1, 0));
+  while (stepper.t() < 1.0) ASSERT_TRUE(stepper.step(good, 1.0));
+  stepper.reset(fast, 1.0, stepper.y(), 0.1);
+  bool ok = true;
+  int steps = 0;
+  V2 y_before = stepper.y();
+  double t_before = stepper.t();
+  DenseSegment<2> last_before = stepper.segment();
+  for (; steps < 1000 && ok; ++steps) {
+    y_before = stepper.y();
+    t_before = stepper.t();
+    last_before = stepper.segment();
+    ok = stepper.step(fast, 100.0);
+  }
+  EXPECT_FALSE(ok);
+  EXPECT_GT(steps, 2);
+  EXPECT_EQ(stepper.t(), t_before);
+  EXPECT_EQ(stepper.y(), y_before);  // bit for bit
+  EXPECT_TRUE(stepper.y().allFinite());
+  EXPECT_GT(stepper.y()[0], 1e308);  // it got close to the limit
+  EXPECT_LT(stepper.t(), 1 + std::numeric_limits<double>::max() / 3e307);
+  EXPECT_TRUE(stepper.consistent());
+  ASSERT_TRUE(stepper.has_last());
+  ASSERT_TRUE(stepper.has_prev());
+  EXPECT_EQ(stepper.last_t1(), stepper.t());
+  EXPECT_EQ(stepper.segment().t0, last_before.t0);
+  EXPECT_NEAR(stepper.segment()(stepper.t())[0] / stepper.y()[0], 1, 1e-15);  // ends at the state
+  EXPECT_TRUE(stepper.dense_prev(fast)(stepper.prev_t0()).allFinite());
 }
 
 TEST(Integrator, CopiesContinueBitForBit) {

@@ -122,9 +122,10 @@ class Dop853 {
     h_ = h_guess > 0 ? std::min(h_guess, h_max_) : initial_step(rhs);
   }
 
-  /// Takes one accepted step that does not pass `t_end`. Returns false if the step size
-  /// underflows or the state turns non-finite (the stepper is then left at its last good point).
-  /// The trials overwrite the buffer of the step before the last one: once one is made, that
+  /// Takes one accepted step that does not pass `t_end`. A trial whose result y1 or f(t + h, y1)
+  /// is non-finite is rejected like one with a non-finite error (h shrinks tenfold). Returns
+  /// false if the step size underflows (the stepper is then left at its last good point: t, y
+  /// and f as before the call, finite); after true, y() and f() are finite. The trials overwrite the buffer of the step before the last one: once one is made, that
   /// step is gone (has_prev() turns false) whether or not the step succeeds; the last accepted
   /// step stays intact, and becomes the previous one when a step is accepted.
   template <class Rhs>
@@ -142,8 +143,11 @@ class Dop853 {
       b.valid = 0;
       b.dense = 0;
       const double e = attempt(rhs, t_, y_, f_, h, &b);
-      if (!std::isfinite(e)) {
-        h_ = 0.1 * h;  // a bad trial step: try smaller
+      // A bad trial step: try smaller. A finite error does not make a finite result: a stage
+      // sum that overflows gives y1 = inf with the error 0 (the 3rd-order term inf/inf = NaN
+      // turns Hairer's denominator into 1), and f(t + h, y1) enters no error term.
+      if (!std::isfinite(e) || !b.y1.allFinite() || !b.k[12].allFinite()) {
+        h_ = 0.1 * h;
         continue;
       }
       // Hairer's controller (β = 0): h_new = h / clamp(err^(1/8) / 0.9, 1/6, 3).
@@ -162,7 +166,7 @@ class Dop853 {
         f_ = b.k[12];
         const double h_new = h / fac;
         if (!last || h_new < h_) h_ = h_new;  // a clamped last step keeps the proposal
-        return y_.allFinite();
+        return true;
       }
       h_ = h / std::min(fac11 / 0.9, 3.0);
     }

@@ -67,8 +67,10 @@ class DormandPrince5 {
     }
   }
 
-  /// Takes one accepted step that does not pass `t_end`. Returns false if the step size
-  /// underflows or the state turns non-finite (the stepper is then left at its last good point).
+  /// Takes one accepted step that does not pass `t_end`. A trial whose result is non-finite is
+  /// rejected like one with a non-finite error (h shrinks tenfold). Returns false if the step
+  /// size underflows (the stepper is then left at its last good point: t, y, f and the two
+  /// segments as before the call); after true, y() and f() are finite.
   template <class Rhs>
   bool step(Rhs& rhs, double t_end) {
     for (;;) {
@@ -88,8 +90,10 @@ class DormandPrince5 {
         e += (err[i] / sk) * (err[i] / sk);
       }
       e = std::sqrt(e / N);
-      if (!std::isfinite(e)) {
-        h_ = 0.1 * h;  // a bad trial step: try smaller
+      // A bad trial step: try smaller. A finite error does not make a finite result: y_new = inf
+      // over the scale inf gives the error 0 (f(t + h, y_new) = k[6] enters the error, e7 ≠ 0).
+      if (!std::isfinite(e) || !y_new.allFinite()) {
+        h_ = 0.1 * h;
         continue;
       }
       // PI control (beta = 0.04) as in DOPRI5.
@@ -109,7 +113,7 @@ class DormandPrince5 {
         k1_ = k[6];
         const double h_new = h / fac;
         if (!last || h_new < h_) h_ = h_new;  // a clamped last step keeps the proposal
-        return y_.allFinite();
+        return true;
       }
       h_ = h / std::min(fac11 / 0.9, 5.0);
     }
