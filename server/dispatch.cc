@@ -20,11 +20,13 @@ struct Dispatcher::Entry {
   bool full_info = true;
 };
 
-Dispatcher::Dispatcher(const ServerOptions& options, const std::atomic<bool>* cancel)
+Dispatcher::Dispatcher(const ServerOptions& options, const std::atomic<bool>* cancel,
+                       std::atomic<long>* started)
     : mac_(std::make_unique<StateMac>(options.state_mac_key.empty() ? StateMac::random_key()
                                                                     : options.state_mac_key)),
       options_(options),
-      cancel_(cancel) {}
+      cancel_(cancel),
+      started_(started) {}
 
 bool Dispatcher::should_stop() const {
   return (cancel_ && cancel_->load(std::memory_order_relaxed)) ||
@@ -83,6 +85,7 @@ void Dispatcher::run(Job* job) {
     set_error(&response, v1::STATUS_CODE_UNAVAILABLE,
               "the server is shutting down; the request was not started");
   } else {
+    if (started_) started_->fetch_add(1, std::memory_order_release);
     serve(job->request, job->new_handle, &response);
   }
   job->ok = !response.has_error();

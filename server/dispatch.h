@@ -39,8 +39,10 @@ struct Job {
 class Dispatcher {
  public:
   /// `cancel`, if given, is polled by long analyses (sweeps), which give up with UNAVAILABLE
-  /// once it is set (the server is shutting down).
-  explicit Dispatcher(const ServerOptions& options, const std::atomic<bool>* cancel = nullptr);
+  /// once it is set (the server is shutting down). `started`, if given, is incremented (release)
+  /// when run() begins a request, after its check of `cancel`.
+  explicit Dispatcher(const ServerOptions& options, const std::atomic<bool>* cancel = nullptr,
+                      std::atomic<long>* started = nullptr);
   ~Dispatcher();
   Dispatcher(const Dispatcher&) = delete;
   Dispatcher& operator=(const Dispatcher&) = delete;
@@ -77,6 +79,7 @@ class Dispatcher {
 
   ServerOptions options_;
   const std::atomic<bool>* cancel_;
+  std::atomic<long>* started_;
   std::unordered_map<std::uint64_t, std::unique_ptr<Entry>> envs_;
   std::unique_ptr<ThreadPool> pool_;
 };

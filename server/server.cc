@@ -135,7 +135,8 @@ void Server::start() {
   prefix << "wheelgait-worker-" << static_cast<const void*>(this) << "-";
   for (int i = 0; i < options_.threads; ++i) {
     workers_.push_back(
-        std::make_unique<Worker>(context_, options_, prefix.str() + std::to_string(i), &stop_));
+        std::make_unique<Worker>(context_, options_, prefix.str() + std::to_string(i), &stop_,
+                                 &stats_.started));
   }
   stop_ = false;
   running_ = true;

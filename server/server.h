@@ -28,7 +28,7 @@ class SessionTable;
 struct Job;
 struct Route;
 
-/// Counters for logs and tests (updated by the router thread, read from anywhere).
+/// Counters for logs and tests (updated by the router thread unless said, read from anywhere).
 struct ServerStats {
   std::atomic<long> requests{0};        ///< request messages received
   std::atomic<long> served{0};          ///< requests executed on a worker
@@ -37,6 +37,9 @@ struct ServerStats {
   std::atomic<long> dropped{0};         ///< replies that could not be delivered
   std::atomic<long> sessions{0};        ///< open sessions
   std::atomic<long long> worker_ns{0};  ///< total time workers spent serving requests
+  /// Requests a worker has begun serving (by the workers, released after their shutdown check:
+  /// a stop() that follows an acquired count finds the request running, to be cancelled).
+  std::atomic<long> started{0};
 };
 
 /// Usage: Server s(options); s.start(); ... s.stop(). The constructor validates the options and

@@ -22,8 +22,8 @@ bool send_pointer(zmq::socket_t& s, Job* job) {
 }  // namespace
 
 Worker::Worker(zmq::context_t& context, const ServerOptions& options, const std::string& name,
-               const std::atomic<bool>* cancel)
-    : options_(options), cancel_(cancel), router_end_(context, zmq::socket_type::pair) {
+               const std::atomic<bool>* cancel, std::atomic<long>* started)
+    : options_(options), cancel_(cancel), started_(started), router_end_(context, zmq::socket_type::pair) {
   const std::string endpoint = "inproc://" + name;
   router_end_.set(zmq::sockopt::linger, 0);
   router_end_.set(zmq::sockopt::sndhwm, 0);
@@ -72,7 +72,7 @@ void Worker::run(zmq::context_t* context, std::string endpoint) {
     socket.set(zmq::sockopt::sndhwm, 0);
     socket.set(zmq::sockopt::rcvhwm, 0);
     socket.connect(endpoint);
-    Dispatcher dispatcher(options_, cancel_);
+    Dispatcher dispatcher(options_, cancel_, started_);
     for (;;) {
       zmq::message_t msg;
       try {

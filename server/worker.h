@@ -16,9 +16,10 @@ namespace wheelgait::server {
 class Worker {
  public:
   /// Binds the router's end of inproc://`name` and starts the thread.
-  /// `cancel` (may be null) is set when the server stops; long analyses poll it.
+  /// `cancel` (may be null) is set when the server stops; long analyses poll it. `started` (may
+  /// be null) counts the requests begun (Dispatcher).
   Worker(zmq::context_t& context, const ServerOptions& options, const std::string& name,
-         const std::atomic<bool>* cancel = nullptr);
+         const std::atomic<bool>* cancel = nullptr, std::atomic<long>* started = nullptr);
   /// Stops the thread (after its current Job) and joins it.
   ~Worker();
   Worker(const Worker&) = delete;
@@ -39,6 +40,7 @@ class Worker {
 
   ServerOptions options_;
   const std::atomic<bool>* cancel_;
+  std::atomic<long>* started_;
   zmq::socket_t router_end_;
   std::thread thread_;
   bool stop_sent_ = false;

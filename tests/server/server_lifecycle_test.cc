@@ -3,6 +3,7 @@
 #include <unistd.h>
 
 #include <thread>
+#include <tuple>
 
 #include "server_test_util.h"
 
@@ -100,64 +101,109 @@ TEST(ServerLifecycle, IdleSessionsExpire) {
   }
 }
 
+// A sweep of 200 x 100 = 20000 strides: it keeps a worker busy for seconds, until stop().
+v1::SweepRequest long_sweep() {
+  v1::SweepRequest sw;
+  sw.mutable_dtheta1_first()->set_min(1.0), sw.mutable_dtheta1_first()->set_max(1.3);
+  sw.mutable_dtheta1_first()->set_n(200);
+  sw.mutable_t_set()->set_min(1.0), sw.mutable_t_set()->set_max(1.2), sw.mutable_t_set()->set_n(100);
+  return sw;
+}
+
+// Waits until the server's workers have begun `n` requests in all (ServerStats::started, counted
+// after the worker's shutdown check: a stop() after this finds them running). A condition, not a
+// time: the bound only ends a broken run.
+bool await_started(const Server& server, long n) {
+  const auto give_up = std::chrono::steady_clock::now() + 30s;
+  while (server.stats().started.load(std::memory_order_acquire) < n) {
+    if (std::chrono::steady_clock::now() > give_up) return false;
+    std::this_thread::sleep_for(1ms);
+  }
+  return true;
+}
+
+// A request the router answers itself (session 0 was never issued: NOT_FOUND). One connection's
+// messages are taken in order, so its reply on `peer` means the router has taken everything
+// `peer` sent before it.
+void await_marker(testing::RawPeer& peer, std::uint64_t id) {
+  v1::Request m;
+  m.set_request_id(id);
+  m.set_sequence(1);
+  m.mutable_get_state()->set_handle(1);
+  peer.send(m);
+  const auto body = peer.receive(30000ms);
+  ASSERT_TRUE(body.has_value()) << "no reply to marker " << id;
+  v1::Response r;
+  ASSERT_TRUE(r.ParseFromString(*body));
+  ASSERT_EQ(r.request_id(), id) << r.ShortDebugString();
+  EXPECT_EQ(r.error().code(), v1::STATUS_CODE_NOT_FOUND) << r.ShortDebugString();
+}
+
 TEST(ServerLifecycle, StopsWithinASecondEvenDuringASweep) {
   auto server = start_server();
   client::Client c(client_options(*server));
   c.handshake();
-  // A sweep of 20000 strides keeps a worker busy for seconds: stop() cancels it.
+  ASSERT_EQ(server->stats().started.load(), 0);  // handshakes are the router's
+  std::string cancelled;
   std::thread sweeper([&] {
-    client::Client s(client_options(*server, 3000ms, 0));
+    client::Client s(client_options(*server, 30000ms, 0));
     s.handshake();
-    v1::SweepRequest sw;
-    sw.mutable_dtheta1_first()->set_min(1.0);
-    sw.mutable_dtheta1_first()->set_max(1.3);
-    sw.mutable_dtheta1_first()->set_n(200);
-    sw.mutable_t_set()->set_min(1.0);
-    sw.mutable_t_set()->set_max(1.2);
-    sw.mutable_t_set()->set_n(100);
     try {
-      s.sweep(sw);
+      s.sweep(long_sweep());
       ADD_FAILURE() << "the sweep was not cancelled";
     } catch (const client::StatusError& e) {
       EXPECT_EQ(e.code(), v1::STATUS_CODE_UNAVAILABLE);
-    } catch (const client::TimeoutError&) {  // the router closed before the reply
+      cancelled = e.what();
+    } catch (const client::TimeoutError& e) {
+      ADD_FAILURE() << "no reply to the cancelled sweep: " << e.what();
     }
   });
-  std::this_thread::sleep_for(300ms);
+  // The sweep is running on a worker (not queued: that would be answered without running).
+  ASSERT_TRUE(await_started(*server, 1)) << "the sweep never began";
   const auto t0 = std::chrono::steady_clock::now();
   server->stop();
   EXPECT_LT(std::chrono::steady_clock::now() - t0, 1s);
   EXPECT_FALSE(server->running());
   sweeper.join();
+  EXPECT_NE(cancelled.find("changed nothing"), std::string::npos) << cancelled;  // stopped mid-run
 }
 
 TEST(ServerLifecycle, InFlightRequestsAreAnsweredUnavailableAtShutdown) {
-  // Finding 7: in-flight requests got no reply at shutdown (and their Job leaked).
+  // Finding 7: in-flight requests got no reply at shutdown (and their Job leaked). One worker:
+  // a running sweep, and a second session's sweep queued behind it; both are answered.
   ServerOptions o = test_options(1);
   auto server = start_server(o);
-  testing::RawPeer peer(server->endpoint());
+  testing::RawPeer peer(server->endpoint()), peer2(server->endpoint());
   v1::Request h;
   h.mutable_handshake()->set_protocol_version(1);
   h.mutable_handshake()->set_protocol_minor(1);
   const auto session = peer.call(h)->session();
+  const auto session2 = peer2.call(h)->session();
+  ASSERT_NE(session, session2);
   v1::Request sweep;
   sweep.set_session(session);
   sweep.set_sequence(1);
   sweep.set_request_id(42);
-  auto* sw = sweep.mutable_sweep();
-  sw->mutable_dtheta1_first()->set_min(1.0), sw->mutable_dtheta1_first()->set_max(1.3);
-  sw->mutable_dtheta1_first()->set_n(200);
-  sw->mutable_t_set()->set_min(1.0), sw->mutable_t_set()->set_max(1.2),
-      sw->mutable_t_set()->set_n(100);
+  *sweep.mutable_sweep() = long_sweep();
   peer.send(sweep);
-  std::this_thread::sleep_for(300ms);
+  await_marker(peer, 5001);                             // the router has taken the sweep
+  ASSERT_TRUE(await_started(*server, 1));               // and the worker runs it
+  sweep.set_session(session2);
+  sweep.set_request_id(43);
+  peer2.send(sweep);
+  await_marker(peer2, 5002);  // the second sweep is on the worker's queue
+  EXPECT_EQ(server->stats().started.load(), 1);
   server->stop();
-  const auto body = peer.receive(3000ms);
-  ASSERT_TRUE(body.has_value()) << "no reply at shutdown";
-  v1::Response r;
-  ASSERT_TRUE(r.ParseFromString(*body));
-  EXPECT_EQ(r.request_id(), 42u);
-  EXPECT_EQ(r.error().code(), v1::STATUS_CODE_UNAVAILABLE) << r.ShortDebugString();
+  for (auto [p, id, text] : {std::tuple{&peer, 42u, "changed nothing"},
+                             std::tuple{&peer2, 43u, "was not started"}}) {
+    const auto body = p->receive(3000ms);
+    ASSERT_TRUE(body.has_value()) << "no reply at shutdown to " << id;
+    v1::Response r;
+    ASSERT_TRUE(r.ParseFromString(*body));
+    EXPECT_EQ(r.request_id(), id);
+    EXPECT_EQ(r.error().code(), v1::STATUS_CODE_UNAVAILABLE) << r.ShortDebugString();
+    EXPECT_NE(r.error().message().find(text), std::string::npos) << r.ShortDebugString();
+  }
 }
 
 }  // namespace
