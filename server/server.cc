@@ -134,9 +134,8 @@ void Server::start() {
   std::ostringstream prefix;
   prefix << "wheelgait-worker-" << static_cast<const void*>(this) << "-";
   for (int i = 0; i < options_.threads; ++i) {
-    workers_.push_back(
-        std::make_unique<Worker>(context_, options_, prefix.str() + std::to_string(i), &stop_,
-                                 &stats_.started));
+    workers_.push_back(std::make_unique<Worker>(
+        context_, options_, prefix.str() + std::to_string(i), &stop_, &stats_.started));
   }
   stop_ = false;
   running_ = true;

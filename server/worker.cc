@@ -23,7 +23,10 @@ bool send_pointer(zmq::socket_t& s, Job* job) {
 
 Worker::Worker(zmq::context_t& context, const ServerOptions& options, const std::string& name,
                const std::atomic<bool>* cancel, std::atomic<long>* started)
-    : options_(options), cancel_(cancel), started_(started), router_end_(context, zmq::socket_type::pair) {
+    : options_(options),
+      cancel_(cancel),
+      started_(started),
+      router_end_(context, zmq::socket_type::pair) {
   const std::string endpoint = "inproc://" + name;
   router_end_.set(zmq::sockopt::linger, 0);
   router_end_.set(zmq::sockopt::sndhwm, 0);

@@ -106,7 +106,8 @@ v1::SweepRequest long_sweep() {
   v1::SweepRequest sw;
   sw.mutable_dtheta1_first()->set_min(1.0), sw.mutable_dtheta1_first()->set_max(1.3);
   sw.mutable_dtheta1_first()->set_n(200);
-  sw.mutable_t_set()->set_min(1.0), sw.mutable_t_set()->set_max(1.2), sw.mutable_t_set()->set_n(100);
+  sw.mutable_t_set()->set_min(1.0), sw.mutable_t_set()->set_max(1.2);
+  sw.mutable_t_set()->set_n(100);
   return sw;
 }
 
@@ -186,16 +187,16 @@ TEST(ServerLifecycle, InFlightRequestsAreAnsweredUnavailableAtShutdown) {
   sweep.set_request_id(42);
   *sweep.mutable_sweep() = long_sweep();
   peer.send(sweep);
-  await_marker(peer, 5001);                             // the router has taken the sweep
-  ASSERT_TRUE(await_started(*server, 1));               // and the worker runs it
+  await_marker(peer, 5001);                // the router has taken the sweep
+  ASSERT_TRUE(await_started(*server, 1));  // and the worker runs it
   sweep.set_session(session2);
   sweep.set_request_id(43);
   peer2.send(sweep);
   await_marker(peer2, 5002);  // the second sweep is on the worker's queue
   EXPECT_EQ(server->stats().started.load(), 1);
   server->stop();
-  for (auto [p, id, text] : {std::tuple{&peer, 42u, "changed nothing"},
-                             std::tuple{&peer2, 43u, "was not started"}}) {
+  for (auto [p, id, text] :
+       {std::tuple{&peer, 42u, "changed nothing"}, std::tuple{&peer2, 43u, "was not started"}}) {
     const auto body = p->receive(3000ms);
     ASSERT_TRUE(body.has_value()) << "no reply at shutdown to " << id;
     v1::Response r;

@@ -125,9 +125,10 @@ class Dop853 {
   /// Takes one accepted step that does not pass `t_end`. A trial whose result y1 or f(t + h, y1)
   /// is non-finite is rejected like one with a non-finite error (h shrinks tenfold). Returns
   /// false if the step size underflows (the stepper is then left at its last good point: t, y
-  /// and f as before the call, finite); after true, y() and f() are finite. The trials overwrite the buffer of the step before the last one: once one is made, that
-  /// step is gone (has_prev() turns false) whether or not the step succeeds; the last accepted
-  /// step stays intact, and becomes the previous one when a step is accepted.
+  /// and f as before the call, finite); after true, y() and f() are finite. The trials overwrite
+  /// the buffer of the step before the last one: once one is made, that step is gone (has_prev()
+  /// turns false) whether or not the step succeeds; the last accepted step stays intact, and
+  /// becomes the previous one when a step is accepted.
   template <class Rhs>
   bool step(Rhs& rhs, double t_end) {
     Buffer& b = buf_[1 - last_];
