@@ -67,25 +67,33 @@ def one_stride(endpoint, posts, U, hold, u_max):
     """From post-impact states posts (n, 4), one stride with u = U[:, j] over window j (0 after
     the last window) -> (post-impact states (n, 4), outcomes (n,), ticks (n,))."""
     posts, U = np.atleast_2d(posts), np.atleast_2d(U)
-    n, m = U.shape
-    env = make_vector_env(endpoint, n, "tick", {"max_strides": 2, "u_max": float(u_max)},
+    env = make_vector_env(endpoint, len(U), "tick", {"max_strides": 2, "u_max": float(u_max)},
                           ticks=int(hold))
     try:
         env.reset(options={"post_impact": posts})
-        done, out = np.zeros(n, bool), np.full((n, 4), np.nan)
-        outcomes, ticks = np.array(["none"] * n, dtype=object), np.zeros(n, dtype=int)
-        j = 0
-        while not done.all():
-            u = U[:, j] if j < m else np.zeros(n)
-            _, _, terminated, _, info = env.step(np.where(done, 0.0, u)[:, None])
-            ticks[~done] += np.asarray(info["ticks"])[~done]
-            ended = ~done & (np.asarray(info["stride_ended"]) | terminated)
-            out[ended] = np.asarray(info["post_impact"]).reshape(n, 4)[ended]
-            outcomes[ended] = np.asarray(info["outcome"])[ended]
-            done |= ended
-            j += 1
+        return walk_first_stride(env, U)
     finally:
         env.close()
+
+
+def walk_first_stride(env, U):
+    """Steps a just-reset tick env (one hold a step) with u = U[:, j] over window j (0 after the
+    last window) until each row's first stride has ended -> (post-impact states (n, 4), NaN
+    where the stride ended otherwise; outcomes (n,); ticks walked (n,))."""
+    n, m = U.shape
+    done, out = np.zeros(n, bool), np.full((n, 4), np.nan)
+    outcomes, ticks = np.array(["none"] * n, dtype=object), np.zeros(n, dtype=int)
+    j = 0
+    while not done.all():
+        u = U[:, j] if j < m else np.zeros(n)
+        _, _, terminated, _, info = env.step(np.where(done, 0.0, u)[:, None])
+        ticks[~done] += np.asarray(info["ticks"])[~done]
+        ended = ~done & (np.asarray(info["stride_ended"]) | terminated)
+        impact = ended & (np.asarray(info["outcome"]) == "impact")
+        out[impact] = np.asarray(info["post_impact"]).reshape(n, 4)[impact]
+        outcomes[ended] = np.asarray(info["outcome"])[ended]
+        done |= ended
+        j += 1
     return out, outcomes, ticks
 
 
@@ -183,20 +191,10 @@ def search_first_stride(endpoint, lin, seeds, u_max, population, rounds, rng, lo
             U[:, 0] = np.clip(mu, -u_max, u_max)  # the mean itself is always tried
             obs, _ = env.reset(seed=[int(s) for s in seeds for _ in range(P)])
             z0 = ((obs[::P, SECTION] - x[SECTION]) @ w)
-            flat, n = U.reshape(S * P, m), S * P
-            done, z1 = np.zeros(n, bool), np.full(n, np.inf)
-            lasted = np.zeros(n)
-            j = 0
-            while not done.all():
-                u = flat[:, j] if j < m else np.zeros(n)
-                _, _, terminated, _, info = env.step(np.where(done, 0.0, u)[:, None])
-                lasted[~done] += np.asarray(info["ticks"])[~done]
-                ended = ~done & (np.asarray(info["stride_ended"]) | terminated)
-                impact = ended & (np.asarray(info["outcome"]) == "impact")
-                post = np.asarray(info["post_impact"]).reshape(n, 4)
-                z1[impact] = np.abs((post[impact][:, SECTION] - x[SECTION]) @ w)
-                done |= ended
-                j += 1
+            post, outcomes, lasted = walk_first_stride(env, U.reshape(S * P, m))
+            impact = outcomes == "impact"
+            z1 = np.full(S * P, np.inf)
+            z1[impact] = np.abs((post[impact][:, SECTION] - x[SECTION]) @ w)
             score = np.where(np.isfinite(z1), z1, 1000.0 - lasted).reshape(S, P)
             elite = np.argsort(score, axis=1)[:, :max(1, P // 4)]
             chosen = np.take_along_axis(U, elite[:, :, None], axis=1)
