@@ -4,7 +4,7 @@ set -euo pipefail
 packages=(build-essential cmake pkg-config libeigen3-dev libzmq3-dev cppzmq-dev libprotobuf-dev
   protobuf-compiler libgtest-dev libgmock-dev libbenchmark-dev libboost-dev python3-zmq
   python3-protobuf python3-numpy python3-matplotlib python3-pytest python3-setuptools python3-wheel
-  python3-venv python3-pip libsodium-dev)
+  python3-venv python3-pip libsodium-dev python3-distributed python3-tqdm python3-hypothesis)
 # scripts/fuzz.sh also needs clang and its runtime (libFuzzer).
 if [ "${WHEELGAIT_DEPS_FUZZ:-0}" = 1 ]; then packages+=(clang-14 libclang-rt-14-dev); fi
 missing=()

@@ -253,9 +253,13 @@ def walk(endpoint, gait, controller, seeds, noise, cap, alpha_action, progress, 
     """Walks one batch until every sub-environment's first episode is over; per start: the
     completed strides and how the walk ended ("cap" when it reached the cap)."""
     n = len(seeds)
+    spread = {}
+    if isinstance(endpoint, list):  # --dask: the cluster's servers, at most one per start
+        spread = {"endpoints": endpoint[:n], "curve": getattr(endpoint, "curve", None)}
+        endpoint = endpoint[0]
     env = wheelgait.WheelGaitVectorEnv(n, endpoint, action_mode="stride", request_timeout=600,
                                        autoreset_mode="next_step",
-                                       config=_config(gait, noise, alpha_action, cap))
+                                       config=_config(gait, noise, alpha_action, cap), **spread)
     try:
         low, high = env.single_action_space.low, env.single_action_space.high
         obs, _ = env.reset(seed=[int(s) for s in seeds])
@@ -413,6 +417,9 @@ def main(argv=None):
     parser.add_argument("--out", type=pathlib.Path, default=HERE / "results")
     parser.add_argument("--plot", type=pathlib.Path, help="default: OUT/baseline.png")
     parser.add_argument("--quick", action="store_true", help="16 starts, cap 30 (tests)")
+    parser.add_argument("--dask", metavar="ADDRESS|local:N",
+                        help="walk the starts on wheelgait servers on the workers of a Dask "
+                        "cluster (wheelgait.distributed); the same numbers as without")
     args = parser.parse_args(argv)
     if args.quick:
         args.starts, args.cap = min(args.starts, 16), min(args.cap, 30)
@@ -428,23 +435,29 @@ def main(argv=None):
     seeds = list(range(args.seed, args.seed + args.starts))
 
     client = wheelgait.Client(args.endpoint)
+    cluster = walk_on = None
     try:
+        if args.dask:
+            import wheelgait.distributed
+            cluster = wheelgait.distributed.Cluster(args.dask)
+            walk_on = cluster.endpoints
         laws, plan = plan_runs(client, gaits, policies, not args.policies_only)
         progress = Progress(["%s / %s" % (g, name) for g, name, _, _ in plan])
         results = []
         for g, name, controller, alpha_action in plan:
             label = "%s / %s" % (g, name)
             gait = GAITS[g]
+            on = walk_on or args.endpoint
             if getattr(controller, "mode", "stride") == "tick":
-                p_strides, p_ended = walk_tick(args.endpoint, gait, controller, [args.seed], None,
+                p_strides, p_ended = walk_tick(on, gait, controller, [args.seed], None,
                                                args.cap, progress, label + " (paper's start)")
-                n_strides, n_ended = walk_tick(args.endpoint, gait, controller, seeds, NOISE,
+                n_strides, n_ended = walk_tick(on, gait, controller, seeds, NOISE,
                                                args.cap, progress, label)
             else:
-                p_strides, p_ended = walk(args.endpoint, gait, controller, [args.seed], None,
+                p_strides, p_ended = walk(on, gait, controller, [args.seed], None,
                                           args.cap, alpha_action, progress,
                                           label + " (paper's start)")
-                n_strides, n_ended = walk(args.endpoint, gait, controller, seeds, NOISE,
+                n_strides, n_ended = walk(on, gait, controller, seeds, NOISE,
                                           args.cap, alpha_action, progress, label)
             r = {"gait_key": g, "gait": gait["title"], "controller": name,
                  "paper_start": summarize(p_strides, p_ended, args.cap),
@@ -456,6 +469,8 @@ def main(argv=None):
                                           r["noisy"]["reached_cap"], args.starts, args.cap))
     finally:
         client.close()
+        if cluster is not None:
+            cluster.close()
     table = markdown(results, args.cap, args.starts, args.seed)
     print(table)
     (args.out / "baseline.md").write_text(table)

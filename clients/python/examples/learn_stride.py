@@ -67,7 +67,12 @@ DEADBEAT_T_STAR, DEADBEAT_GAIN, DEADBEAT_DTHETA1 = 1.1284205476, 2.43, 1.1758517
 
 def make_vector_env(endpoint, num_envs, mode="stride", config=None, **options):
     """A batch of num_envs sub-environments with next-step autoreset (its own server session,
-    ended by close()); options: more WheelGaitVectorEnv keywords (e.g. ticks)."""
+    ended by close()); options: more WheelGaitVectorEnv keywords (e.g. ticks). endpoint: one
+    server, or a list of them (--dask: wheelgait.distributed's, at most one per sub-env)."""
+    if isinstance(endpoint, list):
+        options = dict(options, endpoints=endpoint[:num_envs],
+                       curve=getattr(endpoint, "curve", None))
+        endpoint = endpoint[0]
     return wheelgait.WheelGaitVectorEnv(num_envs, endpoint, action_mode=mode,
                                         autoreset_mode="next_step", config=config or {},
                                         **options)
@@ -472,6 +477,9 @@ def parse_args(argv=None):
                    "default) or fails the episode (keeps the learner on the paper's gait)")
     p.add_argument("--no-baselines", action="store_true",
                    help="skip the fixed T_set and deadbeat walks on the evaluation starts")
+    p.add_argument("--dask", metavar="ADDRESS|local:N",
+                   help="walk the evaluations on wheelgait servers on the workers of a Dask "
+                   "cluster (wheelgait.distributed); the same numbers as without")
     return checked_arguments(p, argv, quick_horizon=10, quick_eval=(4, 20))
 
 
@@ -499,6 +507,18 @@ def main(argv=None):
 
 
 def run(args, results, log):
+    cluster = None
+    if args.dask:  # the evaluations on the cluster's servers; training stays on --endpoint
+        import wheelgait.distributed
+        cluster = wheelgait.distributed.Cluster(args.dask)
+    try:
+        evaluations(args, results, log, cluster.endpoints if cluster else args.endpoint)
+    finally:
+        if cluster is not None:
+            cluster.close()
+
+
+def evaluations(args, results, log, eval_endpoint):
     for mode in args.modes:
         alpha_action = mode == "tset_alpha"
         log("ARS, action %s: %d generations x %d directions (top %d) x %d starts, horizon %d" %
@@ -513,7 +533,7 @@ def run(args, results, log):
         act, _ = load_policy(policy_path)
         log("evaluating %s on the paper's start and %d unseen starts, %d strides" %
             (mode, args.eval_starts, args.eval_strides))
-        ev = evaluate(args.endpoint, act, alpha_action, args.eval_starts, args.eval_strides,
+        ev = evaluate(eval_endpoint, act, alpha_action, args.eval_starts, args.eval_strides,
                       EVAL_SEED_BASE, label=mode, early_contact=args.early_contact)
         log(summary_line("ARS " + mode, ev))
         results["modes"][mode] = {"policy": policy_path.name, "curve": curve_path.name,
@@ -521,7 +541,7 @@ def run(args, results, log):
         results_path(args).write_text(json.dumps(results, indent=1) + "\n")
     if not args.no_baselines:
         log("baselines on the same starts")
-        results["baselines"] = baselines(args.endpoint, args)
+        results["baselines"] = baselines(eval_endpoint, args)
         for name, ev in results["baselines"].items():
             log(summary_line(name, ev))
     results_path(args).write_text(json.dumps(results, indent=1) + "\n")
