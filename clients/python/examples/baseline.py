@@ -438,9 +438,11 @@ def main(argv=None):
     cluster = walk_on = None
     try:
         if args.dask:
-            import wheelgait.distributed
-            cluster = wheelgait.distributed.Cluster(args.dask)
+            from wheelgait.distributed import Cluster
+            cluster = Cluster(args.dask)
             walk_on = cluster.endpoints
+            print("--dask %s: walking on %d servers, %s" % (args.dask, len(walk_on),
+                                                        ", ".join(walk_on)), flush=True)
         laws, plan = plan_runs(client, gaits, policies, not args.policies_only)
         progress = Progress(["%s / %s" % (g, name) for g, name, _, _ in plan])
         results = []

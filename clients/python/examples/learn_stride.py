@@ -509,8 +509,10 @@ def main(argv=None):
 def run(args, results, log):
     cluster = None
     if args.dask:  # the evaluations on the cluster's servers; training stays on --endpoint
-        import wheelgait.distributed
-        cluster = wheelgait.distributed.Cluster(args.dask)
+        from wheelgait.distributed import Cluster
+        cluster = Cluster(args.dask)
+        log("--dask %s: evaluating on %d servers, %s" % (args.dask, len(cluster.endpoints),
+                                                    ", ".join(cluster.endpoints)))
     try:
         evaluations(args, results, log, cluster.endpoints if cluster else args.endpoint)
     finally:

@@ -149,14 +149,21 @@ def test_servers_start_and_stop_with_the_workers():
         # served again: a worker that closes takes its server; one that joins starts one
         endpoints = wd.serve(client, server=str(SERVER))
         pids = dict(client.run(wd._worker_pids))
-        leaving = endpoints.workers[0]
-        client.retire_workers([leaving], close_workers=True)
+        cluster.scale(1)  # closes one worker
+        deadline = time.monotonic() + 60
+        while len(client.nthreads()) != 1 and time.monotonic() < deadline:
+            time.sleep(0.1)
+        (staying,) = client.nthreads()
+        (leaving,) = set(endpoints.workers) - {staying}
+        gone = endpoints[endpoints.workers.index(leaving)]
         assert _gone_within([pids[leaving][1]], 10)
-        assert _refuses(endpoints[0])
+        assert _refuses(gone)
         cluster.scale(2)
         client.wait_for_workers(2, timeout=60)
         again = wd.endpoints(client)
-        assert len(again) == 2 and endpoints[1] in again and endpoints[0] not in again
+        assert len(again) == 2 and gone not in again
+        assert endpoints[endpoints.workers.index(staying)] in again
+        pids.update(client.run(wd._worker_pids))
     finally:
         client.close()
         cluster.close()
@@ -268,34 +275,38 @@ def test_sweep_cli_errors(tmp_path):
 
 
 def test_worker_killed_mid_sweep_leaves_the_result_unchanged(cluster, tmp_path):
-    """SIGKILL of a worker process while it computes a piece: its server goes with it, the
-    nanny starts a new worker (and server), Dask runs the lost pieces again, the CSV is the
-    CLI's."""
+    """SIGKILL of a worker process while it computes a piece (its server frozen, so that the
+    piece is surely in flight): its server goes with it, the nanny starts a new worker (and
+    server), Dask runs the lost piece again, and the CSV is the CLI's."""
     _, client, _ = cluster
     options = ["--dtheta1-min", "1.05", "--dtheta1-max", "1.3", "--dtheta1-n", "24",
                "--tset-min", "1.0", "--tset-max", "1.4", "--tset-n", "25"]
     want = _cli_csv(tmp_path, "kill", *options)
     before = dict(client.run(wd._worker_pids))
+    victim = sorted(before)[0]
+    worker_pid, server_pid = before[victim]
     killed = {}
 
-    def kill_one(result, done, total):
-        if killed:
-            return
-        busy = [w for w, keys in client.processing().items() if keys and w in before]
-        if busy:
-            killed["worker"] = busy[0]
-            killed["keys"] = set(client.processing()[busy[0]])
-            os.kill(before[busy[0]][0], signal.SIGKILL)
+    def kill_victim(result, done, total):
+        busy = client.processing().get(victim)
+        if not killed and busy:
+            killed["keys"] = set(busy)
+            os.kill(worker_pid, signal.SIGKILL)
+            os.kill(server_pid, signal.SIGCONT)  # to take the SIGTERM its parent's death sent
 
-    s = wd.sweep(client, dtheta1_first=(1.05, 1.3, 24), T_set=(1.0, 1.4, 25), chunk=25,
-                 parameters={}, simulation={"rtol": 1e-10, "atol": 1e-10,
-                                            "early_contact": "fail"}, on_piece=kill_one)
-    assert killed, "no worker was busy to kill"
+    os.kill(server_pid, signal.SIGSTOP)
+    try:
+        s = wd.sweep(client, dtheta1_first=(1.05, 1.3, 24), T_set=(1.0, 1.4, 25), chunk=25,
+                     parameters={}, simulation={"rtol": 1e-10, "atol": 1e-10,
+                                                "early_contact": "fail"}, on_piece=kill_victim)
+    finally:
+        if _alive(server_pid):
+            os.kill(server_pid, signal.SIGCONT)
+    assert killed, "the worker with the frozen server never had a piece"
     assert wd.csv(s).encode() == want
-    worker_pid, server_pid = before[killed["worker"]]
     assert _gone_within([worker_pid, server_pid], 10)
     client.wait_for_workers(2, timeout=60)
-    assert killed["worker"] not in client.nthreads()  # the nanny's new worker has a new address
+    assert victim not in client.nthreads()  # the nanny's new worker has a new address
     assert len(wd.endpoints(client)) == 2  # and its own server
 
 
@@ -311,8 +322,9 @@ def _example(script, *args):
 def test_baseline_with_dask_local_gives_the_same_numbers(endpoint, tmp_path):
     _example("baseline.py", "--endpoint", endpoint, "--quick", "--gaits", "table2", "--out",
              tmp_path / "one")
-    _example("baseline.py", "--endpoint", endpoint, "--quick", "--gaits", "table2", "--out",
-             tmp_path / "dask", "--dask", "local:2")
+    out = _example("baseline.py", "--endpoint", endpoint, "--quick", "--gaits", "table2",
+                   "--out", tmp_path / "dask", "--dask", "local:2")
+    assert "--dask local:2: walking on 2 servers, tcp://127.0.0.1:" in out
     one = json.loads((tmp_path / "one" / "baseline.json").read_text())
     spread = json.loads((tmp_path / "dask" / "baseline.json").read_text())
     assert len(one["results"]) == 4
@@ -323,7 +335,8 @@ def test_baseline_with_dask_local_gives_the_same_numbers(endpoint, tmp_path):
 def test_learn_stride_evaluation_with_dask_local_gives_the_same_numbers(endpoint, tmp_path):
     common = ["--endpoint", endpoint, "--quick", "--seed", "5", "--modes", "tset"]
     _example("learn_stride.py", *common, "--out", tmp_path / "one")
-    _example("learn_stride.py", *common, "--out", tmp_path / "dask", "--dask", "local:2")
+    out = _example("learn_stride.py", *common, "--out", tmp_path / "dask", "--dask", "local:2")
+    assert "--dask local:2: evaluating on 2 servers, tcp://127.0.0.1:" in out
     one = json.loads((tmp_path / "one" / "learn_stride_results.json").read_text())
     spread = json.loads((tmp_path / "dask" / "learn_stride_results.json").read_text())
     for a, b in ((one["modes"]["tset"]["evaluation"], spread["modes"]["tset"]["evaluation"]),
