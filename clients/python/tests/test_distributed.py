@@ -37,7 +37,8 @@ def _env():
 
 def _new_cluster():
     cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                       host="127.0.0.1", dashboard_address=None, silence_logs=40)
+                                       host="127.0.0.1", dashboard_address="127.0.0.1:0",
+                                       silence_logs=40)  # no fixed port, not even 8787
     return cluster, distributed.Client(cluster)
 
 

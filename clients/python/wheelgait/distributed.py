@@ -52,6 +52,7 @@ import shutil
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 
 import numpy as np
@@ -382,7 +383,7 @@ class Cluster:
                 raise ValueError("--dask local:N needs a positive N, got %r" % spec)
             self.cluster = distributed.LocalCluster(
                 n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
-                dashboard_address=None, silence_logs=40)
+                dashboard_address="127.0.0.1:0", silence_logs=40)
             self.client = distributed.Client(self.cluster)
         else:
             self.client = distributed.Client(spec, timeout=30)
@@ -442,27 +443,46 @@ def _blocks(low, high, n, start, stop):
     return [(start + k, start + k + 1, (v, v, 1)) for k, v in enumerate(want)]
 
 
-_FIELDS = ("outcome", "early_contact", "dtheta1_second", "difference", "period", "fz_min")
+_COLUMNS = tuple(f.name for f in dataclasses.fields(analysis.Sweep))  # the CSV's order
 
 
-def _sweep_piece(piece, grid, parameters, simulation):
-    """A Dask task: the points rows i0..i1-1 x columns j0..j1-1 of the grid, from this worker's
-    server -> dict of (rows, columns) arrays, and who computed them."""
-    (i0, i1, j0, j1), (v_axis, t_axis) = piece, grid
+_clients = threading.local()  # per worker thread: one session with its worker's server
+
+
+def _local_client():
+    """This worker thread's Client of this worker's server (a new one after a restart)."""
     endpoint, curve = local_server()
-    out = {"piece": piece, "pid": os.getpid(),
-           "dtheta1_first": np.empty((i1 - i0, j1 - j0)), "T_set": np.empty((i1 - i0, j1 - j0))}
-    with Client(endpoint, curve=curve, request_timeout=600) as c:
+    c = getattr(_clients, "client", None)
+    if c is None or c.closed or c.endpoint != endpoint:
+        if c is not None:
+            c.close()
+        c = _clients.client = Client(endpoint, curve=curve, request_timeout=600)
+    return c
+
+
+def _sweep_piece(piece, grid, parameters, simulation, text=False):
+    """A Dask task: the points rows i0..i1-1 x columns j0..j1-1 of the grid, from this worker's
+    server -> dict of (rows, columns) arrays (and with text=True their CSV lines), and who
+    computed them."""
+    (i0, i1, j0, j1), (v_axis, t_axis) = piece, grid
+    out = {"piece": piece, "pid": os.getpid()}
+    c = _local_client()
+    try:
         for a0, a1, rows in _blocks(*v_axis, i0, i1):
             for b0, b1, columns in _blocks(*t_axis, j0, j1):
                 s = analysis.sweep(c, dtheta1_first=rows, T_set=columns, parameters=parameters,
                                    simulation=simulation)
                 place = (slice(a0 - i0, a1 - i0), slice(b0 - j0, b1 - j0))
-                for name in ("dtheta1_first", "T_set") + _FIELDS:
+                for name in _COLUMNS:
                     value = getattr(s, name)
                     if name not in out:
                         out[name] = np.empty((i1 - i0, j1 - j0), dtype=value.dtype)
                     out[name][place] = value
+    except BaseException:
+        c.close()  # a fresh session next time (Dask retries the piece)
+        raise
+    if text:
+        out["csv"] = _csv_lines(analysis.Sweep(**{k: out[k] for k in _COLUMNS}))
     return out
 
 
@@ -489,6 +509,22 @@ def sweep(client, *, dtheta1_first, T_set, parameters=None, simulation=None, chu
     servers (serve() first) -> analysis.Sweep of (n_dtheta1_first, n_T_set) arrays, bit for bit
     those of one server. chunk: points per task (default_chunk()). on_piece(result, done,
     total): called on the client as each task's result arrives."""
+    return _sweep(client, dtheta1_first, T_set, parameters, simulation, chunk, on_piece)[0]
+
+
+def sweep_csv(client, out, *, dtheta1_first, T_set, parameters=None, simulation=None,
+              chunk=None, on_piece=None):
+    """sweep(), writing the CSV of `wheelgait sweep --out` to the text file `out`; the workers
+    format their pieces (the client only joins them). Returns the analysis.Sweep."""
+    s, texts = _sweep(client, dtheta1_first, T_set, parameters, simulation, chunk, on_piece,
+                      text=True)
+    out.write(CSV_HEADER)
+    for text in texts:
+        out.write(text)
+    return s
+
+
+def _sweep(client, dtheta1_first, T_set, parameters, simulation, chunk, on_piece, text=False):
     v_axis = _axis("dtheta1_first", dtheta1_first)
     t_axis = _axis("T_set", T_set)
     shape = (v_axis[2], t_axis[2])
@@ -499,21 +535,24 @@ def sweep(client, *, dtheta1_first, T_set, parameters=None, simulation=None, chu
         raise ValueError("chunk must be a positive int, got %r" % (chunk,))
     grid = (v_axis, t_axis)
     parts = pieces(shape[0], shape[1], int(chunk))
-    futures = [client.submit(_sweep_piece, p, grid, parameters, simulation, pure=False,
+    futures = [client.submit(_sweep_piece, p, grid, parameters, simulation, text, pure=False,
                              retries=2, key="wheelgait-sweep-%d-%d-%d-%d-%s" % (
                                  p + (os.urandom(4).hex(),)))
                for p in parts]
     out = {}
+    texts = {}
     done = 0
     try:
         for future in distributed.as_completed(futures):
             r = future.result()
             done += 1
             i0, i1, j0, j1 = r["piece"]
-            for name in ("dtheta1_first", "T_set") + _FIELDS:
+            for name in _COLUMNS:
                 if name not in out:
                     out[name] = np.empty(shape, dtype=r[name].dtype)
                 out[name][i0:i1, j0:j1] = r[name]
+            if text:
+                texts[r["piece"]] = r.pop("csv")
             if on_piece is not None:
                 on_piece(r, done, len(parts))
     finally:
@@ -524,7 +563,8 @@ def sweep(client, *, dtheta1_first, T_set, parameters=None, simulation=None, chu
     for name, want in (("dtheta1_first", want_v), ("T_set", want_t)):
         if not np.array_equal(out[name].view(np.int64), want.view(np.int64)):
             raise RuntimeError("the servers' %s values differ from the grid's" % name)
-    return analysis.Sweep(**{f.name: out[f.name] for f in dataclasses.fields(analysis.Sweep)})
+    # Pieces are row-major runs of the grid: their lines in piece order are the CSV's.
+    return analysis.Sweep(**{k: out[k] for k in _COLUMNS}), [texts[p] for p in parts if text]
 
 
 def _axis(name, value):
@@ -549,9 +589,12 @@ CSV_HEADER = "dtheta1_1,tset,outcome,early_contact,dtheta1_2,difference,period,f
 
 def csv(s):
     """The CSV that `wheelgait sweep --out` writes for the same grid (row-major), as a str."""
-    lines = [CSV_HEADER]
-    columns = [a.ravel().tolist() for a in (s.dtheta1_first, s.T_set, s.outcome, s.early_contact,
-                                            s.dtheta1_second, s.difference, s.period, s.fz_min)]
+    return CSV_HEADER + _csv_lines(s)
+
+
+def _csv_lines(s):
+    lines = []
+    columns = [getattr(s, k).ravel().tolist() for k in _COLUMNS]
     g = _g
     for v, t, o, e, v2, d, p, f in zip(*columns):
         lines.append("%s,%s,%s,%d,%s,%s,%s,%s\n" % (g(v), g(t), o, e, g(v2), g(d), g(p), g(f)))
@@ -661,10 +704,9 @@ def sweep_main(argv):
 
         workers = len(client.nthreads())
         t0 = time.monotonic()
-        s = sweep(client, dtheta1_first=v_axis, T_set=t_axis, parameters=parameters,
-                  simulation=simulation, chunk=args.chunk, on_piece=progress)
+        s = sweep_csv(client, out, dtheta1_first=v_axis, T_set=t_axis, parameters=parameters,
+                      simulation=simulation, chunk=args.chunk, on_piece=progress)
         seconds = time.monotonic() - t0
-        out.write(csv(s))
     _summary(s, workers, seconds, args.json)
     return 0
 
