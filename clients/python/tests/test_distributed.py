@@ -146,6 +146,11 @@ def test_servers_start_and_stop_with_the_workers():
         assert _gone_within(pids, 10)
         assert all(_refuses(e) for e in endpoints)
         assert not wd.served(client)
+        wd.stop(client)  # again: nothing to stop
+
+        with pytest.raises(FileNotFoundError, match="no wheelgait-server executable"):
+            wd.serve(client, server="/nonexistent/wheelgait-server")
+        assert not wd.served(client) and not client.run_on_scheduler(wd._registered)
 
         # served again: a worker that closes takes its server; one that joins starts one
         endpoints = wd.serve(client, server=str(SERVER))

@@ -286,17 +286,20 @@ def serve(client, threads=None, *, server=None, curve=None, insecure=False, args
     keys = CurveKeys.generate() if curve is not False else None
     plugin = ServerPlugin(os.urandom(64), threads=threads, server=server, curve=curve, keys=keys,
                           insecure=insecure, args=args, log_level=log_level)
-    replies = client.register_worker_plugin(plugin, name=PLUGIN_NAME)
-    failed = {w: r for w, r in (replies or {}).items()
-              if isinstance(r, dict) and r.get("status") != "OK"}
-    if failed:
-        try:
-            stop(client)
-        finally:
+    try:
+        # A worker's failed setup is raised here (e.g. FileNotFoundError naming the places
+        # looked at); then no worker keeps a server of this call.
+        replies = client.register_worker_plugin(plugin, name=PLUGIN_NAME)
+        failed = {w: r for w, r in (replies or {}).items()
+                  if isinstance(r, dict) and r.get("status") != "OK"}
+        if failed:
             worker, reply = sorted(failed.items())[0]
             raise RuntimeError("wheelgait-server did not start on %d of %d workers; %s: %s" % (
                 len(failed), len(replies), worker, reply.get("exception", reply)))
-    return endpoints(client)
+        return endpoints(client)
+    except BaseException:
+        stop(client)
+        raise
 
 
 def endpoints(client, wait=_START_TIMEOUT):
@@ -324,10 +327,12 @@ def _one_curve(curves):
 
 def stop(client):
     """Stops the servers of serve() on every worker (and no more start on new ones)."""
-    try:
+    if client.run_on_scheduler(_registered):
         client.unregister_worker_plugin(PLUGIN_NAME)
-    except ValueError:
-        pass  # not served
+
+
+def _registered(dask_scheduler):
+    return PLUGIN_NAME in dask_scheduler.worker_plugins
 
 
 def served(client):
