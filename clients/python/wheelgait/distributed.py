@@ -21,9 +21,10 @@ worker's thread count unless `threads` says otherwise. The plugin's teardown sto
 All servers key their state blobs with one random --state-key, so a blob from one server is
 accepted by every other: a vector env's sub-environments can move between workers.
 
-The server binary on each worker is, in this order: the `server` argument, $WHEELGAIT_SERVER,
-`wheelgait-server` on the worker's PATH, $WHEELGAIT_BUILD_DIR/bin/wheelgait-server, and the
-build/bin/ of the checkout this module was imported from (its first match on that worker).
+The server binary on each worker: the `server` argument if given, else $WHEELGAIT_SERVER if set
+(either must then be an executable there), else `wheelgait-server` on the worker's PATH, else
+$WHEELGAIT_BUILD_DIR/bin/wheelgait-server, else the build/bin/ of the checkout this module was
+imported from.
 
 Security. A server refuses to bind anything but loopback without CurveZMQ (or --insecure).
 serve(curve=None) gives every server whose worker is not on loopback one CURVE key pair (made
@@ -39,7 +40,8 @@ each, on the worker's own server; each piece is one SweepRequest per block of it
 that the server reproduces exactly (a whole row always; a sub-range of an axis when its values
 come out bit for bit those of the full axis; else one value at a time), so the result is bit for
 bit the CLI's. A task of a worker that is lost is run again elsewhere (Dask reschedules it; tasks
-also retry twice), and the result does not change. csv() writes the CLI's --out bytes.
+also retry twice), and the result does not change. csv(sweep()) is the CLI's --out bytes;
+sweep_csv() writes them with every piece formatted on its worker.
 """
 import argparse
 import dataclasses
@@ -78,9 +80,9 @@ _START_TIMEOUT = 30.0  # seconds for a server to print its ready line
 # Finding the server binary and starting it.
 
 def find_server(server=None):
-    """The wheelgait-server to run here: `server`, $WHEELGAIT_SERVER, PATH, the build tree
-    ($WHEELGAIT_BUILD_DIR/bin, then this checkout's build/bin). Raises FileNotFoundError naming
-    every place looked at."""
+    """The wheelgait-server to run here: `server` if given, else $WHEELGAIT_SERVER if set (it
+    must then exist), else PATH, else the build tree ($WHEELGAIT_BUILD_DIR/bin, then this
+    checkout's build/bin). Raises FileNotFoundError naming every place looked at."""
     looked = []
     candidates = []
     if server is not None:
