@@ -47,17 +47,18 @@ int main(int argc, char** argv) {
     int sig = 0;
     sigwait(&signals, &sig);
     Log(LogLevel::kInfo) << "signal " << sig << ": shutting down";
-    // Workers finish their current request; if one is still busy after 900 ms (a long
-    // analysis), exit anyway: the sockets are closed and no state outlives the process.
+    // In-flight requests stop at their next slice boundary and every request is answered
+    // UNAVAILABLE before the router closes (Server::stop drains for up to 10 s, then answers
+    // what is left itself). Only a server that has not stopped long after that is abandoned.
     std::promise<void> stopped;
     auto done = stopped.get_future();
     std::thread stopper([&] {
       server.stop();
       stopped.set_value();
     });
-    if (done.wait_for(std::chrono::milliseconds(900)) != std::future_status::ready) {
-      Log(LogLevel::kWarn) << "a worker is still busy: exiting without waiting for it";
-      std::_Exit(0);
+    if (done.wait_for(std::chrono::seconds(30)) != std::future_status::ready) {
+      Log(LogLevel::kWarn) << "the server did not stop within 30 s: exiting without it";
+      std::_Exit(1);
     }
     stopper.join();
     return 0;

@@ -13,6 +13,7 @@
 #include "curve.h"
 #include "dispatch.h"
 #include "logging.h"
+#include "scheduler.h"
 #include "session.h"
 #include "state_mac.h"
 #include "status.h"
@@ -133,9 +134,11 @@ void Server::start() {
   router_ = std::move(router);
   std::ostringstream prefix;
   prefix << "wheelgait-worker-" << static_cast<const void*>(this) << "-";
+  dispatcher_ = std::make_unique<Dispatcher>(options_, &stop_, &stats_.started);
+  scheduler_ = std::make_unique<Scheduler>(options_.threads);
   for (int i = 0; i < options_.threads; ++i) {
-    workers_.push_back(std::make_unique<Worker>(
-        context_, options_, prefix.str() + std::to_string(i), &stop_, &stats_.started));
+    workers_.push_back(
+        std::make_unique<Worker>(context_, *scheduler_, prefix.str() + std::to_string(i)));
   }
   stop_ = false;
   running_ = true;
@@ -190,13 +193,10 @@ void Server::run() {
     }
   }
   drain_at_shutdown();
-  for (auto& w : workers_) {
-    try {
-      w->request_stop();
-    } catch (const std::exception&) {
-    }
-  }
-  workers_.clear();
+  scheduler_->stop();
+  workers_.clear();  // joins them: each ends after its current slice
+  scheduler_.reset();
+  dispatcher_.reset();
   // Let the last replies (UNAVAILABLE) leave before the socket closes.
   router_->set(zmq::sockopt::linger, 1000);
   router_.reset();
@@ -237,9 +237,10 @@ bool Server::receive_message(std::vector<zmq::message_t>* frames) {
 }
 
 void Server::drain_at_shutdown() {
-  // Jobs still on the workers come back (queued ones UNAVAILABLE at once, the running one at its
-  // next stop check) and are answered; what is left after kShutdownDrain is answered
-  // UNAVAILABLE here. Nothing leaks: every returned Job is freed.
+  // Every Job on the pool is cancelled and comes back (queued ones UNAVAILABLE at once, running
+  // ones at their next slice boundary or item check) and is answered; what is left after
+  // kShutdownDrain is answered UNAVAILABLE here. Every returned Job is freed.
+  scheduler_->shutdown();
   const auto until = Clock::now() + kShutdownDrain;
   std::vector<zmq::pollitem_t> items;
   for (auto& w : workers_) items.push_back({w->socket().handle(), 0, ZMQ_POLLIN, 0});
@@ -455,9 +456,11 @@ void Server::on_request(const Route& route, const std::string& user, zmq::messag
   s->in_flight_bytes = body.size();
   ++outstanding_;
   job->session = s->id;
+  job->peer = route.routing_id;
   SessionTable::begin(s, seq, route, now);
   s->request = digest;
-  workers_[static_cast<std::size_t>(s->worker)]->submit(job.release());
+  Job* raw = job.release();
+  scheduler_->submit(s->id, dispatcher_->plan(raw));
 }
 
 void Server::on_handshake(const Route& route, const std::string& user, const v1::Request& q) {
@@ -481,14 +484,13 @@ void Server::on_handshake(const Route& route, const std::string& user, const v1:
   }
   const bool opened = s == nullptr;
   if (!s) {
-    s = sessions_->open(user, h.client_name(), next_worker_, now);
+    s = sessions_->open(user, h.client_name(), 0, now);
     if (!s) {
       reply_error(route, id, 0, seq, v1::STATUS_CODE_RESOURCE_EXHAUSTED,
                   "the server has its maximum of " + std::to_string(options_.limits.max_sessions) +
                       " sessions open");
       return;
     }
-    next_worker_ = (next_worker_ + 1) % static_cast<int>(workers_.size());
     stats_.sessions = static_cast<long>(sessions_->size());
     s->nonce = h.nonce();
     if (h.nonce() != 0) nonces_[{user, h.nonce()}] = s->id;
@@ -517,9 +519,12 @@ void Server::on_handshake(const Route& route, const std::string& user, const v1:
   l->set_max_queued_per_peer(options_.limits.max_queued_per_peer);
   l->set_max_state_bytes(options_.limits.max_state_bytes);
   l->set_max_integration_steps(static_cast<std::uint64_t>(SimulationOptions{}.max_steps));
+  l->set_max_queued_per_session(1);  // the protocol's one request in flight per session
+  l->set_slice_us(static_cast<std::uint32_t>(scheduler_->slice().count() / 1000));
+  l->set_quantum_us(static_cast<std::uint32_t>(scheduler_->quantum().count() / 1000));
   out->set_server_version("wheelgait-server 0.2.0 (protocol 1.1)");
   Log(LogLevel::kInfo) << "session " << hex(s->id) << (opened ? " opened" : " resumed") << " by '"
-                       << s->client_name << "' on worker " << s->worker;
+                       << s->client_name << "'";
   reply(route, r.SerializeAsString());
 }
 
@@ -547,15 +552,8 @@ void Server::end_session(const Route& route, std::uint64_t id, const RequestDige
   for (std::uint64_t h : s.handles) {
     const auto it = handle_envs_.find(h);
     if (it != handle_envs_.end()) released += it->second;
-    release_handle(h);
   }
-  if (!s.handles.empty()) {
-    auto job = std::make_unique<Job>();
-    job->kind = Job::Kind::kCloseHandles;
-    job->handles.assign(s.handles.begin(), s.handles.end());
-    ++outstanding_;
-    workers_[static_cast<std::size_t>(s.worker)]->submit(job.release());
-  }
+  close_session_handles(id, s.handles);
   forget_session(id, s.nonce, s.owner_key);
   stats_.sessions = static_cast<long>(sessions_->size());
   v1::Response r;
@@ -587,16 +585,44 @@ void Server::forget_session(std::uint64_t id, std::uint64_t nonce, const std::st
   if (it != nonces_.end() && it->second == id) nonces_.erase(it);
 }
 
+void Server::close_session_handles(std::uint64_t session, const std::set<std::uint64_t>& handles) {
+  std::unique_ptr<Job> job;
+  if (!handles.empty()) {
+    job = std::make_unique<Job>();
+    job->kind = Job::Kind::kCloseHandles;
+    job->session = session;
+    job->handles.assign(handles.begin(), handles.end());
+    ++outstanding_;
+  }
+  std::unique_ptr<Task> task = job ? dispatcher_->plan(job.get()) : nullptr;
+  job.release();  // owned by the pool until on_done
+  scheduler_->end_session(session, std::move(task));
+}
+
 void Server::on_done(int /*worker*/, Job* raw) {
   std::unique_ptr<Job> job(raw);
   --outstanding_;
-  if (job->kind != Job::Kind::kRequest) return;
+  if (job->kind != Job::Kind::kRequest) {
+    // The handles' memory is gone: their sub-environments no longer count against the limit.
+    for (std::uint64_t h : job->handles) release_handle(h);
+    return;
+  }
   ++stats_.served;
   stats_.worker_ns += job->busy_ns;
   if (!job->ok) ++stats_.errors;
-  Session* s = sessions_->find(job->session);
-  if (!s) return;  // cannot happen: sessions with a request in flight do not expire
   const v1::Request& q = job->request;
+  const auto peer = peer_queued_.find(job->peer);
+  if (peer != peer_queued_.end() && --peer->second == 0) peer_queued_.erase(peer);
+  Session* s = sessions_->find(job->session);
+  if (!s) {  // the session ended while its request was on the pool: free what it created
+    if (q.has_create() && job->ok) {
+      handle_envs_[job->new_handle] = job->reserved_envs;
+      close_session_handles(job->session, {job->new_handle});
+    } else if (q.has_create()) {
+      total_envs_ -= job->reserved_envs;
+    }
+    return;
+  }
   if (q.has_create()) {
     if (job->ok) {
       sessions_->add_handle(s, job->new_handle);
@@ -610,8 +636,6 @@ void Server::on_done(int /*worker*/, Job* raw) {
     release_handle(q.close().handle());
   }
   const Route route = s->in_flight_route;
-  const auto peer = peer_queued_.find(s->queued_peer);
-  if (peer != peer_queued_.end() && --peer->second == 0) peer_queued_.erase(peer);
   SessionTable::complete(s, std::move(job->reply), Clock::now());
   reply(route, s->cached_reply);
   if (s->in_flight_bytes > kTrimAfterBytes) {
@@ -631,14 +655,7 @@ void Server::expire_sessions() {
     forget_session(s.id, s.nonce, s.owner_key);
     Log(LogLevel::kInfo) << "session " << hex(s.id) << " expired with " << s.handles.size()
                          << " handles";
-    for (std::uint64_t h : s.handles) release_handle(h);
-    if (!s.handles.empty()) {
-      auto job = std::make_unique<Job>();
-      job->kind = Job::Kind::kCloseHandles;
-      job->handles.assign(s.handles.begin(), s.handles.end());
-      ++outstanding_;
-      workers_[static_cast<std::size_t>(s.worker)]->submit(job.release());
-    }
+    close_session_handles(s.id, s.handles);
   }
   stats_.sessions = static_cast<long>(sessions_->size());
 }

@@ -1,5 +1,5 @@
 // The wheelgait ZeroMQ server: a ROUTER socket served by one router thread, which owns the
-// session table and the reply cache, and hands environment work to worker threads.
+// session table and the reply cache, and hands environment work to one shared pool of workers.
 #pragma once
 
 #include <atomic>
@@ -7,6 +7,7 @@
 #include <cstdint>
 #include <map>
 #include <memory>
+#include <set>
 #include <string>
 #include <thread>
 #include <unordered_map>
@@ -22,6 +23,8 @@ class Request;
 
 namespace wheelgait::server {
 
+class Dispatcher;
+class Scheduler;
 class Worker;
 class ZapHandler;
 class SessionTable;
@@ -37,8 +40,9 @@ struct ServerStats {
   std::atomic<long> dropped{0};         ///< replies that could not be delivered
   std::atomic<long> sessions{0};        ///< open sessions
   std::atomic<long long> worker_ns{0};  ///< total time workers spent serving requests
-  /// Requests a worker has begun serving (by the workers, released after their shutdown check:
-  /// a stop() that follows an acquired count finds the request running, to be cancelled).
+  /// Requests whose first slice a worker has begun (by the workers, released after their
+  /// shutdown check: a stop() that follows an acquired count finds the request running, to be
+  /// cancelled).
   std::atomic<long> started{0};
 };
 
@@ -54,7 +58,8 @@ class Server {
 
   /// Binds and starts the threads; throws std::runtime_error when the bind fails.
   void start();
-  /// Stops the threads (each finishes its current request) and closes the sockets. Idempotent.
+  /// Stops the threads and closes the sockets: requests in flight stop at their next slice
+  /// boundary and every one is answered UNAVAILABLE first. Idempotent.
   void stop();
   bool running() const { return running_; }
 
@@ -83,9 +88,11 @@ class Server {
   zmq::context_t context_;
   std::unique_ptr<ZapHandler> zap_;
   std::unique_ptr<zmq::socket_t> router_;
+  // The shared pool: every session's environments, the fair queues of slices, the workers.
+  std::unique_ptr<Dispatcher> dispatcher_;
+  std::unique_ptr<Scheduler> scheduler_;
   std::vector<std::unique_ptr<Worker>> workers_;
   std::unique_ptr<SessionTable> sessions_;
-  int next_worker_ = 0;
   std::atomic<bool> stop_{false};
   std::atomic<bool> running_{false};
   std::thread thread_;
@@ -94,6 +101,9 @@ class Server {
   std::unordered_map<std::uint64_t, std::uint32_t> handle_envs_;
   std::uint64_t total_envs_ = 0;
   void release_handle(std::uint64_t handle);
+  /// Frees the handles of a session that is over on the pool, after its queued and running
+  /// requests (cancelled); their sub-environments count against the limit until then.
+  void close_session_handles(std::uint64_t session, const std::set<std::uint64_t>& handles);
   // Hardening (router thread only): requests on the workers per peer routing id, Jobs not yet
   // returned by the workers, and the shutdown drain.
   std::unordered_map<std::string, std::uint32_t> peer_queued_;

@@ -1,7 +1,6 @@
 #include "worker.h"
 
 #include <cerrno>
-#include <chrono>
 #include <cstring>
 
 #include "logging.h"
@@ -21,12 +20,8 @@ bool send_pointer(zmq::socket_t& s, Job* job) {
 
 }  // namespace
 
-Worker::Worker(zmq::context_t& context, const ServerOptions& options, const std::string& name,
-               const std::atomic<bool>* cancel, std::atomic<long>* started)
-    : options_(options),
-      cancel_(cancel),
-      started_(started),
-      router_end_(context, zmq::socket_type::pair) {
+Worker::Worker(zmq::context_t& context, Scheduler& scheduler, const std::string& name)
+    : scheduler_(scheduler), router_end_(context, zmq::socket_type::pair) {
   const std::string endpoint = "inproc://" + name;
   router_end_.set(zmq::sockopt::linger, 0);
   router_end_.set(zmq::sockopt::sndhwm, 0);
@@ -36,21 +31,7 @@ Worker::Worker(zmq::context_t& context, const ServerOptions& options, const std:
 }
 
 Worker::~Worker() {
-  if (!stop_sent_) {
-    try {
-      request_stop();
-    } catch (const std::exception& e) {
-      Log(LogLevel::kError) << "worker stop: " << e.what();
-    }
-  }
   if (thread_.joinable()) thread_.join();
-}
-
-void Worker::submit(Job* job) { send_pointer(router_end_, job); }
-
-void Worker::request_stop() {
-  stop_sent_ = true;
-  send_pointer(router_end_, nullptr);
 }
 
 Job* Worker::take() {
@@ -75,24 +56,10 @@ void Worker::run(zmq::context_t* context, std::string endpoint) {
     socket.set(zmq::sockopt::sndhwm, 0);
     socket.set(zmq::sockopt::rcvhwm, 0);
     socket.connect(endpoint);
-    Dispatcher dispatcher(options_, cancel_, started_);
-    for (;;) {
-      zmq::message_t msg;
-      try {
-        if (!socket.recv(msg, zmq::recv_flags::none)) continue;
-      } catch (const zmq::error_t& e) {
-        if (e.num() == EINTR) continue;
-        throw;
-      }
-      Job* job = nullptr;
-      if (msg.size() == sizeof job) std::memcpy(&job, msg.data(), sizeof job);
-      if (job == nullptr) break;
-      const auto t0 = std::chrono::steady_clock::now();
-      dispatcher.run(job);  // never throws for a request
-      job->busy_ns = std::chrono::duration_cast<std::chrono::nanoseconds>(
-                         std::chrono::steady_clock::now() - t0)
-                         .count();
-      send_pointer(socket, job);
+    while (std::unique_ptr<Task> task = scheduler_.serve()) {
+      Job* job = task->job;
+      task.reset();  // the request's own memory goes on the worker
+      if (job) send_pointer(socket, job);
     }
   } catch (const std::exception& e) {
     Log(LogLevel::kError) << "worker thread stopped: " << e.what();

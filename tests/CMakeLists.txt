@@ -11,7 +11,11 @@ function(wheelgait_add_tests dir)
     target_link_libraries(${name} PRIVATE ${ARG_LIBS} GTest::gtest_main wheelgait_warnings)
     target_compile_definitions(${name} PRIVATE
       WHEELGAIT_CLI="$<TARGET_FILE:wheelgait>" WHEELGAIT_BINARY_DIR="${CMAKE_BINARY_DIR}")
-    gtest_discover_tests(${name} DISCOVERY_TIMEOUT 120 PROPERTIES TIMEOUT 600)
+    set(properties TIMEOUT 600)
+    if(name STREQUAL "server_pool_test")  # latency bounds: alone on the cores
+      list(APPEND properties RUN_SERIAL TRUE)
+    endif()
+    gtest_discover_tests(${name} DISCOVERY_TIMEOUT 120 PROPERTIES ${properties})
     # Tests that run the programs need them built.
     add_dependencies(${name} wheelgait)
     if(TARGET wheelgait-server)

@@ -382,6 +382,50 @@ void Environment::set_state(std::string_view blob) {
   *impl_ = std::move(restored);
 }
 
+void Environment::save(EnvSnapshot* s) const {
+  const Impl& d = *impl_;
+  s->params = d.params;
+  s->walker = d.walker.data();
+  s->rng = d.rng.s;
+  s->seeded = d.seeded;
+  s->has_episode = d.has_episode;
+  s->running = d.running;
+  s->post = d.post;
+  s->stance_x = d.stance_x;
+  s->hip_x0 = d.hip_x0;
+  s->hip_x = d.hip_x;
+  s->time = d.time;
+  s->episode_return = d.episode_return;
+  s->ticks = d.ticks;
+  s->episode_length = d.episode_length;
+  s->obs = d.obs;
+  s->info = d.info;
+}
+
+void Environment::restore(const EnvSnapshot& s) {
+  Impl& d = *impl_;
+  const Parameters& p = s.params;
+  if (!(p.phi == d.params.phi && p.m_H == d.params.m_H && p.m_L == d.params.m_L &&
+        p.a == d.params.a && p.b == d.params.b))
+    d.walker = Walker(Model(p), d.config.sim);  // a reset since save() drew another model
+  d.walker.set_data(s.walker);
+  d.params = p;
+  d.rng.s = s.rng;
+  d.seeded = s.seeded;
+  d.has_episode = s.has_episode;
+  d.running = s.running;
+  d.post = s.post;
+  d.stance_x = s.stance_x;
+  d.hip_x0 = s.hip_x0;
+  d.hip_x = s.hip_x;
+  d.time = s.time;
+  d.episode_return = s.episode_return;
+  d.ticks = s.ticks;
+  d.episode_length = s.episode_length;
+  d.obs = s.obs;
+  d.info = s.info;
+}
+
 std::uint64_t Environment::state_checksum() const {
   const std::string blob = get_state();
   return env_detail::fnv1a(blob.data(), blob.size());

@@ -37,14 +37,56 @@ void SweepGrid::validate() const {
       throw invalid_value("T_set", T_set.value(j), "grid values must be > 0");
 }
 
+namespace {
+
+// θ̇1⁺ per unit θ̇⁻ of the Eq. (20) impact (linear in the rates at fixed angles).
+double impact_gain(const ReturnMap& map) {
+  const double gain = paper_start_post_impact(map.model(), 1.0)[2];
+  if (!(std::abs(gain) > 1e-12)) throw std::invalid_argument("the Eq. (20) impact gain is zero");
+  return gain;
+}
+
+SweepPoint sweep_point(const ReturnMap& map, const SweepGrid& grid, double gain, std::size_t k) {
+  const std::size_t n_t = grid.T_set.n;
+  SweepPoint p;
+  p.dtheta1_first = grid.dtheta1_first.value(static_cast<int>(k / n_t));
+  p.T_set = grid.T_set.value(static_cast<int>(k % n_t));
+  p.dtheta1_second = p.difference = kNaN;
+  State post;
+  try {
+    post = paper_start_post_impact(map.model(), p.dtheta1_first / gain);
+  } catch (const std::invalid_argument&) {
+    p.outcome = Outcome::kScuff;  // the Eq. (20) impact itself cannot take off
+  }
+  if (p.outcome != Outcome::kScuff) {
+    const StrideResult s = map.stride(post, p.T_set);
+    p.outcome = s.outcome;
+    p.early_contact = s.diagnostics.early_contact;
+    p.period = s.diagnostics.period;
+    p.fz_min = s.diagnostics.fz_min;
+    if (s.walking()) {
+      p.dtheta1_second = s.post[2];
+      p.difference = s.post[2] - post[2];
+    }
+  }
+  return p;
+}
+
+}  // namespace
+
+void sweep_first_return_range(const ReturnMap& map, const SweepGrid& grid, std::size_t begin,
+                              std::size_t end, SweepPoint* out) {
+  const double gain = impact_gain(map);
+  for (std::size_t k = begin; k < end; ++k) out[k] = sweep_point(map, grid, gain, k);
+}
+
 std::vector<SweepPoint> sweep_first_return(
     const ReturnMap& map, const SweepGrid& grid, ThreadPool& pool,
     const std::function<void(std::size_t, std::size_t)>& progress) {
   grid.validate();
-  // θ̇1⁺ per unit θ̇⁻ of the Eq. (20) impact (linear in the rates at fixed angles).
-  const double gain = paper_start_post_impact(map.model(), 1.0)[2];
-  if (!(std::abs(gain) > 1e-12)) throw std::invalid_argument("the Eq. (20) impact gain is zero");
-  const std::size_t n_v = grid.dtheta1_first.n, n_t = grid.T_set.n, total = n_v * n_t;
+  const double gain = impact_gain(map);
+  const std::size_t total =
+      static_cast<std::size_t>(grid.dtheta1_first.n) * static_cast<std::size_t>(grid.T_set.n);
   std::vector<SweepPoint> points(total);
 
   // Dynamic scheduling: each pool thread takes the next index; results go to their own slot, so
@@ -55,27 +97,7 @@ std::vector<SweepPoint> sweep_first_return(
   const int threads = pool.threads();
   pool.parallel_for(static_cast<std::size_t>(threads), [&](std::size_t, std::size_t) {
     for (std::size_t k; (k = next.fetch_add(1)) < total;) {
-      SweepPoint& p = points[k];
-      p.dtheta1_first = grid.dtheta1_first.value(static_cast<int>(k / n_t));
-      p.T_set = grid.T_set.value(static_cast<int>(k % n_t));
-      p.dtheta1_second = p.difference = kNaN;
-      State post;
-      try {
-        post = paper_start_post_impact(map.model(), p.dtheta1_first / gain);
-      } catch (const std::invalid_argument&) {
-        p.outcome = Outcome::kScuff;  // the Eq. (20) impact itself cannot take off
-      }
-      if (p.outcome != Outcome::kScuff) {
-        const StrideResult s = map.stride(post, p.T_set);
-        p.outcome = s.outcome;
-        p.early_contact = s.diagnostics.early_contact;
-        p.period = s.diagnostics.period;
-        p.fz_min = s.diagnostics.fz_min;
-        if (s.walking()) {
-          p.dtheta1_second = s.post[2];
-          p.difference = s.post[2] - post[2];
-        }
-      }
+      points[k] = sweep_point(map, grid, gain, k);
       if (progress) {
         const std::lock_guard<std::mutex> lock(progress_mutex);
         progress(++done, total);

@@ -55,9 +55,22 @@ VectorEnvironment::VectorEnvironment(const EnvConfig& config, std::size_t num_en
                                      AutoresetMode autoreset, int threads)
     : VectorEnvironment(copies(config, num_envs), autoreset, threads) {}
 
+VectorEnvironment::VectorEnvironment(const EnvConfig& config, std::size_t num_envs,
+                                     AutoresetMode autoreset, ThreadPool& pool)
+    : VectorEnvironment(copies(config, num_envs), autoreset, pool) {}
+
 VectorEnvironment::VectorEnvironment(const std::vector<EnvConfig>& configs, AutoresetMode autoreset,
                                      int threads)
-    : envs_(make_envs(configs)), autoreset_(autoreset), pool_(threads) {}
+    : envs_(make_envs(configs)),
+      autoreset_(autoreset),
+      own_pool_(std::make_unique<ThreadPool>(threads)),
+      pool_(own_pool_.get()) {}
+
+VectorEnvironment::VectorEnvironment(const std::vector<EnvConfig>& configs, AutoresetMode autoreset,
+                                     ThreadPool& pool)
+    : envs_(make_envs(configs)), autoreset_(autoreset), pool_(&pool) {}
+
+VectorEnvironment::~VectorEnvironment() = default;
 
 void VectorEnvironment::check_index(std::size_t i) const {
   if (i >= envs_.size())
@@ -80,6 +93,16 @@ void VectorEnvironment::set_state(std::size_t i, std::string_view blob) {
   envs_[i].set_state(blob);
 }
 
+void VectorEnvironment::check_state(std::size_t i, std::string_view blob) const {
+  check_index(i);
+  try {
+    Environment probe = envs_[i];
+    probe.set_state(blob);
+  } catch (const std::exception& e) {
+    throw std::invalid_argument("env " + std::to_string(i) + ": " + e.what());
+  }
+}
+
 void VectorEnvironment::set_states(const std::vector<std::string_view>& blobs) {
   if (blobs.size() != envs_.size())
     throw std::invalid_argument("invalid set_states of " + std::to_string(blobs.size()) +
@@ -87,14 +110,7 @@ void VectorEnvironment::set_states(const std::vector<std::string_view>& blobs) {
   // Every blob is tried on a copy first (one at a time: memory for one sub-environment, not N),
   // then committed; restoring depends only on the blob and the configuration, so the second
   // pass cannot fail once the first has passed.
-  for (std::size_t i = 0; i < blobs.size(); ++i) {
-    try {
-      Environment probe = envs_[i];
-      probe.set_state(blobs[i]);
-    } catch (const std::exception& e) {
-      throw std::invalid_argument("env " + std::to_string(i) + ": " + e.what());
-    }
-  }
+  for (std::size_t i = 0; i < blobs.size(); ++i) check_state(i, blobs[i]);
   for (std::size_t i = 0; i < blobs.size(); ++i) envs_[i].set_state(blobs[i]);
 }
 
@@ -127,6 +143,14 @@ void VectorEnvironment::reset(std::optional<std::uint64_t> seed, VectorStepResul
 void VectorEnvironment::reset(const std::vector<std::optional<std::uint64_t>>& seeds,
                               const std::vector<ResetOptions>& options,
                               const std::vector<std::uint8_t>& mask, VectorStepResult* out) {
+  begin_reset(seeds, options, mask, out);
+  pool_->parallel_for(envs_.size(),
+                      [this](std::size_t begin, std::size_t end) { reset_range(begin, end); });
+}
+
+void VectorEnvironment::begin_reset(const std::vector<std::optional<std::uint64_t>>& seeds,
+                                    const std::vector<ResetOptions>& options,
+                                    const std::vector<std::uint8_t>& mask, VectorStepResult* out) {
   const std::size_t n = envs_.size();
   auto check_size = [n](const char* name, std::size_t size) {
     if (size != 0 && size != n)
@@ -144,30 +168,56 @@ void VectorEnvironment::reset(const std::vector<std::optional<std::uint64_t>>& s
     }
   }
   resize(out);
+  pending_ = Pending{};
+  pending_.out = out;
+  pending_.seeds = &seeds;
+  pending_.options = &options;
+  pending_.mask = &mask;
+}
+
+void VectorEnvironment::reset_range(std::size_t begin, std::size_t end) {
   const std::size_t o = observation_size();
   const ResetOptions none;
-  pool_.parallel_for(n, [&](std::size_t begin, std::size_t end) {
-    for (std::size_t i = begin; i < end; ++i) {
-      double* obs = out->observations.data() + i * o;
-      out->rewards[i] = 0;
-      const bool selected = mask.empty() || mask[i] != 0;
-      out->autoreset[i] = selected;
-      if (selected) {
-        envs_[i].reset_into(seeds.empty() ? std::nullopt : seeds[i],
-                            options.empty() ? none : options[i], obs, &out->infos[i]);
-      } else {
-        envs_[i].observation(obs);
-        out->infos[i] = envs_[i].last_info();
-      }
-      out->terminated[i] = out->infos[i].terminated;
-      out->truncated[i] = out->infos[i].truncated;
+  VectorStepResult* out = pending_.out;
+  const auto& seeds = *pending_.seeds;
+  const auto& options = *pending_.options;
+  const auto& mask = *pending_.mask;
+  for (std::size_t i = begin; i < end; ++i) {
+    double* obs = out->observations.data() + i * o;
+    out->rewards[i] = 0;
+    const bool selected = mask.empty() || mask[i] != 0;
+    out->autoreset[i] = selected;
+    if (selected) {
+      envs_[i].reset_into(seeds.empty() ? std::nullopt : seeds[i],
+                          options.empty() ? none : options[i], obs, &out->infos[i]);
+    } else {
+      envs_[i].observation(obs);
+      out->infos[i] = envs_[i].last_info();
     }
-  });
+    out->terminated[i] = out->infos[i].terminated;
+    out->truncated[i] = out->infos[i].truncated;
+  }
 }
 
 void VectorEnvironment::step(const double* actions, std::size_t size, VectorStepResult* out,
                              int max_ticks, const std::function<bool()>& stop) {
-  const std::size_t n = envs_.size(), a = action_size(), o = observation_size();
+  begin_step(actions, size, out, max_ticks, static_cast<bool>(stop));
+  std::atomic<bool> stopped{false};
+  pool_->parallel_for(envs_.size(), [&](std::size_t begin, std::size_t end) {
+    if (!stop) {
+      step_range(begin, end);
+      return;
+    }
+    if (!step_range(begin, end, [&] { return stopped.load(std::memory_order_relaxed) || stop(); }))
+      stopped = true;
+  });
+  end_step(stopped);
+  if (stopped) throw StepInterrupted();
+}
+
+void VectorEnvironment::begin_step(const double* actions, std::size_t size, VectorStepResult* out,
+                                   int max_ticks, bool undoable) {
+  const std::size_t n = envs_.size(), a = action_size();
   envs_.front().validate_ticks(max_ticks);
   if (size != n * a)
     throw std::invalid_argument("invalid actions of size " + std::to_string(size) + ": expected " +
@@ -186,49 +236,63 @@ void VectorEnvironment::step(const double* actions, std::size_t size, VectorStep
                              ": the episode is over and autoreset is disabled; reset it by mask");
   }
   resize(out);
+  if (undoable) {
+    saved_.resize(n);  // kept for the next undoable step: saving then allocates nothing
+    changed_.assign(n, 0);
+  }
+  pending_ = Pending{};
+  pending_.actions = actions;
+  pending_.out = out;
+  pending_.max_ticks = max_ticks;
+  pending_.undoable = undoable;
+}
+
+bool VectorEnvironment::step_range(std::size_t begin, std::size_t end,
+                                   const std::function<bool()>& stop) {
+  const std::size_t a = action_size(), o = observation_size();
   const ResetOptions none;
   const AutoresetMode mode = autoreset_;
-  // Each sub-environment is copied just before it changes, to be put back if `stop` stops the
-  // step (the copies are made on the pool's threads, in parallel like the steps).
-  std::vector<std::optional<Environment>> before(stop ? n : 0);
-  std::atomic<bool> stopped{false};
-  pool_.parallel_for(n, [&](std::size_t begin, std::size_t end) {
-    for (std::size_t i = begin; i < end; ++i) {
-      if (stop && (stopped.load(std::memory_order_relaxed) || stop())) {
-        stopped = true;
-        return;
-      }
-      Environment& e = envs_[i];
-      if (stop) before[i].emplace(e);
-      double* obs = out->observations.data() + i * o;
-      StepInfo& info = out->infos[i];
-      if (!e.running()) {  // next-step (or same-step after a reset that ended at once)
-        e.reset_into(std::nullopt, none, obs, &info);
-        out->rewards[i] = 0;
-        out->terminated[i] = info.terminated;
-        out->truncated[i] = info.truncated;
-        out->autoreset[i] = 1;
-        continue;
-      }
-      e.step_unchecked(actions + i * a, obs, &out->rewards[i], &info, max_ticks);
+  VectorStepResult* out = pending_.out;
+  for (std::size_t i = begin; i < end; ++i) {
+    if (stop && stop()) return false;
+    Environment& e = envs_[i];
+    if (pending_.undoable) {
+      e.save(&saved_[i]);
+      changed_[i] = 1;
+    }
+    double* obs = out->observations.data() + i * o;
+    StepInfo& info = out->infos[i];
+    if (!e.running()) {  // next-step (or same-step after a reset that ended at once)
+      e.reset_into(std::nullopt, none, obs, &info);
+      out->rewards[i] = 0;
       out->terminated[i] = info.terminated;
       out->truncated[i] = info.truncated;
-      out->autoreset[i] = 0;
-      if (mode == AutoresetMode::kSameStep && info.episode_over()) {
-        double* final_obs = out->final_observations.data() + i * o;
-        for (std::size_t k = 0; k < o; ++k) final_obs[k] = obs[k];
-        out->final_infos[i] = info;
-        e.reset_into(std::nullopt, none, obs, &info);
-        out->autoreset[i] = 1;
-      }
+      out->autoreset[i] = 1;
+      continue;
     }
-  });
-  if (stopped) {
-    for (std::size_t i = 0; i < before.size(); ++i) {
-      if (before[i]) envs_[i] = std::move(*before[i]);
+    e.step_unchecked(pending_.actions + i * a, obs, &out->rewards[i], &info, pending_.max_ticks);
+    out->terminated[i] = info.terminated;
+    out->truncated[i] = info.truncated;
+    out->autoreset[i] = 0;
+    if (mode == AutoresetMode::kSameStep && info.episode_over()) {
+      double* final_obs = out->final_observations.data() + i * o;
+      for (std::size_t k = 0; k < o; ++k) final_obs[k] = obs[k];
+      out->final_infos[i] = info;
+      e.reset_into(std::nullopt, none, obs, &info);
+      out->autoreset[i] = 1;
     }
-    throw StepInterrupted();
   }
+  return true;
+}
+
+void VectorEnvironment::end_step(bool undo) {
+  if (undo) {
+    if (!pending_.undoable) throw std::logic_error("end_step(undo) after a step not undoable");
+    for (std::size_t i = 0; i < envs_.size(); ++i) {
+      if (changed_[i]) envs_[i].restore(saved_[i]);
+    }
+  }
+  pending_ = Pending{};
 }
 
 }  // namespace wheelgait

@@ -4,6 +4,7 @@
 // in-process baseline uses the same thread count); in tick mode with single- and multi-tick
 // steps (protocol 1.1), with the round trips a stride takes.
 #include <benchmark/benchmark.h>
+#include <dirent.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -315,6 +316,193 @@ void BM_ServerRouterOnly(benchmark::State& state) {
   set_percentiles(state, us);
 }
 BENCHMARK(BM_ServerRouterOnly)->UseRealTime()->MinTime(1.0);
+
+/// Issue 16: a fresh client's handshake, create (1 env), reset and step latency (p50, p99 over
+/// the tries) while `sweeps` sessions run the slowest valid sweep (rtol = atol = 1e-14, h_max
+/// 1e-6, t_max 1000 s, lift-off ignored, path full, DOPRI5, 1000 x 100 points, each ~49 ms at
+/// the step cap) and two more the slowest valid max-batch step (4096 envs, tolerance 1e-12,
+/// full model, DOPRI5, h_max 1e-4). Args: threads, sweeps.
+void BM_FreshClientUnderAttack(benchmark::State& state) {
+  server::ServerOptions so;
+  so.bind = "tcp://127.0.0.1:*";
+  so.threads = static_cast<int>(state.range(0));
+  so.log_level = "error";
+  server::Server server(so);
+  server.start();
+  const int sweeps = static_cast<int>(state.range(1));
+  zmq::context_t context(1);
+  std::vector<std::unique_ptr<zmq::socket_t>> peers;
+  auto send = [](zmq::socket_t& s, const v1::Request& q) {
+    s.send(zmq::message_t(), zmq::send_flags::sndmore);
+    s.send(zmq::buffer(q.SerializeAsString()), zmq::send_flags::none);
+  };
+  auto receive = [](zmq::socket_t& s) {
+    zmq::message_t frame;
+    do {
+      (void)s.recv(frame, zmq::recv_flags::none);
+    } while (frame.more());
+    v1::Response r;
+    r.ParseFromArray(frame.data(), static_cast<int>(frame.size()));
+    return r;
+  };
+  for (int i = 0; i < sweeps + 2; ++i) {
+    peers.push_back(std::make_unique<zmq::socket_t>(context, zmq::socket_type::dealer));
+    zmq::socket_t& s = *peers.back();
+    s.set(zmq::sockopt::linger, 0);
+    s.connect(server.endpoint());
+    v1::Request h;
+    h.mutable_handshake()->set_protocol_version(1);
+    h.mutable_handshake()->set_protocol_minor(1);
+    send(s, h);
+    const std::uint64_t id = receive(s).session();
+    v1::Request q;
+    q.set_session(id);
+    q.set_sequence(1);
+    if (i < sweeps) {
+      v1::SweepRequest* m = q.mutable_sweep();
+      v1::SimulationOptions* o = m->mutable_simulation();
+      o->set_rtol(1e-14), o->set_atol(1e-14), o->set_h_max(1e-6), o->set_t_max(1000);
+      o->set_lift_off(v1::LIFT_OFF_POLICY_IGNORE);
+      o->set_path(v1::INTEGRATION_PATH_FULL);
+      o->set_stepper(v1::STEPPER_DOPRI5);
+      m->mutable_dtheta1_first()->set_min(1.0), m->mutable_dtheta1_first()->set_max(1.5);
+      m->mutable_dtheta1_first()->set_n(1000);
+      m->mutable_t_set()->set_min(0.9), m->mutable_t_set()->set_max(1.3);
+      m->mutable_t_set()->set_n(100);
+      send(s, q);
+      continue;
+    }
+    q.mutable_create()->set_num_envs(4096);
+    v1::SimulationOptions* o = q.mutable_create()->mutable_config()->mutable_simulation();
+    o->set_rtol(1e-12), o->set_atol(1e-12), o->set_h_max(1e-4);
+    o->set_path(v1::INTEGRATION_PATH_FULL);
+    o->set_stepper(v1::STEPPER_DOPRI5);
+    send(s, q);
+    const std::uint64_t handle = receive(s).create().handle();
+    v1::Request r;
+    r.set_session(id);
+    r.set_sequence(2);
+    r.mutable_reset()->set_handle(handle);
+    r.mutable_reset()->add_seeds(1);
+    send(s, r);
+    receive(s);
+    v1::Request st;
+    st.set_session(id);
+    st.set_sequence(3);
+    st.mutable_step()->set_handle(handle);
+    for (int k = 0; k < 4096; ++k) st.mutable_step()->add_actions(1.12842);
+    send(s, st);
+  }
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  std::vector<double> ms[4];
+  for (auto _ : state) {
+    client::ClientOptions o;
+    o.endpoint = server.endpoint();
+    o.timeout = std::chrono::milliseconds(120000);
+    client::Client c(o);
+    auto t0 = std::chrono::steady_clock::now();
+    auto lap = [&](int i) {
+      const auto t = std::chrono::steady_clock::now();
+      ms[i].push_back(std::chrono::duration<double, std::milli>(t - t0).count());
+      t0 = t;
+    };
+    c.handshake();
+    lap(0);
+    const auto env = c.create(v1::EnvConfig(), 1);
+    lap(1);
+    c.reset(env.handle(), {1});
+    lap(2);
+    c.step(env.handle(), std::vector<double>{1.12842});
+    lap(3);
+  }
+  const char* names[] = {"handshake", "create", "reset", "step"};
+  for (int i = 0; i < 4; ++i) {
+    std::sort(ms[i].begin(), ms[i].end());
+    state.counters[std::string(names[i]) + "_p50_ms"] = ms[i][ms[i].size() / 2];
+    state.counters[std::string(names[i]) + "_p99_ms"] =
+        ms[i][std::min(ms[i].size() - 1, (ms[i].size() * 99 + 99) / 100 - 1)];
+  }
+  server.stop();
+}
+BENCHMARK(BM_FreshClientUnderAttack)
+    ->ArgNames({"threads", "sweeps"})
+    ->Args({1, 2})
+    ->Args({2, 2})
+    ->Args({2, 30})
+    ->Iterations(50)
+    ->UseRealTime();
+
+int process_threads() {
+  int n = 0;
+  if (DIR* d = opendir("/proc/self/task")) {
+    while (dirent* e = readdir(d)) n += e->d_name[0] != '.';
+    closedir(d);
+  }
+  return n;
+}
+
+/// Issue 16: the server's threads with `sessions` sessions x 8 handles x 64 sub-environments,
+/// each handle created, reset and stepped (clients on one ZeroMQ context started before the
+/// count). Args: threads, sessions.
+void BM_ServerThreads(benchmark::State& state) {
+  auto call = [](zmq::socket_t& s, const v1::Request& q) {
+    s.send(zmq::message_t(), zmq::send_flags::sndmore);
+    s.send(zmq::buffer(q.SerializeAsString()), zmq::send_flags::none);
+    zmq::message_t frame;
+    do {
+      (void)s.recv(frame, zmq::recv_flags::none);
+    } while (frame.more());
+    v1::Response r;
+    r.ParseFromArray(frame.data(), static_cast<int>(frame.size()));
+    return r;
+  };
+  for (auto _ : state) {
+    server::ServerOptions so;
+    so.bind = "tcp://127.0.0.1:*";
+    so.threads = static_cast<int>(state.range(0));
+    so.log_level = "error";
+    zmq::context_t context(1);
+    zmq::socket_t first(context, zmq::socket_type::dealer);
+    const int before = process_threads();
+    server::Server server(so);
+    server.start();
+    std::vector<std::unique_ptr<zmq::socket_t>> peers;
+    for (int i = 0; i < state.range(1); ++i) {
+      peers.push_back(std::make_unique<zmq::socket_t>(context, zmq::socket_type::dealer));
+      zmq::socket_t& s = *peers.back();
+      s.set(zmq::sockopt::linger, 0);
+      s.connect(server.endpoint());
+      v1::Request h;
+      h.mutable_handshake()->set_protocol_version(1);
+      h.mutable_handshake()->set_protocol_minor(1);
+      const std::uint64_t id = call(s, h).session();
+      std::uint64_t seq = 0;
+      for (int k = 0; k < 8; ++k) {
+        v1::Request c;
+        c.set_session(id), c.set_sequence(++seq);
+        c.mutable_create()->set_num_envs(64);
+        const std::uint64_t handle = call(s, c).create().handle();
+        v1::Request r;
+        r.set_session(id), r.set_sequence(++seq);
+        r.mutable_reset()->set_handle(handle);
+        call(s, r);
+        v1::Request st;
+        st.set_session(id), st.set_sequence(++seq);
+        st.mutable_step()->set_handle(handle);
+        for (int a = 0; a < 64; ++a) st.mutable_step()->add_actions(1.12842);
+        call(s, st);
+      }
+    }
+    state.counters["server_threads"] = process_threads() - before;
+    peers.clear();
+    server.stop();
+  }
+}
+BENCHMARK(BM_ServerThreads)
+    ->ArgNames({"threads", "sessions"})
+    ->ArgsProduct({{2, 8}, {1, 8, 32}})
+    ->Iterations(1)
+    ->UseRealTime();
 
 void args(benchmark::internal::Benchmark* b) {
   for (int mode : {0, 1}) {

@@ -408,5 +408,36 @@ TEST(EnvironmentTest, AStartThatIsAlreadyOverIsTerminated) {
   EXPECT_THROW(env.step({kTableII_T_set}), std::logic_error);
 }
 
+// Issue 16: save/restore (the deadline rollback's snapshot) undoes steps and resets bit for bit,
+// also a reset that drew another model, without the blob of get_state.
+TEST(EnvironmentSnapshot, RestoreUndoesStepsAndResetsBitForBit) {
+  EnvConfig c = tick_config();
+  c.randomization.m_H = Range{9.0, 11.0};
+  Environment env(c), twin(c);
+  env.reset(3);
+  twin.reset(3);
+  EnvSnapshot saved;
+  for (int k = 0; k < 300; ++k) {
+    env.save(&saved);
+    const std::string before = env.get_state();
+    if (k % 7 == 0) {
+      env.reset();  // continues the generator: another m_H, another model
+    } else if (env.running()) {
+      env.step({0.3});
+    } else {
+      env.reset();
+    }
+    if (k % 3 == 0 && env.running()) env.step({-0.2});
+    env.restore(saved);
+    ASSERT_EQ(env.get_state(), before) << k;
+    // And on, as the twin that never went astray.
+    if (env.running()) {
+      ASSERT_EQ(env.step({0.1}).observation, twin.step({0.1}).observation) << k;
+    } else {
+      ASSERT_EQ(env.reset(), twin.reset()) << k;
+    }
+  }
+}
+
 }  // namespace
 }  // namespace wheelgait

@@ -3,9 +3,11 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <atomic>
 #include <cmath>
 #include <cstring>
+#include <memory>
 #include <random>
 #include <stdexcept>
 #include <vector>
@@ -333,6 +335,116 @@ TEST(VectorEnvTest, MultiTickBatchAndTerminatedResets) {
   venv.reset({}, opts, {}, &r);
   EXPECT_EQ(r.terminated, (std::vector<std::uint8_t>{0, 0, 1}));
   EXPECT_TRUE(r.infos[2].out_of_bounds && r.infos[2].reset);
+}
+
+// Issue 16: the batch in chunks (a server's scheduler slices it) gives step()'s bytes for any
+// chunking and order, on an own or shared pool; an undone step puts back every sub-environment
+// bit for bit, also those it reset (next-step and same-step autoresets).
+TEST(VectorEnvTest, ChunksInAnyOrderGiveTheBytesOfStep) {
+  const EnvConfig c = tick_config();
+  const std::size_t n = 23;
+  auto run = [&](std::size_t chunk, bool reverse, ThreadPool* shared) {
+    std::unique_ptr<VectorEnvironment> venv =
+        shared ? std::make_unique<VectorEnvironment>(c, n, AutoresetMode::kSameStep, *shared)
+               : std::make_unique<VectorEnvironment>(c, n, AutoresetMode::kSameStep, 1);
+    std::mt19937_64 gen(4);
+    std::uniform_real_distribution<double> u(-1, 1);
+    VectorStepResult r;
+    venv->reset(50, &r);
+    std::vector<double> all = flatten(r), actions(n);
+    for (int k = 0; k < 300; ++k) {
+      for (double& a : actions) a = u(gen);
+      if (chunk == 0) {
+        venv->step(actions, &r);
+      } else {
+        venv->begin_step(actions.data(), actions.size(), &r, 1, k % 2 == 0);
+        std::vector<std::pair<std::size_t, std::size_t>> ranges;
+        for (std::size_t b = 0; b < n; b += chunk) ranges.emplace_back(b, std::min(n, b + chunk));
+        if (reverse) std::reverse(ranges.begin(), ranges.end());
+        for (const auto& [b, e] : ranges) EXPECT_TRUE(venv->step_range(b, e));
+        venv->end_step(false);
+      }
+      const std::vector<double> f = flatten(r);
+      all.insert(all.end(), f.begin(), f.end());
+    }
+    return all;
+  };
+  ThreadPool pool(2);
+  const std::vector<double> ref = run(0, false, nullptr);
+  EXPECT_TRUE(same_bytes(ref, run(0, false, &pool)));
+  for (std::size_t chunk : {1, 5, 23}) {
+    EXPECT_TRUE(same_bytes(ref, run(chunk, false, nullptr))) << chunk;
+    EXPECT_TRUE(same_bytes(ref, run(chunk, true, &pool))) << chunk;
+  }
+}
+
+TEST(VectorEnvTest, AnUndoneStepPutsBackEverySubEnvironment) {
+  for (AutoresetMode mode : {AutoresetMode::kNextStep, AutoresetMode::kSameStep}) {
+    EnvConfig c = tick_config();
+    c.max_seconds = 0.05;  // an episode every 5 ticks: undone steps include resets
+    c.randomization.m_H = Range{9.5, 10.5};  // a reset draws another model
+    const std::size_t n = 9;
+    VectorEnvironment venv(c, n, mode, 1);
+    VectorStepResult r;
+    venv.reset(8, &r);
+    std::vector<double> actions(n, 0.2);
+    int undone_resets = 0;
+    for (int k = 0; k < 40; ++k) {
+      std::vector<std::string> before(n);
+      for (std::size_t i = 0; i < n; ++i) before[i] = venv.get_state(i);
+      venv.begin_step(actions.data(), actions.size(), &r, 1, true);
+      EXPECT_TRUE(venv.step_range(0, n - 3));  // the last 3 are not stepped
+      for (std::size_t i = 0; i < n - 3; ++i) undone_resets += r.autoreset[i];
+      venv.end_step(true);
+      for (std::size_t i = 0; i < n; ++i) EXPECT_EQ(venv.get_state(i), before[i]) << k << " " << i;
+      venv.step(actions, &r);  // and on: the undone step left no trace
+    }
+    EXPECT_GT(undone_resets, 5);
+  }
+}
+
+TEST(VectorEnvTest, AStopCheckEndsARangeEarly) {
+  VectorEnvironment venv(tick_config(), 6, AutoresetMode::kNextStep, 1);
+  VectorStepResult r;
+  venv.reset(1, &r);
+  const std::string untouched = venv.get_state(4);
+  std::vector<double> actions(6, 0.1);
+  venv.begin_step(actions.data(), actions.size(), &r, 1, true);
+  int polled = 0;
+  EXPECT_FALSE(venv.step_range(0, 6, [&] { return ++polled > 3; }));
+  EXPECT_EQ(polled, 4);  // envs 0-2 stepped, then stopped before env 3
+  EXPECT_EQ(venv.get_state(4), untouched);
+  venv.end_step(true);
+  EXPECT_THROW(
+      {
+        venv.begin_step(actions.data(), actions.size(), &r, 1, false);
+        venv.end_step(true);
+      },
+      std::logic_error);
+}
+
+TEST(VectorEnvTest, ChunkedResetAndStateChecksMatchTheWholeCalls) {
+  const EnvConfig c = tick_config();
+  VectorEnvironment whole(c, 7, AutoresetMode::kNextStep, 2),
+      chunked(c, 7, AutoresetMode::kNextStep, 1);
+  VectorStepResult a, b;
+  whole.reset(5, &a);
+  std::vector<std::optional<std::uint64_t>> seeds(7);
+  for (std::size_t i = 0; i < 7; ++i) seeds[i] = 5 + i;
+  const std::vector<ResetOptions> none;
+  const std::vector<std::uint8_t> all;
+  chunked.begin_reset(seeds, none, all, &b);
+  chunked.reset_range(4, 7);
+  chunked.reset_range(0, 4);
+  EXPECT_TRUE(same_bytes(flatten(a), flatten(b)));
+  for (std::size_t i = 0; i < 7; ++i) EXPECT_EQ(whole.get_state(i), chunked.get_state(i));
+  EXPECT_NO_THROW(chunked.check_state(3, whole.get_state(3)));
+  try {
+    chunked.check_state(2, "garbage");
+    ADD_FAILURE() << "a bad blob passed";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("env 2"), std::string::npos) << e.what();
+  }
 }
 
 }  // namespace

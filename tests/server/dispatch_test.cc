@@ -5,7 +5,11 @@
 #include <gtest/gtest.h>
 
 #include <atomic>
+#include <chrono>
+#include <thread>
+#include <vector>
 
+#include "scheduler.h"
 #include "state_mac.h"
 #include "wheelgait/vector_env.h"
 
@@ -289,6 +293,122 @@ TEST_F(DispatchTest, MultiTickStepsAndTheirLimits) {
   EXPECT_EQ(r.step().ticks(0), 7u);
   EXPECT_EQ(r.step().ticks(1), 7u);
   EXPECT_NEAR(r.step().info().time(0), 7 * EnvConfig().dt, 1e-12);
+}
+
+// Issue 16: the pool's sliced path (Scheduler workers, one item per slice, any thread count)
+// gives the unsliced path's reply bytes, and a sliced step past its deadline changes nothing.
+std::vector<v1::Request> slicing_requests() {
+  std::vector<v1::Request> qs;
+  v1::Request c;
+  c.mutable_create()->set_num_envs(40);
+  c.mutable_create()->set_action_mode(v1::ACTION_MODE_TICK);
+  c.mutable_create()->set_autoreset_mode(v1::AUTORESET_MODE_SAME_STEP);
+  qs.push_back(c);
+  v1::Request r;
+  r.mutable_reset()->set_handle(1);
+  r.mutable_reset()->add_seeds(11);
+  qs.push_back(r);
+  for (int k = 0; k < 60; ++k) {
+    v1::Request st;
+    st.mutable_step()->set_handle(1);
+    for (int i = 0; i < 40; ++i) st.mutable_step()->add_actions(((k * 7 + i * 3) % 11 - 5) * 0.2);
+    st.mutable_step()->set_ticks(1 + k % 3);
+    qs.push_back(st);
+  }
+  v1::Request g;
+  g.mutable_get_state()->set_handle(1);
+  qs.push_back(g);
+  v1::Request sw;
+  auto* m = sw.mutable_sweep();
+  m->mutable_dtheta1_first()->set_min(1.0), m->mutable_dtheta1_first()->set_max(1.3);
+  m->mutable_dtheta1_first()->set_n(3);
+  m->mutable_t_set()->set_min(1.0), m->mutable_t_set()->set_max(1.2), m->mutable_t_set()->set_n(4);
+  qs.push_back(sw);
+  return qs;
+}
+
+ServerOptions keyed_options() {
+  ServerOptions o;
+  o.state_mac_key = std::string(32, 'k');  // the same seals in every dispatcher
+  return o;
+}
+
+/// The replies of `qs`, served in order by one session on a pool of `threads`.
+std::vector<std::string> serve_sliced(const std::vector<v1::Request>& qs, int threads,
+                                      const ServerOptions& o = keyed_options()) {
+  Dispatcher d(o);
+  Scheduler s(threads, std::chrono::microseconds(1), std::chrono::nanoseconds(1));
+  std::vector<Job> jobs(qs.size());
+  std::atomic<std::size_t> finished{0};
+  std::vector<std::thread> workers;
+  for (int i = 0; i < threads; ++i) {
+    workers.emplace_back([&] {
+      while (s.serve()) ++finished;
+    });
+  }
+  for (std::size_t i = 0; i < qs.size(); ++i) {
+    jobs[i].request = qs[i];
+    jobs[i].new_handle = 1;
+    s.submit(1, d.plan(&jobs[i]));
+  }
+  while (finished < qs.size()) std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  s.stop();
+  for (auto& w : workers) w.join();
+  std::vector<std::string> replies;
+  for (const Job& j : jobs) replies.push_back(j.reply);
+  return replies;
+}
+
+TEST(DispatchSlicing, SlicedRepliesAreTheUnslicedBytesOnAnyThreadCount) {
+  const std::vector<v1::Request> qs = slicing_requests();
+  Dispatcher whole(keyed_options());
+  std::vector<std::string> ref;
+  for (const v1::Request& q : qs) {
+    Job j;
+    j.request = q;
+    j.new_handle = 1;
+    whole.run(&j);
+    v1::Response r;
+    ASSERT_TRUE(r.ParseFromString(j.reply));
+    ASSERT_FALSE(r.has_error()) << r.ShortDebugString();
+    ref.push_back(j.reply);
+  }
+  for (int threads : {1, 2, 3}) {
+    const std::vector<std::string> sliced = serve_sliced(qs, threads);
+    ASSERT_EQ(sliced.size(), ref.size());
+    for (std::size_t i = 0; i < ref.size(); ++i) {
+      EXPECT_EQ(sliced[i], ref[i]) << "request " << i << " on " << threads << " threads";
+    }
+  }
+}
+
+TEST(DispatchSlicing, ASlicedStepPastTheDeadlineChangesNothing) {
+  ServerOptions o = keyed_options();
+  o.limits.request_deadline_ms = 2;
+  std::vector<v1::Request> qs;
+  v1::Request c;
+  c.mutable_create()->set_num_envs(256);
+  qs.push_back(c);
+  v1::Request r;
+  r.mutable_reset()->set_handle(1);
+  r.mutable_reset()->add_seeds(3);
+  qs.push_back(r);
+  v1::Request g;
+  g.mutable_get_state()->set_handle(1);
+  qs.push_back(g);
+  v1::Request st;
+  st.mutable_step()->set_handle(1);
+  for (int i = 0; i < 256; ++i) st.mutable_step()->add_actions(1.12842);
+  qs.push_back(st);  // 256 strides: far more than 2 ms
+  qs.push_back(g);
+  for (int threads : {1, 2}) {
+    const auto replies = serve_sliced(qs, threads, o);
+    v1::Response step, before, after;
+    ASSERT_TRUE(step.ParseFromString(replies[3]));
+    ASSERT_TRUE(before.ParseFromString(replies[2]) && after.ParseFromString(replies[4]));
+    EXPECT_EQ(step.error().code(), v1::STATUS_CODE_DEADLINE_EXCEEDED) << step.ShortDebugString();
+    EXPECT_EQ(before.get_state().SerializeAsString(), after.get_state().SerializeAsString());
+  }
 }
 
 }  // namespace

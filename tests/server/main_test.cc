@@ -7,6 +7,8 @@
 
 #include <filesystem>
 #include <fstream>
+#include <memory>
+#include <optional>
 #include <thread>
 
 #include "server_test_util.h"
@@ -69,6 +71,56 @@ TEST(ServerMain, GeneratesKeys) {
   EXPECT_TRUE(sec.good());
   std::filesystem::remove(prefix.string() + ".pub");
   std::filesystem::remove(prefix.string() + ".key");
+}
+
+// Issue 16: on a slow host (here: stalled for 1.2 s right after the signal), main's forced exit
+// after 900 ms came before the router's drain and 0 of 8 requests in flight were answered.
+TEST(ServerMain, AnswersEveryRequestInFlightAtShutdownOnASlowHost) {
+  const std::string endpoint = free_endpoint();
+  const pid_t pid = spawn({"--bind", endpoint, "--threads", "2"});
+  std::vector<std::unique_ptr<testing::RawPeer>> peers;
+  for (int i = 0; i < 8; ++i) {
+    peers.push_back(std::make_unique<testing::RawPeer>(endpoint));
+    v1::Request h;
+    h.mutable_handshake()->set_protocol_version(1);
+    h.mutable_handshake()->set_protocol_minor(1);
+    std::optional<v1::Response> r;
+    for (int attempt = 0; attempt < 50 && !r; ++attempt) r = peers.back()->call(h);
+    ASSERT_TRUE(r && r->has_handshake());
+    v1::Request q;
+    q.set_session(r->session());
+    q.set_sequence(1);
+    q.set_request_id(100 + i);
+    // A sweep of strides at the integration step cap (~50 ms each): minutes of work.
+    v1::SweepRequest* m = q.mutable_sweep();
+    m->mutable_simulation()->set_h_max(1e-6);
+    m->mutable_simulation()->set_t_max(1000);
+    m->mutable_simulation()->set_lift_off(v1::LIFT_OFF_POLICY_IGNORE);
+    m->mutable_simulation()->set_path(v1::INTEGRATION_PATH_FULL);
+    m->mutable_dtheta1_first()->set_min(1.0), m->mutable_dtheta1_first()->set_max(1.5);
+    m->mutable_dtheta1_first()->set_n(100);
+    m->mutable_t_set()->set_min(0.9), m->mutable_t_set()->set_max(1.3),
+        m->mutable_t_set()->set_n(100);
+    peers.back()->send(q);
+  }
+  std::this_thread::sleep_for(300ms);
+  kill(pid, SIGTERM);
+  std::this_thread::sleep_for(20ms);
+  kill(pid, SIGSTOP);  // the host stalls
+  std::this_thread::sleep_for(1200ms);
+  kill(pid, SIGCONT);
+  int answered = 0;
+  for (int i = 0; i < 8; ++i) {
+    const auto body = peers[static_cast<std::size_t>(i)]->receive(15s);
+    v1::Response r;
+    if (body && r.ParseFromString(*body) && r.request_id() == static_cast<std::uint64_t>(100 + i) &&
+        r.error().code() == v1::STATUS_CODE_UNAVAILABLE)
+      ++answered;
+  }
+  EXPECT_EQ(answered, 8);
+  const int code = wait_for(pid, 20s);
+  if (code < 0) kill(pid, SIGKILL), waitpid(pid, nullptr, 0);
+  EXPECT_EQ(code, 0);
 }
 
 class ServerMainSignal : public ::testing::TestWithParam<int> {};

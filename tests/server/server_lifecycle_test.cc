@@ -171,7 +171,8 @@ TEST(ServerLifecycle, StopsWithinASecondEvenDuringASweep) {
 
 TEST(ServerLifecycle, InFlightRequestsAreAnsweredUnavailableAtShutdown) {
   // Finding 7: in-flight requests got no reply at shutdown (and their Job leaked). One worker:
-  // a running sweep, and a second session's sweep queued behind it; both are answered.
+  // a running sweep, and a second session's sweep that shares the worker with it (issue 16: it
+  // may have begun by the time the server stops); both are answered.
   ServerOptions o = test_options(1);
   auto server = start_server(o);
   testing::RawPeer peer(server->endpoint()), peer2(server->endpoint());
@@ -192,18 +193,21 @@ TEST(ServerLifecycle, InFlightRequestsAreAnsweredUnavailableAtShutdown) {
   sweep.set_session(session2);
   sweep.set_request_id(43);
   peer2.send(sweep);
-  await_marker(peer2, 5002);  // the second sweep is on the worker's queue
-  EXPECT_EQ(server->stats().started.load(), 1);
+  await_marker(peer2, 5002);  // the second sweep is on the pool
+  EXPECT_LE(server->stats().started.load(), 2);
   server->stop();
-  for (auto [p, id, text] :
-       {std::tuple{&peer, 42u, "changed nothing"}, std::tuple{&peer2, 43u, "was not started"}}) {
+  for (auto [p, id] : {std::tuple{&peer, 42u}, std::tuple{&peer2, 43u}}) {
     const auto body = p->receive(3000ms);
     ASSERT_TRUE(body.has_value()) << "no reply at shutdown to " << id;
     v1::Response r;
     ASSERT_TRUE(r.ParseFromString(*body));
     EXPECT_EQ(r.request_id(), id);
     EXPECT_EQ(r.error().code(), v1::STATUS_CODE_UNAVAILABLE) << r.ShortDebugString();
-    EXPECT_NE(r.error().message().find(text), std::string::npos) << r.ShortDebugString();
+    const std::string& m = r.error().message();
+    // Stopped mid-run, or (the second) before its first slice.
+    EXPECT_TRUE(m.find("changed nothing") != std::string::npos ||
+                (id == 43u && m.find("not started") != std::string::npos))
+        << r.ShortDebugString();
   }
 }
 

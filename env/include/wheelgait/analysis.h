@@ -198,5 +198,10 @@ struct SweepGrid {
 std::vector<SweepPoint> sweep_first_return(
     const ReturnMap& map, const SweepGrid& grid, ThreadPool& pool,
     const std::function<void(std::size_t, std::size_t)>& progress = {});
+/// Points [begin, end) of sweep_first_return (by row-major index) into out[begin, end), bit for
+/// bit the same, for a scheduler of its own: disjoint ranges may run concurrently. `grid` must be
+/// valid (SweepGrid::validate) and `out` hold its n × n points.
+void sweep_first_return_range(const ReturnMap& map, const SweepGrid& grid, std::size_t begin,
+                              std::size_t end, SweepPoint* out);
 
 }  // namespace wheelgait

@@ -192,6 +192,25 @@ struct StepResult {
   StepInfo info;
 };
 
+/// An in-memory copy of an Environment's mutable state (no configuration, specs or model), to
+/// undo steps and resets in place: Environment::save fills it without allocating and
+/// Environment::restore puts the state back bit for bit (VectorEnvironment's deadline rollback).
+/// Unlike get_state it is not serialized, versioned or authenticated: restore it only into the
+/// environment that saved it.
+class EnvSnapshot {
+ private:
+  friend class Environment;
+  Parameters params;
+  Walker::Data walker;
+  std::array<std::uint64_t, 4> rng{};
+  bool seeded = false, has_episode = false, running = false;
+  State post = State::Zero();
+  double stance_x = 0, hip_x0 = 0, hip_x = 0, time = 0, episode_return = 0;
+  std::int64_t ticks = 0, episode_length = 0;
+  std::array<double, 5> obs{};
+  StepInfo info;
+};
+
 /// One RL environment. Not thread-safe; distinct environments are independent (no shared
 /// mutable state), so a batch may step them on any threads. Copyable: a copy continues
 /// identically.
@@ -285,6 +304,11 @@ class Environment {
   /// Restores get_state()'s blob. Throws std::invalid_argument on a truncated, corrupt or
   /// foreign blob (wrong magic, version, or a different configuration); nothing changes then.
   void set_state(std::string_view blob);
+  /// Saves everything a step or a reset changes into `snapshot` (a copy of plain data).
+  void save(EnvSnapshot* snapshot) const;
+  /// Puts back the state of save(); steps and resets in between are undone bit for bit (the
+  /// episode's model is rebuilt if a reset changed it).
+  void restore(const EnvSnapshot& snapshot);
   /// A 64-bit hash (FNV-1a) of the mutable state: equal states give equal checksums.
   std::uint64_t state_checksum() const;
   /// A 64-bit hash of the configuration: blobs are accepted only by an environment whose

@@ -5,6 +5,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <functional>
+#include <memory>
 #include <optional>
 #include <stdexcept>
 #include <string>
@@ -57,24 +58,35 @@ struct VectorStepResult {
 };
 
 /// N independent environments as one batch. Each sub-environment's result depends only on its
-/// own state and action, never on the thread count or on which other sub-environments are in
-/// the batch: results are bit for bit identical for any `threads`. Not thread-safe (one call at a
-/// time). A server may hold one VectorEnvironment per handle; a single environment is N = 1.
+/// own state and action, never on the thread count, the chunking or on which other
+/// sub-environments are in the batch: results are bit for bit identical for any `threads`. Not
+/// thread-safe (one call at a time). A server may hold one VectorEnvironment per handle; a single
+/// environment is N = 1.
 class VectorEnvironment {
  public:
   /// N copies of `config` (validated; throws std::invalid_argument), num_envs ≥ 1,
-  /// threads ≥ 1 (the calling thread is one of them). Sub-environments start without an
-  /// episode: call reset() first.
+  /// threads ≥ 1 (the calling thread is one of them): the batch owns a pool of `threads`
+  /// (threads - 1 of its own; none for 1). Sub-environments start without an episode: call
+  /// reset() first.
   VectorEnvironment(const EnvConfig& config, std::size_t num_envs,
                     AutoresetMode autoreset = AutoresetMode::kNextStep, int threads = 2);
+  /// As above, on a pool shared with others (which must outlive this object; one loop at a
+  /// time, so share it only among batches used from one thread).
+  VectorEnvironment(const EnvConfig& config, std::size_t num_envs, AutoresetMode autoreset,
+                    ThreadPool& pool);
   /// One configuration per sub-environment. All must have the same observation and action
   /// specs (names, sizes, bounds); throws std::invalid_argument otherwise or if empty.
   VectorEnvironment(const std::vector<EnvConfig>& configs,
                     AutoresetMode autoreset = AutoresetMode::kNextStep, int threads = 2);
+  VectorEnvironment(const std::vector<EnvConfig>& configs, AutoresetMode autoreset,
+                    ThreadPool& pool);
+  ~VectorEnvironment();
+  VectorEnvironment(const VectorEnvironment&) = delete;
+  VectorEnvironment& operator=(const VectorEnvironment&) = delete;
 
   std::size_t num_envs() const { return envs_.size(); }
   AutoresetMode autoreset_mode() const { return autoreset_; }
-  int threads() const { return pool_.threads(); }
+  int threads() const { return pool_->threads(); }
   std::size_t observation_size() const { return observation_spec().size(); }
   std::size_t action_size() const { return action_spec().size(); }
   /// The spec of one sub-environment (all are equal).
@@ -110,6 +122,32 @@ class VectorEnvironment {
     step(actions.data(), actions.size(), out, max_ticks);
   }
 
+  /// The same work cut into chunks, for a scheduler of its own (a server's shared workers):
+  /// step() is begin_step, step_range over [0, N) in chunks on the pool, end_step. Each
+  /// sub-environment's result depends only on its own state and action, so the chunks may run in
+  /// any order, on any threads, concurrently for disjoint ranges: the result is bit for bit that
+  /// of step().
+  ///
+  /// begin_step validates as step() does (throws, changing nothing) and sizes `out`; `actions`
+  /// and `out` must stay valid until end_step. With `undoable`, each sub-environment is saved
+  /// (EnvSnapshot, no allocation after the first undoable step of the batch) just before it
+  /// changes, so that end_step(true) can put back what ran.
+  void begin_step(const double* actions, std::size_t size, VectorStepResult* out, int max_ticks,
+                  bool undoable);
+  /// Steps sub-environments [begin, end) of the begun step. `stop`, if given, is polled before
+  /// each; once it returns true nothing more of the range is stepped and false is returned.
+  bool step_range(std::size_t begin, std::size_t end, const std::function<bool()>& stop = {});
+  /// Ends the begun step: keeps it, or (`undo`, after an undoable begin_step) puts every
+  /// sub-environment that step_range changed back as it was.
+  void end_step(bool undo);
+
+  /// Resetting in chunks: begin_reset validates as reset() does (throws, changing nothing); the
+  /// arguments must stay valid until the last reset_range, which may run as step_range does.
+  void begin_reset(const std::vector<std::optional<std::uint64_t>>& seeds,
+                   const std::vector<ResetOptions>& options, const std::vector<std::uint8_t>& mask,
+                   VectorStepResult* out);
+  void reset_range(std::size_t begin, std::size_t end);
+
   /// Sub-environment i, read-only (its spec, config, current observation, last info).
   const Environment& env(std::size_t i) const;
   /// Environment::get_state of sub-environment i (its pending next-step autoreset is part of it:
@@ -122,6 +160,10 @@ class VectorEnvironment {
   /// refused (std::invalid_argument "env i: ...", whatever the failure) no sub-environment
   /// changes.
   void set_states(const std::vector<std::string_view>& blobs);
+  /// Throws what set_state(i, blob) would throw (std::invalid_argument "env i: ..."), changing
+  /// nothing: set_states in chunks is check_state over every i, then set_state over every i.
+  /// Thread-safe for distinct i (as set_state).
+  void check_state(std::size_t i, std::string_view blob) const;
 
  private:
   void check_index(std::size_t i) const;
@@ -129,7 +171,20 @@ class VectorEnvironment {
 
   std::vector<Environment> envs_;
   AutoresetMode autoreset_;
-  ThreadPool pool_;
+  std::unique_ptr<ThreadPool> own_pool_;  // when constructed with a thread count
+  ThreadPool* pool_;
+  // The begun step or reset (begin_step / begin_reset).
+  struct Pending {
+    const double* actions = nullptr;
+    VectorStepResult* out = nullptr;
+    int max_ticks = 1;
+    bool undoable = false;
+    const std::vector<std::optional<std::uint64_t>>* seeds = nullptr;
+    const std::vector<ResetOptions>* options = nullptr;
+    const std::vector<std::uint8_t>* mask = nullptr;
+  } pending_;
+  std::vector<EnvSnapshot> saved_;     // undoable steps: sub-environment i before it changed
+  std::vector<std::uint8_t> changed_;  // undoable steps: 1 where step_range changed env i
 };
 
 }  // namespace wheelgait
