@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cassert>
 #include <stdexcept>
+#include <thread>
 
 namespace wheelgait::server {
 namespace {
@@ -12,6 +13,17 @@ using SteadyClock = std::chrono::steady_clock;
 // The start of the slice the calling worker is running (for Task::stop_reason).
 thread_local SteadyClock::time_point t_slice_start{};
 thread_local const Task* t_slice_task = nullptr;
+
+// An idle worker spins this many pause instructions, then yields this many times (tens of µs
+// in all, as ThreadPool), before it sleeps.
+constexpr int kSpin = 1000;
+constexpr int kYield = 100;
+
+inline void cpu_relax() {
+#if defined(__x86_64__) || defined(__i386__)
+  __builtin_ia32_pause();
+#endif
+}
 
 long long ns_since(SteadyClock::time_point t0) {
   return std::chrono::duration_cast<std::chrono::nanoseconds>(SteadyClock::now() - t0).count();
@@ -69,6 +81,7 @@ void Scheduler::submit(std::uint64_t session, std::unique_ptr<Task> task) {
     ++pending_;
     if (a.tasks.size() == 1) begin_task(a.tasks.front().get());
     if (!a.in_ring) join_ring(&a);
+    ++generation_;
   }
   work_.notify_one();
 }
@@ -93,6 +106,7 @@ void Scheduler::end_session(std::uint64_t session, std::unique_ptr<Task> last) {
     ++pending_;
     if (a.tasks.size() == 1) begin_task(a.tasks.front().get());
     if (!a.in_ring) join_ring(&a);
+    ++generation_;
   }
   work_.notify_all();
 }
@@ -104,6 +118,7 @@ void Scheduler::shutdown() {
     for (auto& [id, a] : accounts_) {
       for (auto& t : a.tasks) t->cancelled_ = true;
     }
+    ++generation_;
   }
   work_.notify_all();
 }
@@ -112,6 +127,7 @@ void Scheduler::stop() {
   {
     std::lock_guard<std::mutex> lock(mutex_);
     stop_ = true;
+    ++generation_;
   }
   work_.notify_all();
 }
@@ -225,7 +241,19 @@ std::unique_ptr<Task> Scheduler::serve() {
     if (stop_) return nullptr;
     Slice s;
     if (!pick(&s)) {
-      work_.wait(lock);
+      // Nothing to claim: spin briefly for the next slice (a phase of the task running on
+      // another worker may end in microseconds), then sleep.
+      const long seen = generation_.load(std::memory_order_relaxed);
+      lock.unlock();
+      const auto changed = [&] { return generation_.load(std::memory_order_acquire) != seen; };
+      bool woke = false;
+      for (int i = 0; i < kSpin && !(woke = changed()); ++i) cpu_relax();
+      for (int i = 0; i < kYield && !woke; ++i) {
+        std::this_thread::yield();
+        woke = changed();
+      }
+      lock.lock();
+      if (!woke) work_.wait(lock, [&] { return stop_ || changed(); });
       continue;
     }
     Task* t = s.task;
@@ -239,6 +267,7 @@ std::unique_ptr<Task> Scheduler::serve() {
       t->began_ = true;
     }
     const int phase = t->phase_;
+    if (more) ++generation_;
     lock.unlock();
     if (more) work_.notify_one();
     const auto t0 = SteadyClock::now();
@@ -270,6 +299,7 @@ std::unique_ptr<Task> Scheduler::serve() {
     t->done_ += s.end - s.begin;
     if (t->running_ > 0 || t->done_ < t->items_) continue;
     if (advance(t)) {
+      ++generation_;
       work_.notify_all();
       continue;
     }
@@ -279,6 +309,8 @@ std::unique_ptr<Task> Scheduler::serve() {
     --pending_;
     if (!a->tasks.empty()) {
       begin_task(a->tasks.front().get());
+      ++generation_;
+      work_.notify_one();
     } else {
       leave_ring(a);
       if (a->ended) accounts_.erase(a->session);

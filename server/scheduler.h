@@ -169,6 +169,7 @@ class Scheduler {
   std::size_t pending_ = 0;
   bool stop_ = false;
   bool shutdown_ = false;
+  std::atomic<long> generation_{0};  // bumped (under the mutex) when work may have become claimable
   SchedulerStats stats_;
 };
 

@@ -9,7 +9,9 @@
 // default, 1e-11 the reference setting at which tick and stride mode agree to 1e-7.
 #include <benchmark/benchmark.h>
 
+#include <chrono>
 #include <cmath>
+#include <functional>
 #include <random>
 #include <vector>
 
@@ -118,6 +120,36 @@ void batch_args(benchmark::internal::Benchmark* b) {
   }
 }
 BENCHMARK(BM_Batch)->Apply(batch_args)->UseRealTime()->MeasureProcessCPUTime();
+
+/// Issue 16: the cost of the deadline rollback. A step that can be undone (a stop check given)
+/// saves each sub-environment's EnvSnapshot just before it changes, against a plain step; the
+/// copies of whole Environment objects that this replaced cost x1.56 at batch 64 and x3.4 at
+/// 1024. Interleaved step by step. Args: batch (tick mode, dt 0.01, tol 1e-8, 1 thread).
+void BM_UndoableStep(benchmark::State& state) {
+  const std::size_t n = static_cast<std::size_t>(state.range(0));
+  VectorEnvironment plain(config(ActionMode::kTick, 0.01, 1e-8), n, AutoresetMode::kNextStep, 1);
+  VectorEnvironment undoable(config(ActionMode::kTick, 0.01, 1e-8), n, AutoresetMode::kNextStep, 1);
+  VectorStepResult r;
+  plain.reset(0, &r);
+  undoable.reset(0, &r);
+  const std::vector<double> actions = residuals(4 * n, true);
+  const std::function<bool()> never = [] { return false; };
+  std::size_t k = 0;
+  double plain_s = 0, undoable_s = 0;
+  for (auto _ : state) {
+    const double* a = actions.data() + (k++ & 3) * n;
+    const auto t0 = std::chrono::steady_clock::now();
+    plain.step(a, n, &r);
+    const auto t1 = std::chrono::steady_clock::now();
+    undoable.step(a, n, &r, 1, never);
+    const auto t2 = std::chrono::steady_clock::now();
+    plain_s += std::chrono::duration<double>(t1 - t0).count();
+    undoable_s += std::chrono::duration<double>(t2 - t1).count();
+  }
+  state.counters["undoable_over_plain"] = undoable_s / plain_s;
+  state.counters["snapshot_bytes"] = static_cast<double>(sizeof(EnvSnapshot));
+}
+BENCHMARK(BM_UndoableStep)->ArgName("batch")->Arg(64)->Arg(1024)->Arg(4096)->UseRealTime();
 
 }  // namespace
 }  // namespace wheelgait

@@ -327,6 +327,7 @@ void BM_FreshClientUnderAttack(benchmark::State& state) {
   so.bind = "tcp://127.0.0.1:*";
   so.threads = static_cast<int>(state.range(0));
   so.log_level = "error";
+  so.limits.max_sessions = 64;
   server::Server server(so);
   server.start();
   const int sweeps = static_cast<int>(state.range(1));
