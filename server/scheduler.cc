@@ -303,7 +303,15 @@ std::unique_ptr<Task> Scheduler::serve() {
       work_.notify_all();
       continue;
     }
-    // The task is finished: the session's next one becomes current.
+    // Every item has run: finish() (nothing of the task is claimable meanwhile), then the
+    // session's next task becomes current, so that it never overlaps this one's finish().
+    lock.unlock();
+    try {
+      t->finish();
+    } catch (...) {
+    }
+    lock.lock();
+    assert(a->tasks.front().get() == t);
     std::unique_ptr<Task> done = std::move(a->tasks.front());
     a->tasks.pop_front();
     --pending_;
@@ -316,10 +324,6 @@ std::unique_ptr<Task> Scheduler::serve() {
       if (a->ended) accounts_.erase(a->session);
     }
     lock.unlock();
-    try {
-      done->finish();
-    } catch (...) {
-    }
     ++stats_.tasks;
     return done;
   }

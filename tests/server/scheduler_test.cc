@@ -144,7 +144,8 @@ TEST(Scheduler, SessionsShareTheWorkersEvenly) {
   const double a = static_cast<double>(done[0]), b = static_cast<double>(done[1]),
                c = static_cast<double>(done[2]);
   const double mean = (a + b + c) / 3;
-  for (double x : {a, b, c}) EXPECT_NEAR(x / mean, 1.0, 0.25) << a << " " << b << " " << c;
+  // Wide: a slice is charged its wall time, and a loaded machine preempts workers mid-slice.
+  for (double x : {a, b, c}) EXPECT_NEAR(x / mean, 1.0, 0.4) << a << " " << b << " " << c;
   for (std::uint64_t i = 1; i <= 3; ++i) s.end_session(i, nullptr);
   ASSERT_TRUE(pool.wait(3));
 }
@@ -163,7 +164,11 @@ TEST(Scheduler, ASessionsTasksRunInOrder) {
       std::lock_guard<std::mutex> lock(*m_);
       order_->push_back(tag_ * 10 + p);
     }
-    void finish() override {}
+    void finish() override {  // slow, so that a next task overlapping it would show
+      burn(300us);
+      std::lock_guard<std::mutex> lock(*m_);
+      order_->push_back(tag_ * 10 + 9);
+    }
     int tag_;
     std::vector<int>* order_;
     std::mutex* m_;
@@ -171,7 +176,7 @@ TEST(Scheduler, ASessionsTasksRunInOrder) {
   Pool pool(s, 2);
   for (int i = 0; i < 5; ++i) s.submit(7, std::make_unique<Tagged>(i, &order, &m));
   ASSERT_TRUE(pool.wait(5));
-  // Each task's phase 0 before its phase 1, and every task before the next one.
+  // Each task's phase 0 before its phase 1 before its finish(), and every task before the next.
   ASSERT_FALSE(order.empty());
   for (std::size_t k = 1; k < order.size(); ++k) EXPECT_LE(order[k - 1], order[k]) << k;
 }

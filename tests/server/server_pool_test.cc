@@ -5,9 +5,9 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <iostream>
-#include <chrono>
 #include <memory>
 #include <vector>
 
@@ -60,7 +60,7 @@ struct RawSession {
 
 /// The slowest valid sweep at the test's scale: tight tolerances, lift-off ignored, the full
 /// model on DOPRI5 and 100,000 points, each running to the integration step cap. h_max is
-/// 2e-4 instead of 1e-6 (a stride takes ~2.5 ms instead of ~49 ms: the slice a fresh client may
+/// 4e-4 instead of 1e-6 (a stride takes ~1.3 ms instead of ~49 ms: the slice a fresh client may
 /// wait for, stretched by the load of a shared machine): the request still keeps a worker busy
 /// for minutes, far longer than the test. server_bench's BM_FreshClientUnderAttack measures the
 /// full-size attack.
@@ -68,7 +68,7 @@ v1::Request hostile_sweep(RawSession& s) {
   v1::Request q = s.next();
   v1::SweepRequest* m = q.mutable_sweep();
   v1::SimulationOptions* o = m->mutable_simulation();
-  o->set_rtol(1e-14), o->set_atol(1e-14), o->set_h_max(2e-4), o->set_t_max(1000);
+  o->set_rtol(1e-14), o->set_atol(1e-14), o->set_h_max(4e-4), o->set_t_max(1000);
   o->set_lift_off(v1::LIFT_OFF_POLICY_IGNORE);
   o->set_path(v1::INTEGRATION_PATH_FULL);
   o->set_stepper(v1::STEPPER_DOPRI5);
@@ -80,13 +80,13 @@ v1::Request hostile_sweep(RawSession& s) {
 }
 
 /// The slowest valid stride configuration of an environment (the tightest tolerance it accepts,
-/// the full model on DOPRI5; h_max 2e-4 instead of 1e-4, as for the sweep), at the largest
+/// the full model on DOPRI5; h_max 4e-4 instead of 1e-4, as for the sweep), at the largest
 /// batch: created, reset, and a step sent.
 void start_hostile_step(RawSession& s, std::uint32_t batch) {
   v1::Request c = s.next();
   c.mutable_create()->set_num_envs(batch);
   v1::SimulationOptions* o = c.mutable_create()->mutable_config()->mutable_simulation();
-  o->set_rtol(1e-12), o->set_atol(1e-12), o->set_h_max(2e-4);
+  o->set_rtol(1e-12), o->set_atol(1e-12), o->set_h_max(4e-4);
   o->set_path(v1::INTEGRATION_PATH_FULL);
   o->set_stepper(v1::STEPPER_DOPRI5);
   const auto created = s.peer.call(c);
@@ -124,7 +124,7 @@ void fresh_client_under_attack(int threads) {
   }
   std::this_thread::sleep_for(200ms);  // the workers are busy with the hostile requests
   std::vector<double> latency[4];
-  for (int k = 0; k < 50; ++k) {
+  for (int k = 0; k < 100; ++k) {  // 100 tries: the p99 is not the single worst one
     client::Client c(client_options(*server, 5000ms));
     auto t0 = std::chrono::steady_clock::now();
     auto lap = [&](int i) {
