@@ -3,7 +3,7 @@ replies: stride and tick mode, batches of 1 to 1024, info detail full and events
 autoreset modes, terminations, truncations, randomized parameters and multi-byte varints.
 
 Every step payload a vector env receives is recorded; offline each is decoded by
-_wire.decode + _replies.finish_step (the reference), by StepDecoder.general and by the layout
+_decode.decode + _replies.finish_step (the reference), by StepDecoder.general and by the layout
 made of the first reply of its size, and the three must agree bit for bit (key order, dtypes,
 shapes, strides, writability, bytes). The steps themselves (obs, rewards, terminations,
 truncations, infos) must also be those of a run whose layouts are all refused."""
@@ -11,9 +11,33 @@ import numpy as np
 import pytest
 
 import wheelgait
-from test_fastwire import assert_same
-from wheelgait import _layout, _replies, _wire
+from wheelgait import _decode, _layout, _replies
 from wheelgait._proto import pb
+
+def assert_same(a, b, path="reply"):
+    """Same types, dict keys in the same order, arrays of the same dtype, shape, strides,
+    writability, alignment and bytes."""
+    assert type(a) is type(b), path
+    if isinstance(a, dict):
+        assert list(a) == list(b), path
+        for key in a:
+            assert_same(a[key], b[key], path + "/" + key)
+    elif isinstance(a, (list, tuple)):
+        assert len(a) == len(b), path
+        for k, (x, y) in enumerate(zip(a, b)):
+            assert_same(x, y, "%s[%d]" % (path, k))
+    elif isinstance(a, np.ndarray) and a.dtype == object:  # e.g. infos["final_obs"]
+        assert a.shape == b.shape, path
+        for k, (x, y) in enumerate(zip(a, b)):
+            assert_same(x, y, "%s[%d]" % (path, k))
+    elif isinstance(a, np.ndarray):
+        assert (a.dtype, a.shape, a.strides) == (b.dtype, b.shape, b.strides), path
+        for flag in ("writeable", "aligned", "c_contiguous"):
+            assert getattr(a.flags, flag) == getattr(b.flags, flag), (path, flag)
+        assert a.tobytes() == b.tobytes(), path
+    else:
+        assert a == b, path
+
 
 WALK, FAIL = 1.12842, 0.9  # stride T_set: Table II walks; 0.9 lifts the stance tip off at once
 RANDOM = {"randomization": {"phi": (0.04, 0.06), "a": (0.49, 0.51)},
@@ -109,7 +133,7 @@ def test_layouts_decode_as_the_general_way(endpoint, scenario, monkeypatch):
 
     obs_dim = stepped[0][0].shape[1]
     same_step = autoreset == "same_step"
-    decoded = [_wire.decode(pb.StepResponse.DESCRIPTOR, p) for p in payloads]
+    decoded = [_decode.decode(pb.StepResponse.DESCRIPTOR, p) for p in payloads]
     if mode == "stride" and n > 1:  # what the scenarios are for
         for name in ("terminated", "truncated", "autoreset"):
             assert any(d[name].any() for d in decoded), name
@@ -129,7 +153,7 @@ def test_layouts_decode_as_the_general_way(endpoint, scenario, monkeypatch):
     layouts = {}
     at_layout = 0
     for k, payload in enumerate(payloads):
-        decoded = _wire.decode(pb.StepResponse.DESCRIPTOR, payload)
+        decoded = _decode.decode(pb.StepResponse.DESCRIPTOR, payload)
         assert_same(_replies.decode_info(decoded["info"], n),
                     _reference_info(decoded["info"], n), "info %d" % k)
         reference = _replies.finish_step(decoded, n, obs_dim, same_step, _keep)
@@ -149,7 +173,7 @@ def test_layouts_decode_as_the_general_way(endpoint, scenario, monkeypatch):
     if scenario == "tick-next-130":  # the truncating step's two-byte episode lengths
         multi = [p for p in payloads if layouts[len(p)] is None]
         assert multi, "no reply with multi-byte varints"
-        lengths = _wire.decode(pb.StepResponse.DESCRIPTOR, multi[0])["info"]["episode_length"]
+        lengths = _decode.decode(pb.StepResponse.DESCRIPTOR, multi[0])["info"]["episode_length"]
         assert lengths.max() > 127
     if same_step and mode == "stride":
         assert any("final_obs" in r[4] for r in stepped[1:])

@@ -2,7 +2,7 @@
 
 A handle's StepResponses come in a few layouts: the same fields with the same lengths at the same
 offsets (num_envs rows each; only the values change). The first reply of a layout is decoded the
-general way (_fastwire.decode, then _replies.finish_step) and its layout remembered:
+general way (_decode.decode, then _replies.finish_step) and its layout remembered:
 
 * its header bytes, every byte outside the arrays' contents (keys, lengths, the Info headers). A
   reply of the same size with the same bytes there has the same layout: read from offset 0 it
@@ -23,7 +23,7 @@ tests/test_layout.py holds this path to the general one, bit for bit, on real se
 import numpy as np
 from google.protobuf.descriptor import FieldDescriptor as F
 
-from . import _fastwire, _replies, _wire
+from . import _decode, _replies
 from ._proto import pb
 
 _STEP = pb.StepResponse.DESCRIPTOR
@@ -39,7 +39,7 @@ _AS_IS, _ALIGNED, _ASTYPE, _INFO, _EMPTY, _ZEROS, _NAMES, _BIT = range(8)
 
 class StepDecoder:
     """One handle's step replies: decode(view, keep_parameters) -> what
-    _replies.finish_step(_fastwire.decode(view), ...) returns, at remembered offsets when it
+    _replies.finish_step(_decode.decode(view), ...) returns, at remembered offsets when it
     can."""
 
     def __init__(self, num_envs, obs_dim, same_step):
@@ -51,7 +51,7 @@ class StepDecoder:
         self.hits = 0  # replies decoded at a remembered layout
 
     def decode(self, view, keep_parameters):
-        if view.readonly:  # the arrays are writable views, as _fastwire.decode's
+        if view.readonly:  # the arrays are writable views, as _decode.decode's
             view = memoryview(bytearray(view))
         size = len(view)
         layout = self.layouts.get(size)
@@ -74,14 +74,14 @@ class StepDecoder:
         return reply
 
     def general(self, view, keep_parameters):
-        return _replies.finish_step(_fastwire.decode(_STEP, view, copy=False), self.num_envs,
+        return _replies.finish_step(_decode.decode(_STEP, view, copy=False), self.num_envs,
                                     self.obs_dim, self.same_step, keep_parameters)
 
 
 def _fields(descriptor, view, start, end):
     """[(FieldDescriptor, start, length)] of the message at view[start:end], in wire order;
     None unless every field is length-delimited, known and present once."""
-    spans = _fastwire._walk(view, start, end)
+    spans = _decode.walk(view, start, end)
     if spans is None:
         return None
     by_key = {f.number << 3 | 2: f for f in descriptor.fields}
@@ -95,13 +95,9 @@ def _fields(descriptor, view, start, end):
 
 
 def _decode_order(descriptor, present):
-    """_wire.decode's key order: sub-messages as they came, then the packed arrays as they
-    came, then the absent repeated fields in declaration order."""
-    names = [f.name for f in present if f.type == F.TYPE_MESSAGE]
-    names += [f.name for f in present if f.type != F.TYPE_MESSAGE]
-    names += [f.name for f in descriptor.fields
-              if f.label == F.LABEL_REPEATED and f not in present]
-    return names
+    """_decode.decode's key order: the present and the repeated fields by field number."""
+    return [f.name for f in sorted(descriptor.fields, key=lambda f: f.number)
+            if f in present or f.label == F.LABEL_REPEATED]
 
 
 class _Builder:
@@ -118,12 +114,12 @@ class _Builder:
         None if it cannot be one (not a whole number of elements, a multi-byte varint, ...)."""
         if length == 0:
             return None
-        if field.type in _wire._FIXED:
-            dtype = _wire._FIXED[field.type]
+        if field.type in _decode.FIXED:
+            dtype = _decode.FIXED[field.type]
             if length % dtype.itemsize:
                 return None
             count = length // dtype.itemsize
-        elif field.type in _wire._VARINTS and field.type not in _wire._ZIGZAG:
+        elif field.type in _decode.VARINTS:
             raw = self.view[start:start + length].tobytes()
             if not raw.isascii():
                 return None
@@ -187,14 +183,14 @@ class Layout:
             index, count = made
             if name in ("observation", "final_observation", "reward"):
                 op, arg = _ALIGNED, None
-            elif field.type in _wire._VARINTS and field.type != F.TYPE_BOOL:
-                op, arg = _ASTYPE, _wire._VARINTS[field.type]
+            elif field.type in _decode.VARINTS and field.type != F.TYPE_BOOL:
+                op, arg = _ASTYPE, _decode.VARINTS[field.type]
             else:
                 op, arg = _AS_IS, None
             recipe[name] = (op, index, arg)
         fields = [f for f, _, _ in top]
         absent = [f for f in _STEP.fields if f.label == F.LABEL_REPEATED and f not in fields]
-        plan = _wire._plan(_STEP).by_number
+        plan = _decode.plan(_STEP).by_number
         for field in absent:
             recipe[field.name] = (_EMPTY, None, plan[field.number])
         if same_step and not final:  # finish_step's stand-ins when nothing ended
@@ -263,11 +259,13 @@ def _info_recipe(b, view, start, end, n):
     entries = []
     for field, s, length in fields:
         name = field.name
-        if field.type in _wire._FIXED:
-            size = _wire._FIXED[field.type].itemsize
+        if field.type in _decode.FIXED:
+            size = _decode.FIXED[field.type].itemsize
             count = length // size if length % size == 0 else -1
+        elif view[s:s + length].tobytes().isascii():
+            count = length  # one byte a value
         else:
-            count = length  # one byte a value, or no layout
+            return None  # multi-byte varints: lengths that vary from reply to reply
         if name in ("outcome", "flags"):
             shape = None
         elif count == n:
@@ -285,8 +283,8 @@ def _info_recipe(b, view, start, end, n):
         elif name == "flags":
             for flag, bit in _replies.FLAG_BITS.items():
                 entries.append((flag, _BIT, index, bit.bit_length() - 1))
-        elif field.type in _wire._VARINTS and field.type != F.TYPE_BOOL:
-            entries.append((name, _ASTYPE, index, _wire._VARINTS[field.type]))
+        elif field.type in _decode.VARINTS and field.type != F.TYPE_BOOL:
+            entries.append((name, _ASTYPE, index, _decode.VARINTS[field.type]))
         else:
             entries.append((name, _AS_IS, index, None))
     parameters = None

@@ -1,5 +1,5 @@
 """Decoded replies -> what the environments return: Info columns by name, arrays shaped per
-sub-environment. The general code, for any reply _wire.decode (or _fastwire.decode) read;
+sub-environment. The general code, for any reply _decode.decode read;
 _layout.py does the same for step replies of a remembered layout, and is tested against this.
 """
 import numpy as np

@@ -19,7 +19,7 @@ import numpy as np
 import zmq
 from zmq.utils.monitor import recv_monitor_message
 
-from . import _fastwire, _wire
+from . import _decode, _wire
 from ._proto import pb
 from .errors import (EnvClosed, ProtocolError, ServerTimeout, ServerUnavailable, SessionLost,
                      server_error)
@@ -198,7 +198,7 @@ class Client:
 
     def finish(self, fast=False, limit=None):
         """Waits for the pending request's reply and returns its payload: the protobuf message,
-        or (fast=True) a dict of numpy arrays decoded by _wire (views of the received frame),
+        or (fast=True) a dict of numpy arrays decoded by _decode (views of the received frame),
         or (fast a function) what fast(the payload's bytes, a memoryview) returns. Raises
         ServerError subclasses on a Status reply, ServerUnavailable, ServerTimeout. limit: at
         most this many seconds in all (for requests that must not hold the caller up, such as
@@ -318,7 +318,7 @@ class Client:
         if callable(fast):
             return fast(raw)
         if fast:  # in place: a frame received with copy=False is this reply's own memory
-            return _fastwire.decode(_RESPONSE_DESCRIPTORS[kind], raw, copy=False)
+            return _decode.decode(_RESPONSE_DESCRIPTORS[kind], raw, copy=False)
         return _RESPONSE_CLASSES[kind].FromString(bytes(raw))
 
     # ---- the protocol -------------------------------------------------------------------
