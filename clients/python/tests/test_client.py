@@ -135,3 +135,70 @@ def _slow_sweep(n1=80):
     request.simulation.path = pb.INTEGRATION_PATH_FULL
     request.simulation.stepper = pb.STEPPER_DOPRI5
     return request
+
+
+def _big_set_state(client, handle, count, size):
+    return lambda: client.set_state(handle, [bytes(size)] * count)
+
+
+def test_an_unreadable_request_gets_its_error_at_once(servers):
+    """A set_state larger than the server reads (max_message_bytes) is answered with
+    request_id 0 (the server could not read the id): that error is the request's. The old client
+    dropped it as stale and waited the whole request_timeout (issue 20: 3,500 envs, 300 s)."""
+    server = servers("--max-message-bytes", "200000")
+    with wheelgait.Client(server.endpoint, request_timeout=30) as client:
+        handle = client.create(pb.CreateRequest(num_envs=1)).handle
+        client.limits = pb.ServerLimits()  # no local size check: the server's answer counts
+        started = time.monotonic()
+        with pytest.raises(wheelgait.ResourceExhausted, match="could not read"):
+            client.set_state(handle, [bytes(100000)] * 3)
+        assert time.monotonic() - started < 10  # not request_timeout (30 s)
+        client.close_handle(handle)  # the session still works
+
+
+def test_an_oversized_request_is_refused_before_it_is_sent(servers):
+    server = servers("--max-message-bytes", "200000")
+    with wheelgait.Client(server.endpoint, request_timeout=30) as client:
+        handle = client.create(pb.CreateRequest(num_envs=1)).handle
+        with pytest.raises(wheelgait.ResourceExhausted, match="--max-message-bytes"):
+            client.set_state(handle, [bytes(100000)] * 3)
+
+
+def test_a_forked_child_gets_an_error_at_once(endpoint):
+    """The child of a fork must not use the parent's socket (it hung); the parent's session
+    survives the child's exit."""
+    import os
+
+    client = wheelgait.Client(endpoint)
+    handle = client.create(pb.CreateRequest(num_envs=1)).handle
+    read, write = os.pipe()
+    pid = os.fork()
+    if pid == 0:  # the child
+        code = 3
+        try:
+            client.close_handle(handle)
+        except wheelgait.EnvClosed as error:
+            code = 0 if "forked child" in str(error) else 4
+        except BaseException:
+            code = 5
+        finally:
+            os.write(write, bytes([code]))
+            os._exit(code)
+    os.close(write)
+    started = time.monotonic()
+    _, status = os.waitpid(pid, 0)
+    assert os.read(read, 1) == bytes([0]) and os.WEXITSTATUS(status) == 0
+    assert time.monotonic() - started < 10
+    client.close_handle(handle)  # the parent's session and handle are intact
+    client.close()
+
+
+def test_a_client_cannot_be_pickled_or_copied(endpoint):
+    import copy
+    import pickle
+
+    with wheelgait.Client(endpoint) as client:
+        with pytest.raises(TypeError, match="factory"):
+            pickle.dumps(client)
+        with pytest.raises(TypeError, match="cannot be copied"):
+            copy.deepcopy(client)

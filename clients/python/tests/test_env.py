@@ -381,3 +381,38 @@ def test_resume_after_the_server_was_down(servers):
             again.step([0.2])
         expected, expected_reward, *_ = again.step([0.2])
     assert np.array_equal(obs, expected) and reward == expected_reward
+
+
+def test_deepcopy_is_an_independent_env_at_the_same_state(endpoint):
+    """The copy shared the socket and session: collecting it broke the original (ZMQError)."""
+    import copy
+    import gc
+
+    env = wheelgait.WheelGaitEnv(endpoint, "stride")
+    env.reset(seed=3)
+    env.step([1.12842])
+    twin = copy.deepcopy(env)
+    assert twin.session != env.session
+    a = [env.step([1.12842])[0] for _ in range(3)]
+    b = [twin.step([1.12842])[0] for _ in range(3)]
+    assert np.array_equal(a, b)  # bit for bit the same continuation
+    del twin
+    gc.collect()
+    obs, *_ = env.step([1.12842])  # the original still works
+    assert obs.shape == (4,)
+    env.close()
+
+
+def test_pickle_makes_the_env_again_from_its_configuration(endpoint):
+    import pickle
+
+    with wheelgait.WheelGaitEnv(endpoint, "tick", dt=0.02, max_seconds=3.0) as env:
+        again = pickle.loads(pickle.dumps(env))
+        try:
+            assert again.session != env.session
+            assert again.config.dt == 0.02 and again.config.max_seconds == 3.0
+            assert again.action_mode == "tick"
+            first = env.reset(seed=5)[0]
+            assert np.array_equal(again.reset(seed=5)[0], first)
+        finally:
+            again.close()

@@ -257,3 +257,25 @@ def test_no_server_is_server_unavailable():
                  lambda: wheelgait.WheelGaitEnv(endpoint, "tick", timeout=0.3)):
         with pytest.raises(wheelgait.ServerUnavailable):
             make()
+
+
+def test_deepcopy_and_pickle_of_a_vector_env(endpoint):
+    import copy
+    import pickle
+
+    with wheelgait.WheelGaitVectorEnv(3, endpoint, "stride", max_strides=50) as envs:
+        envs.reset(seed=1)
+        envs.step(np.full((3, 1), 1.12842))
+        twin = copy.deepcopy(envs)
+        try:
+            assert twin.sessions != envs.sessions
+            a = envs.step(np.full((3, 1), 1.12842))
+            b = twin.step(np.full((3, 1), 1.12842))
+            assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])
+        finally:
+            twin.close()
+        again = pickle.loads(pickle.dumps(envs))
+        try:
+            assert again.num_envs == 3 and again.config.max_strides == 50
+        finally:
+            again.close()

@@ -11,6 +11,11 @@ DEFAULT_ENDPOINT = "tcp://127.0.0.1:5555"
 RENDER_MODES = ["rgb_array"]
 
 
+def remake(cls, kwargs):
+    """What a pickled environment becomes: a new one made with the same arguments."""
+    return cls(**kwargs)
+
+
 def connection_options(timeout, request_timeout, heartbeat_interval, curve):
     return {"timeout": timeout, "request_timeout": request_timeout,
             "heartbeat_interval": heartbeat_interval, "curve": curve}

@@ -12,6 +12,7 @@ its reply cache, so a retried step steps once.
 """
 import itertools
 import math
+import os
 import secrets
 import time
 
@@ -92,6 +93,7 @@ class Client:
         self._pending = None
         self.session = 0
         self.closed = False
+        self._pid = os.getpid()
         self._open_socket()
         self.handshake()
 
@@ -175,10 +177,21 @@ class Client:
         once; finish() waits for its reply. One request at a time."""
         if self.closed:
             raise EnvClosed("this wheelgait client was closed")
+        self._check_process()
         if self._pending is not None:
             raise RuntimeError("a request is already pending; call finish() first")
         if not isinstance(payload, (bytes, bytearray, memoryview)):
             payload = payload.SerializeToString()
+        limit = getattr(getattr(self, "limits", None), "max_message_bytes", 0)
+        if limit and len(payload) + 64 > limit:
+            from .errors import ResourceExhausted
+
+            raise ResourceExhausted(
+                "STATUS_CODE_RESOURCE_EXHAUSTED",
+                "the %s request is %d bytes, above the server's max_message_bytes of %d "
+                "(ServerLimits): split it (fewer sub-environments per handle or server) or start "
+                "the server with a larger --max-message-bytes" % (field, len(payload), limit),
+                self.endpoint)
         request_id = next(self._ids)
         # The envelope by hand (Request: request_id, session, sequence, then the payload).
         varint = _wire.varint_bytes
@@ -300,6 +313,13 @@ class Client:
             elif number in _RESPONSE_FIELDS and isinstance(value, memoryview):
                 kind, raw = _RESPONSE_FIELDS[number], value
         if got_id != request_id:
+            if got_id == 0 and kind == "error":
+                # The server could not read the request (too large, malformed) and so could not
+                # echo its id: with one request in flight, the error is that request's.
+                status = pb.Status.FromString(bytes(raw))
+                raise server_error(_STATUS_NAMES.get(status.code, str(status.code)),
+                                   "%s (the reply to the %s request, which the server could "
+                                   "not read)" % (status.message, field), self.endpoint)
             return _STALE  # a late duplicate of an earlier request's reply
         if kind is None:
             raise ProtocolError("%s: reply to request %d has no payload" %
@@ -377,10 +397,33 @@ class Client:
     def sweep(self, request):
         return self.call("sweep", request)
 
+    def _check_process(self):
+        if os.getpid() != self._pid:
+            raise EnvClosed(
+                "this wheelgait client (session %#x) was made in process %d; a forked child "
+                "(process %d) cannot use its socket or session. Make the environment in the "
+                "child (pass a factory such as functools.partial(wheelgait.WheelGaitEnv, ...) "
+                "or use multiprocessing's 'spawn' or 'forkserver' start method)" %
+                (self.session, self._pid, os.getpid()))
+
+    def __reduce__(self):
+        raise TypeError("a wheelgait.Client holds a ZeroMQ socket and a server session and "
+                        "cannot be pickled; pass a factory that makes one (e.g. "
+                        "functools.partial(wheelgait.Client, %r)) instead" % (self.endpoint,))
+
+    def __deepcopy__(self, memo):
+        raise TypeError("a wheelgait.Client is one server session and cannot be copied; make "
+                        "another with wheelgait.Client(%r)" % (self.endpoint,))
+
     def close(self, end_session=True):
         """Ends the session (waiting at most about a second, so a dead server does not hold
-        the caller up) and closes the socket. Idempotent."""
+        the caller up) and closes the socket. Idempotent. In a forked child it only forgets
+        the parent's socket (the parent's session is the parent's)."""
         if self.closed:
+            return
+        if os.getpid() != getattr(self, "_pid", os.getpid()):
+            self.closed = True
+            self._socket = self._monitor = None  # the parent's: never closed from here
             return
         self._pending = None
         try:

@@ -8,6 +8,8 @@
 It subclasses gymnasium.Env when gymnasium is importable (and is registered as WheelGait-v0 /
 WheelGaitTick-v0), and offers the same API without it.
 """
+import copy
+
 import numpy as np
 
 from . import _common
@@ -51,6 +53,11 @@ class WheelGaitEnv(EnvBase):
         requested, request = _common.create_request(1, action_mode, "disabled", config,
                                                     config_keys, info_detail)
         self.endpoint = endpoint
+        self._kwargs = dict(endpoint=endpoint, action_mode=action_mode, config=requested,
+                            render_mode=render_mode, info_detail=info_detail, timeout=timeout,
+                            request_timeout=request_timeout,
+                            heartbeat_interval=heartbeat_interval, curve=curve, resume=resume,
+                            checkpoint_interval=checkpoint_interval, ticks=ticks)
         self._batch = Batch(endpoint, request,
                             _common.connection_options(timeout, request_timeout,
                                                        heartbeat_interval, curve),
@@ -165,6 +172,30 @@ class WheelGaitEnv(EnvBase):
         except Exception:
             pass
 
+    # ---- Python habits: copy, pickle ------------------------------------------------------
+
+    def __deepcopy__(self, memo):
+        """An independent environment at the same state: a new session with the same
+        configuration, set_state(get_state()), and the client-side state (last observation and
+        info, episode parameters, np_random) copied."""
+        self._check_open()
+        new = type(self)(**self._kwargs)
+        try:
+            new.set_state(self.get_state())
+            _copy_client_state(self, new, memo)
+        except BaseException:
+            new.close()
+            raise
+        return new
+
+    def __copy__(self):
+        return self.__deepcopy__({})
+
+    def __reduce__(self):
+        """Pickled as its configuration, as Gymnasium's EzPickle: unpickling makes a new
+        environment (a new session, not reset) with the same arguments, not the state."""
+        return (_common.remake, (type(self), self._kwargs))
+
     # ---- beyond Gymnasium ----------------------------------------------------------------
 
     def get_state(self):
@@ -175,6 +206,9 @@ class WheelGaitEnv(EnvBase):
     def set_state(self, blob):
         self._check_open()
         self._batch.set_state([blob])
+
+    def _batches_of(self):
+        return [self._batch]
 
     @property
     def session(self):
@@ -212,3 +246,12 @@ class WheelGaitEnv(EnvBase):
     def __repr__(self):
         return "WheelGaitEnv(%r, action_mode=%r%s)" % (self.endpoint, self.action_mode,
                                                        ", closed" if self._batch is None else "")
+
+
+def _copy_client_state(old, new, memo):
+    for name in ("_last_obs", "_last_info", "_episode_parameters", "_hip_x0", "_geometry",
+                 "_geometry_source", "_np_random", "_np_random_seed"):
+        if name in old.__dict__:
+            setattr(new, name, copy.deepcopy(old.__dict__[name], memo))
+    for mine, theirs in zip(old._batches_of(), new._batches_of()):
+        theirs._parameters = copy.deepcopy(mine._parameters, memo)

@@ -54,6 +54,12 @@ class WheelGaitVectorEnv(VectorEnvBase):
             raise ValueError("%d endpoints for %d sub-environments: each server needs at least "
                              "one" % (len(endpoints), self.num_envs))
         self.endpoints = endpoints
+        self._kwargs = dict(num_envs=num_envs, endpoint=endpoint, action_mode=action_mode,
+                            autoreset_mode=mode_name, endpoints=endpoints, config=config,
+                            render_mode=render_mode, info_detail=info_detail, timeout=timeout,
+                            request_timeout=request_timeout,
+                            heartbeat_interval=heartbeat_interval, curve=curve, resume=resume,
+                            checkpoint_interval=checkpoint_interval, ticks=ticks, **config_keys)
         base, extra = divmod(self.num_envs, len(endpoints))
         sizes = [base + (i < extra) for i in range(len(endpoints))]
         self._bounds = np.cumsum([0] + sizes)
@@ -238,6 +244,33 @@ class WheelGaitVectorEnv(VectorEnvBase):
             self.close()
         except Exception:
             pass
+
+    # ---- Python habits: copy, pickle ------------------------------------------------------
+
+    def __deepcopy__(self, memo):
+        """Independent sub-environments at the same states: new sessions with the same
+        configuration, set_state(get_state()), the client-side state copied."""
+        from .env import _copy_client_state
+
+        self._check_open()
+        new = type(self)(**self._kwargs)
+        try:
+            new.set_state(self.get_state())
+            _copy_client_state(self, new, memo)
+        except BaseException:
+            new.close()
+            raise
+        return new
+
+    def __copy__(self):
+        return self.__deepcopy__({})
+
+    def __reduce__(self):
+        """Pickled as its configuration (see WheelGaitEnv.__reduce__)."""
+        return (_common.remake, (type(self), self._kwargs))
+
+    def _batches_of(self):
+        return list(self._batches)
 
     # ---- beyond Gymnasium ----------------------------------------------------------------
 
