@@ -43,6 +43,11 @@ class BuildPy(build_py):
     def run(self):
         super().run()
         protoc(find_proto(), pathlib.Path(self.build_lib) / "wheelgait")
+        # The checkout installed from, where the embedded server looks for build/bin.
+        checkout = HERE.parent.parent
+        if (checkout / "CMakeLists.txt").is_file():
+            (pathlib.Path(self.build_lib) / "wheelgait" / "_source.py").write_text(
+                "SOURCE = %r  # the checkout this package was built from\n" % str(checkout))
 
 
 class Sdist(sdist):

@@ -416,3 +416,37 @@ def test_pickle_makes_the_env_again_from_its_configuration(endpoint):
             assert np.array_equal(again.reset(seed=5)[0], first)
         finally:
             again.close()
+
+
+def test_a_single_env_error_speaks_of_reset_not_masks(endpoint):
+    with wheelgait.WheelGaitEnv(endpoint, "stride") as env:
+        env.reset(seed=0)
+        terminated = False
+        for _ in range(5):
+            terminated = env.step([0.9])[2] or terminated
+            if terminated:
+                break
+        assert terminated
+        with pytest.raises(wheelgait.FailedPrecondition) as error:
+            env.step([1.12842])
+        assert "call reset()" in error.value.message and "mask" not in error.value.message
+
+
+def test_u_max_is_bounded_with_the_reason(endpoint):
+    with pytest.raises(ValueError, match=r"u_max.*196\.2.*lifts the stance tip off"):
+        wheelgait.WheelGaitEnv(endpoint, "tick", u_max=1e6)
+    with wheelgait.WheelGaitEnv(endpoint, "tick", u_max=150.0) as env:
+        assert env.action_space.high.tolist() == [150.0]
+
+
+def test_unit_scaled_actions_map_onto_the_bounds(endpoint):
+    with wheelgait.WheelGaitEnv(endpoint, "stride", unit_actions=True) as env:
+        assert env.action_space.low.tolist() == [-1.0] and env.action_space.high.tolist() == [1.0]
+        low, high = env.physical_action_space.low[0], env.physical_action_space.high[0]
+        x = 2 * (1.12842 - low) / (high - low) - 1  # Table II's T_set, unit-scaled
+        env.reset(seed=0)
+        with wheelgait.WheelGaitEnv(endpoint, "stride") as raw:
+            raw.reset(seed=0)
+            for _ in range(3):
+                a, b = env.step([x]), raw.step([1.12842])
+                assert np.allclose(a[0], b[0], rtol=0, atol=1e-9) and a[2] == b[2]

@@ -47,7 +47,7 @@ def test_spaces_metadata_and_return_types(endpoint):
         assert infos["time"] == pytest.approx([0.01] * 3, abs=1e-12)
         assert all(infos["_" + k].all() for k in infos if not k.startswith("_") and
                    k != "episode")
-        assert infos["_episode"].tolist() == (terminations | truncations).tolist()
+        assert not (terminations | truncations).any() and "episode" not in infos
 
 
 def test_seeds_give_each_sub_env_what_a_single_env_gives(endpoint):
@@ -219,7 +219,7 @@ def test_episode_statistics_where_episodes_end(endpoint, mode):
     with wheelgait.WheelGaitVectorEnv(3, endpoint, "stride", mode, reward={"failure": 2.0}) as envs:
         envs.reset(seed=0)
         _, first, _, _, infos = envs.step(np.full(3, WALK))
-        assert not infos["_episode"].any()
+        assert "episode" not in infos and "_episode" not in infos
         _, second, terminated, _, infos = envs.step(np.array([FAIL, WALK, FAIL]))
         assert terminated.tolist() == [True, False, True]
         assert infos["_episode"].tolist() == [True, False, True]
@@ -279,3 +279,34 @@ def test_deepcopy_and_pickle_of_a_vector_env(endpoint):
             assert again.num_envs == 3 and again.config.max_strides == 50
         finally:
             again.close()
+
+
+def test_episode_comes_only_on_steps_where_an_episode_ended(endpoint):
+    """It came on every step, zeros under all-False masks (issue 20)."""
+    actions = np.array([[0.9], [1.12842], [1.12842]])  # the first fails at once, now and then
+    with wheelgait.WheelGaitVectorEnv(3, endpoint, "stride", max_strides=4) as envs:
+        envs.reset(seed=0)
+        seen = 0
+        for _ in range(12):
+            _, _, terminated, truncated, infos = envs.step(actions)
+            ended = terminated | truncated
+            assert ("episode" in infos) == bool(ended.any())
+            if ended.any():
+                seen += 1
+                assert infos["_episode"].tolist() == ended.tolist()
+                assert (infos["episode"]["l"][ended] >= 1).all()
+        assert seen >= 3
+
+
+def test_a_vector_env_has_a_spec_and_unit_scaled_actions(endpoint):
+    with wheelgait.WheelGaitVectorEnv(2, endpoint, "tick", unit_actions=True, u_max=8.0) as envs:
+        assert envs.spec is not None and envs.spec.id == "WheelGaitTick-v0"
+        assert envs.spec.kwargs["u_max"] == 8.0 and envs.spec.kwargs["unit_actions"]
+        assert envs.single_action_space.low.tolist() == [-1.0]
+        assert envs.single_physical_action_space.high.tolist() == [8.0]
+        envs.reset(seed=1)
+        with wheelgait.WheelGaitVectorEnv(2, endpoint, "tick", u_max=8.0) as raw:
+            raw.reset(seed=1)
+            scaled = envs.step(np.array([[0.5], [-1.0]]))
+            physical = raw.step(np.array([[4.0], [-8.0]]))
+        assert np.array_equal(scaled[0], physical[0]) and np.array_equal(scaled[1], physical[1])

@@ -7,7 +7,16 @@ from ._gym import Box
 from ._proto import pb
 from .config import ACTION_MODES, INFO_DETAILS, make_config
 
-DEFAULT_ENDPOINT = "tcp://127.0.0.1:5555"
+DEFAULT_ENDPOINT = None  # the embedded server (wheelgait.embedded.default_endpoint)
+
+
+def resolve_endpoint(endpoint):
+    """None -> $WHEELGAIT_ENDPOINT or the process's embedded server; else as given."""
+    if endpoint is None:
+        from .embedded import default_endpoint
+
+        return default_endpoint()
+    return endpoint
 RENDER_MODES = ["rgb_array"]
 
 
@@ -60,6 +69,24 @@ def spec_box(spec):
     if len(spec.shape):
         low, high = low.reshape(tuple(spec.shape)), high.reshape(tuple(spec.shape))
     return Box(low, high, dtype=np.float64), list(spec.names)
+
+
+def unit_scaled(box, unit_actions):
+    """(the action Box offered, (low, half range) to map an offered action onto the physical
+    one, or None). unit_actions: [-1, 1] per component, mapped linearly onto [low, high]."""
+    if not unit_actions:
+        return box, None
+    low = np.asarray(box.low, dtype=np.float64)
+    half = (np.asarray(box.high, dtype=np.float64) - low) / 2
+    return Box(-np.ones_like(low), np.ones_like(low), dtype=np.float64), (low, half)
+
+
+def physical(actions, scale):
+    """Unit-scaled actions -> the physical ones (low + (x + 1) * half range)."""
+    if scale is None:
+        return actions
+    low, half = scale
+    return low + (actions + 1.0) * half
 
 
 def check_ticks(ticks, action_mode):

@@ -153,15 +153,16 @@ ENTRY_POINT = "wheelgait.env:WheelGaitEnv"
 VECTOR_ENTRY_POINT = "wheelgait.vector_env:WheelGaitVectorEnv"
 
 
-def make_spec(action_mode, kwargs):
-    """The spec of an environment made directly (gym.make sets its own afterwards)."""
+def make_spec(action_mode, kwargs, vector=False):
+    """The spec of an environment made directly (gym.make sets its own afterwards); vector:
+    a vector env's (its entry point the vector one)."""
     env_id = ENV_IDS[action_mode]
     if HAVE_GYMNASIUM:
         from gymnasium.envs.registration import EnvSpec as GymSpec
 
-        return GymSpec(id=env_id, entry_point=ENTRY_POINT, kwargs=dict(kwargs),
-                       nondeterministic=False)
-    return EnvSpec(env_id, ENTRY_POINT, kwargs)
+        return GymSpec(id=env_id, entry_point=ENTRY_POINT, vector_entry_point=VECTOR_ENTRY_POINT,
+                       kwargs=dict(kwargs), nondeterministic=False)
+    return EnvSpec(env_id, VECTOR_ENTRY_POINT if vector else ENTRY_POINT, kwargs)
 
 
 def register_envs():

@@ -426,6 +426,10 @@ class Client:
             self._socket = self._monitor = None  # the parent's: never closed from here
             return
         self._pending = None
+        from .embedded import STOPPED
+
+        if self.endpoint in STOPPED:
+            end_session = False  # the embedded server is gone: nobody to tell
         try:
             if end_session and self.session and self._socket is not None:
                 self.end_session(limit=min(1.0, self.timeout))

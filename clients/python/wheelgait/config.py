@@ -125,6 +125,7 @@ class EnvConfig:
     def validate(self):
         """Checks types and finiteness of every set field; raises TypeError / ValueError."""
         _validate(self, "")
+        _check_u_max(self)
         return self
 
     def to_proto(self):
@@ -215,6 +216,35 @@ def _to_dict(obj):
     return out
 
 
+U_MAX_FACTOR = 10.0
+
+
+def u_max_limit(config):
+    """The largest u_max accepted [N·m]: U_MAX_FACTOR x (m_H + 2 m_L) g (a + b), ten times the
+    torque of the whole robot's weight at leg length (19.6 N·m with the defaults, so 196).
+
+    Why: the hip torque acts between the legs, and its reaction on the stance leg is carried by
+    the ground at the tip, which can only push. A residual torque of the order of the weight's
+    torque at leg length already lifts the stance tip off within a tick (an episode ending in
+    OUTCOME_LIFT_OFF), so a wider box holds no walking, only actions a learner wastes samples
+    on, and a unit-scaled action ([-1, 1] onto [-u_max, u_max]) loses its resolution."""
+    p = config.parameters
+    d = DEFAULTS["parameters"]
+    m_H, m_L, a, b, g = (getattr(p, k) if getattr(p, k) is not None else d[k]
+                         for k in ("m_H", "m_L", "a", "b", "g"))
+    return U_MAX_FACTOR * (m_H + 2 * m_L) * g * (a + b)
+
+
+def _check_u_max(config):
+    if config.u_max is None:
+        return
+    limit = u_max_limit(config)
+    if not 0 < config.u_max <= limit:
+        raise ValueError("config key 'u_max' = %r N·m: must be in (0, %.4g] (10 x (m_H + 2 m_L) "
+                         "g (a + b); a larger residual torque lifts the stance tip off at "
+                         "once, see wheelgait.config.u_max_limit)" % (config.u_max, limit))
+
+
 def _check_number(name, value, integer=False):
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
         raise TypeError("config key '%s' must be a number, got %r" % (name, value))
@@ -298,7 +328,7 @@ def make_config(config=None, **keys):
     else:
         raise TypeError("config must be None, a dict or a wheelgait.EnvConfig, got %r" % (config,))
     base.validate()
-    return base.replace(**keys) if keys else base
+    return base.replace(**keys).validate() if keys else base
 
 
 def from_proto(message):

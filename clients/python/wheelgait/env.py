@@ -15,7 +15,7 @@ import numpy as np
 from . import _common
 from ._batch import Batch
 from ._gym import EnvBase, make_spec
-from .errors import EnvClosed
+from .errors import EnvClosed, FailedPrecondition
 
 RESET_OPTIONS = ("dtheta_minus", "post_impact")
 
@@ -23,7 +23,9 @@ RESET_OPTIONS = ("dtheta_minus", "post_impact")
 class WheelGaitEnv(EnvBase):
     """One environment (a batch of one on the server, its own session).
 
-    endpoint: the server, e.g. "tcp://127.0.0.1:5555".
+    endpoint: the server, e.g. "tcp://127.0.0.1:5555"; None (the default): $WHEELGAIT_ENDPOINT,
+        else a private wheelgait-server of this process (wheelgait.embedded), started at the
+        first use on an ipc endpoint and stopped at exit.
     action_mode: "stride" (one action per walking step: [T_set] s, or [T_set, alpha] with
         stride_action_alpha=True) or "tick" (one residual hip torque [N·m] per control period dt).
     config: a wheelgait.EnvConfig or a dict of its keys; further EnvConfig keys may be given as
@@ -35,6 +37,9 @@ class WheelGaitEnv(EnvBase):
     resume: on a server restart (or an expired session), open a new session and restore the
         environment from its last checkpoint, replaying the steps since; see README.
     checkpoint_interval: with resume, calls between two state checkpoints.
+    unit_actions: offer action_space [-1, 1] per component, mapped linearly onto the physical
+        bounds (physical_action_space: T_set_bounds, alpha_bounds or [-u_max, u_max]), as
+        SB3-style learners expect.
     ticks: tick mode: hold each action for up to this many control periods, or until a stride
         or the episode ends (a multi-tick step; the reward is the sum, info["ticks"] the count).
     """
@@ -44,20 +49,22 @@ class WheelGaitEnv(EnvBase):
     def __init__(self, endpoint=_common.DEFAULT_ENDPOINT, action_mode="stride", *, config=None,
                  render_mode=None, info_detail="full", timeout=5.0, request_timeout=300.0,
                  heartbeat_interval=None, curve=None, resume=False, checkpoint_interval=32,
-                 ticks=1, **config_keys):
+                 ticks=1, unit_actions=False, **config_keys):
         self._batch = None
         self.closed = False
+        self._given_endpoint = endpoint  # None: the embedded server (of whichever process)
         self.render_mode = _common.check_render_mode(render_mode)
         self.action_mode = _common.check_action_mode(action_mode)
         self.ticks = _common.check_ticks(ticks, action_mode)
         requested, request = _common.create_request(1, action_mode, "disabled", config,
                                                     config_keys, info_detail)
-        self.endpoint = endpoint
-        self._kwargs = dict(endpoint=endpoint, action_mode=action_mode, config=requested,
+        self.endpoint = endpoint = _common.resolve_endpoint(endpoint)
+        self._kwargs = dict(endpoint=self._given_endpoint, action_mode=action_mode, config=requested,
                             render_mode=render_mode, info_detail=info_detail, timeout=timeout,
                             request_timeout=request_timeout,
                             heartbeat_interval=heartbeat_interval, curve=curve, resume=resume,
-                            checkpoint_interval=checkpoint_interval, ticks=ticks)
+                            checkpoint_interval=checkpoint_interval, ticks=ticks,
+                            unit_actions=unit_actions)
         self._batch = Batch(endpoint, request,
                             _common.connection_options(timeout, request_timeout,
                                                        heartbeat_interval, curve),
@@ -65,14 +72,17 @@ class WheelGaitEnv(EnvBase):
         created = self._batch.created
         self.config = _common.resolved_config(created, requested)
         self.observation_space, self.observation_names = _common.spec_box(created.observation_spec)
-        self.action_space, self.action_names = _common.spec_box(created.action_spec)
+        physical_space, self.action_names = _common.spec_box(created.action_spec)
+        self.physical_action_space = physical_space
+        self.action_space, self._scale = _common.unit_scaled(physical_space, unit_actions)
         if created.HasField("reward_spec"):
             self.reward_range = (created.reward_spec.lower[0], created.reward_spec.upper[0])
         self._act_shape = self.action_space.shape
         self.spec = make_spec(action_mode, dict(
-            endpoint=endpoint, action_mode=action_mode, config=requested.to_dict(),
+            endpoint=self._given_endpoint, action_mode=action_mode, config=requested.to_dict(),
             render_mode=render_mode, info_detail=info_detail, timeout=timeout,
-            request_timeout=request_timeout, resume=resume, ticks=ticks))
+            request_timeout=request_timeout, resume=resume, ticks=ticks,
+            unit_actions=unit_actions))
         self._renderer = None
         self._last_obs = None
         self._last_info = {}
@@ -122,8 +132,16 @@ class WheelGaitEnv(EnvBase):
                 raise ValueError("action of shape %s; this environment's action_space has shape "
                                  "%s (%s)" % (action.shape, self._act_shape,
                                               ", ".join(self.action_names)))
-        self._batch.begin_step(action, self.ticks)
-        reply = self._batch.finish_step()
+        self._batch.begin_step(_common.physical(action, self._scale), self.ticks)
+        try:
+            reply = self._batch.finish_step()
+        except FailedPrecondition as error:
+            if "reset it by mask" not in error.message:
+                raise
+            # The server speaks of sub-environments and masks; this is one environment.
+            raise FailedPrecondition(error.code, "the episode is over (terminated or "
+                                     "truncated): call reset() before step()",
+                                     error.endpoint) from None
         obs = reply["observation"][0]
         info = _common.select(reply["info"], 0)
         terminated, truncated = bool(reply["terminated"][0]), bool(reply["truncated"][0])

@@ -14,7 +14,7 @@ import numpy as np
 
 from . import _common
 from ._batch import Batch
-from ._gym import VectorEnvBase, autoreset_mode
+from ._gym import VectorEnvBase, autoreset_mode, make_spec
 from .errors import EnvClosed
 
 RESET_OPTIONS = ("reset_mask", "dtheta_minus", "post_impact")
@@ -25,13 +25,15 @@ class WheelGaitVectorEnv(VectorEnvBase):
 
     autoreset_mode: "next_step" (default), "same_step" or "disabled" (or a
         gymnasium.vector.AutoresetMode); metadata["autoreset_mode"] says which is in force.
-    Every other argument is as for WheelGaitEnv.
+    Every other argument is as for WheelGaitEnv (unit_actions: single_action_space [-1, 1]).
+    spec: the EnvSpec of WheelGait-v0 / WheelGaitTick-v0 with these arguments.
     """
 
     def __init__(self, num_envs, endpoint=_common.DEFAULT_ENDPOINT, action_mode="stride",
                  autoreset_mode="next_step", *, endpoints=None, config=None, render_mode=None,
                  info_detail="full", timeout=5.0, request_timeout=300.0, heartbeat_interval=None,
-                 curve=None, resume=False, checkpoint_interval=32, ticks=1, **config_keys):
+                 curve=None, resume=False, checkpoint_interval=32, ticks=1, unit_actions=False,
+                 **config_keys):
         self._batches = []
         self._renderers = {}  # before anything can fail: close() runs on a failed construction
         self.closed = False
@@ -45,8 +47,9 @@ class WheelGaitVectorEnv(VectorEnvBase):
         mode, mode_name = autoreset_mode_of(autoreset_mode)
         self.autoreset_mode = mode
         self._autoresets = mode.value != "Disabled"
+        given, given_endpoints = endpoint, endpoints
         if endpoints is None:
-            endpoints = [endpoint]
+            endpoints = [_common.resolve_endpoint(endpoint)]
         endpoints = list(endpoints)
         if not endpoints:
             raise ValueError("endpoints must name at least one server")
@@ -54,12 +57,13 @@ class WheelGaitVectorEnv(VectorEnvBase):
             raise ValueError("%d endpoints for %d sub-environments: each server needs at least "
                              "one" % (len(endpoints), self.num_envs))
         self.endpoints = endpoints
-        self._kwargs = dict(num_envs=num_envs, endpoint=endpoint, action_mode=action_mode,
-                            autoreset_mode=mode_name, endpoints=endpoints, config=config,
+        self._kwargs = dict(num_envs=num_envs, endpoint=given, action_mode=action_mode,
+                            autoreset_mode=mode_name, endpoints=given_endpoints, config=config,
                             render_mode=render_mode, info_detail=info_detail, timeout=timeout,
                             request_timeout=request_timeout,
                             heartbeat_interval=heartbeat_interval, curve=curve, resume=resume,
-                            checkpoint_interval=checkpoint_interval, ticks=ticks, **config_keys)
+                            checkpoint_interval=checkpoint_interval, ticks=ticks,
+                            unit_actions=unit_actions, **config_keys)
         base, extra = divmod(self.num_envs, len(endpoints))
         sizes = [base + (i < extra) for i in range(len(endpoints))]
         self._bounds = np.cumsum([0] + sizes)
@@ -80,14 +84,18 @@ class WheelGaitVectorEnv(VectorEnvBase):
         self.config = _common.resolved_config(created, requested)
         self.single_observation_space, self.observation_names = _common.spec_box(
             created.observation_spec)
-        self.single_action_space, self.action_names = _common.spec_box(created.action_spec)
+        physical_space, self.action_names = _common.spec_box(created.action_spec)
+        self.single_physical_action_space = physical_space
+        self.single_action_space, self._scale = _common.unit_scaled(physical_space,
+                                                                    unit_actions)
         self.observation_space = _common.batch_box(self.single_observation_space, self.num_envs)
         self.action_space = _common.batch_box(self.single_action_space, self.num_envs)
         self._act_dim = self.single_action_space.shape[0]
         self._all_envs = _common.frozen(np.ones(self.num_envs, dtype=bool))
         self.metadata = {"autoreset_mode": mode, "render_modes": list(_common.RENDER_MODES),
                          "render_fps": 30}
-        self.spec = None
+        self.spec = make_spec(action_mode, {k: v for k, v in self._kwargs.items()
+                                            if k not in ("num_envs",)}, vector=True)
         self._last_obs = None
         self._last_info = {}
         self._hip_x0 = np.zeros(self.num_envs)
@@ -173,6 +181,7 @@ class WheelGaitVectorEnv(VectorEnvBase):
                 raise ValueError("actions of shape %s; this vector env's action_space has shape "
                                  "%s (%s per sub-environment)" %
                                  (actions.shape, shape, ", ".join(self.action_names)))
+        actions = _common.physical(actions, self._scale)
         batches = self._batches
         if len(batches) == 1:
             batches[0].begin_step(actions, self.ticks)
@@ -192,7 +201,11 @@ class WheelGaitVectorEnv(VectorEnvBase):
             # The episode statistics of the rows reset in this step are in their final info.
             info["episode"] = {k: np.where(autoreset, r["final_info"]["episode"][k], v)
                                for k, v in info["episode"].items()}
-        masks = {"episode": ended}
+        if ended.any():  # the statistics of the episodes that ended, masked by `ended`
+            masks = {"episode": ended}
+        else:  # no episode ended: no "episode" key (as RecordEpisodeStatistics)
+            info.pop("episode", None)
+            masks = None
         infos = _common.with_masks(info, all_envs, masks)
         if same_step and autoreset.any():
             done = np.flatnonzero(autoreset)
