@@ -398,7 +398,8 @@ def plan_runs(client, gaits, policies, baselines=True):
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--endpoint", default="tcp://127.0.0.1:5555")
+    parser.add_argument("--endpoint", default=None,
+                        help="server endpoint (default: a private embedded wheelgait-server)")
     parser.add_argument("--seed", type=int, default=2 ** 32,
                         help="first seed of the noisy starts (seed, seed + 1, ...); the default "
                         "2^32 is learn_stride.py's first unseen evaluation start")
@@ -410,7 +411,7 @@ def main(argv=None):
     parser.add_argument("--gaits", default="table2,fig7", help="comma list of table2, fig7")
     parser.add_argument("--policies-only", action="store_true",
                         help="walk only the --policy files, not the fixed and deadbeat T_set")
-    parser.add_argument("--out", type=pathlib.Path, default=HERE / "results")
+    parser.add_argument("--out", type=pathlib.Path, default=pathlib.Path("baseline_out"))
     parser.add_argument("--plot", type=pathlib.Path, help="default: OUT/baseline.png")
     parser.add_argument("--quick", action="store_true", help="16 starts, cap 30 (tests)")
     args = parser.parse_args(argv)

@@ -427,7 +427,8 @@ def ars_arguments(doc, out, generations, directions, nu, lr):
     """The options every learner here shares (see parse_args), with these defaults."""
     p = argparse.ArgumentParser(description=doc.split("\n\n")[0],
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--endpoint", default="tcp://127.0.0.1:5555")
+    p.add_argument("--endpoint", default=None,
+                   help="server endpoint (default: a private embedded wheelgait-server)")
     p.add_argument("--seed", type=int, default=0, help="seed of the training stream and ARS")
     p.add_argument("--out", type=pathlib.Path, default=pathlib.Path(out))
     p.add_argument("--quick", action="store_true", help="a tiny run (seconds), for tests")

@@ -645,7 +645,8 @@ def report_markdown(numbers, quick):
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--endpoint", default="tcp://127.0.0.1:5555")
+    parser.add_argument("--endpoint", default=None,
+                        help="server endpoint (default: a private embedded wheelgait-server)")
     parser.add_argument("--seed", type=int, default=0,
                         help="environment seed (the paper's runs have no noise: no effect)")
     parser.add_argument("--quick", action="store_true", help="coarse grids, seconds (tests)")

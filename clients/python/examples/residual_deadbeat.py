@@ -303,7 +303,8 @@ def plot(result, path):
 def parse_args(argv=None):
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--endpoint", default="tcp://127.0.0.1:5555")
+    p.add_argument("--endpoint", default=None,
+                   help="server endpoint (default: a private embedded wheelgait-server)")
     p.add_argument("--seed", type=int, default=0, help="seed of the search's generator")
     p.add_argument("--hold", type=int, default=10, help="ticks per window")
     p.add_argument("--u-max", type=float, nargs="+", default=[5.0, 10.0, 20.0, 40.0])

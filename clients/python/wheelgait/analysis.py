@@ -76,7 +76,10 @@ def _client(server, timeout, request_timeout):
     if isinstance(server, Client):
         yield server
     else:
-        client = Client(server, timeout=timeout, request_timeout=request_timeout)
+        from ._common import resolve_endpoint
+
+        client = Client(resolve_endpoint(server), timeout=timeout,
+                        request_timeout=request_timeout)
         try:
             yield client
         finally:
