@@ -56,7 +56,8 @@ _FAILED = (getattr(zmq, "EVENT_HANDSHAKE_FAILED_NO_DETAIL", 0) |
 class Client:
     """A session with one server.
 
-    endpoint: e.g. "tcp://127.0.0.1:5555" or "ipc:///tmp/wheelgait.sock".
+    endpoint: e.g. "tcp://127.0.0.1:5555" or "ipc:///tmp/wheelgait.sock"; None: the process's
+        embedded server ($WHEELGAIT_ENDPOINT if set).
     timeout: seconds without a connection (refused, dropped, heartbeats unanswered) after which
         a call raises ServerUnavailable; also the wait for the first connection. Default 5.
     request_timeout: the longest wait for one reply from a live server [s]; None: no limit.
@@ -68,8 +69,13 @@ class Client:
     A Client is not thread-safe; use one per thread.
     """
 
-    def __init__(self, endpoint, *, timeout=5.0, request_timeout=300.0, heartbeat_interval=None,
+    def __init__(self, endpoint=None, *, timeout=5.0, request_timeout=300.0,
+                 heartbeat_interval=None,
                  curve=None, name="wheelgait-python"):
+        if endpoint is None:  # the process's embedded server (wheelgait.embedded)
+            from .embedded import default_endpoint
+
+            endpoint = default_endpoint()
         if not isinstance(endpoint, str) or "://" not in endpoint:
             raise ValueError("endpoint must be a ZeroMQ endpoint such as 'tcp://127.0.0.1:5555', "
                              "got %r" % (endpoint,))
