@@ -450,3 +450,16 @@ def test_unit_scaled_actions_map_onto_the_bounds(endpoint):
             for _ in range(3):
                 a, b = env.step([x]), raw.step([1.12842])
                 assert np.allclose(a[0], b[0], rtol=0, atol=1e-9) and a[2] == b[2]
+
+
+def test_stride_mode_infos_have_no_unmeasured_loads(endpoint):
+    """u, fx, fz were always 0 in stride mode (issue 20); tick mode measures them."""
+    with wheelgait.WheelGaitEnv(endpoint, "stride") as env:
+        _, info = env.reset(seed=0)
+        obs, _, _, _, info = env.step([1.12842])
+        assert not {"u", "fx", "fz"} & set(info)
+        assert info["fz_min"] > 0 and obs[0] == pytest.approx(-0.25, abs=1e-9)  # θ1 = -α/2
+    with wheelgait.WheelGaitEnv(endpoint, "tick") as env:
+        env.reset(seed=0)
+        info = env.step([0.0])[4]
+        assert info["fz"] > 0 and info["u"] != 0.0

@@ -147,6 +147,18 @@ def frozen(mask):
     return out
 
 
+# Info keys tick mode measures at the end of a step and stride mode does not (the server leaves
+# them 0): left out of stride-mode infos, where fz_min and hip_work describe the stride.
+TICK_ONLY_INFO = ("u", "fx", "fz")
+
+
+def drop_unmeasured(info, action_mode):
+    if action_mode == "stride":
+        for key in TICK_ONLY_INFO:
+            info.pop(key, None)
+    return info
+
+
 def select(info, index):
     """The info of sub-environment `index` as Python scalars (nested dicts kept)."""
     out = {}

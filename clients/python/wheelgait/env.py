@@ -115,7 +115,7 @@ class WheelGaitEnv(EnvBase):
                                 post_impact=post)
         obs, info, _, _ = self._batch.finish_reset()
         self._last_obs = obs[0]
-        self._last_info = _common.select(info, 0)
+        self._last_info = _common.drop_unmeasured(_common.select(info, 0), self.action_mode)
         self._episode_parameters = self._last_info.get("parameters", {})
         self._hip_x0 = self._hip_x(obs[0])
         return obs[0], dict(self._last_info)
@@ -143,7 +143,7 @@ class WheelGaitEnv(EnvBase):
                                      "truncated): call reset() before step()",
                                      error.endpoint) from None
         obs = reply["observation"][0]
-        info = _common.select(reply["info"], 0)
+        info = _common.drop_unmeasured(_common.select(reply["info"], 0), self.action_mode)
         terminated, truncated = bool(reply["terminated"][0]), bool(reply["truncated"][0])
         if not (terminated or truncated):
             info.pop("episode", None)  # as RecordEpisodeStatistics: only when an episode ends

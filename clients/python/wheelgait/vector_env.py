@@ -153,7 +153,7 @@ class WheelGaitVectorEnv(VectorEnvBase):
                               post_impact=None if post is None else post[part])
         parts = [batch.finish_reset() for batch in self._batches]
         obs = _concat([p[0] for p in parts])
-        info = _concat_info([p[1] for p in parts])
+        info = _common.drop_unmeasured(_concat_info([p[1] for p in parts]), self.action_mode)
         reset = _concat([p[2] for p in parts]).astype(bool) if len(parts[0][2]) else \
             np.ones(n, dtype=bool)
         self._last_obs = obs
@@ -191,7 +191,9 @@ class WheelGaitVectorEnv(VectorEnvBase):
                 batch.begin_step(actions[self._bounds[k]:self._bounds[k + 1]], self.ticks)
             r = _concat_replies([batch.finish_step() for batch in batches])
         obs = r["observation"]
-        info = r["info"]
+        info = _common.drop_unmeasured(r["info"], self.action_mode)
+        if "final_info" in r:
+            _common.drop_unmeasured(r["final_info"], self.action_mode)
         all_envs = self._all_envs
         ended = r["terminated"] | r["truncated"]  # a new array: frozen without a copy
         ended.flags.writeable = False
