@@ -94,6 +94,8 @@ Options:
   --max-total-envs N           sub-environments over all sessions (default 65536)
   --max-message-bytes N        largest frame accepted; larger ones drop the peer (default 16 MiB)
   --idle-timeout SECONDS       close sessions idle this long (default 600)
+  --peer-timeout-ms MS         close heartbeat sessions (HandshakeRequest.heartbeats) after this
+                               long without a request or heartbeat; 0: off (default 10000)
   --max-sweep-points N         grid points per sweep request (default 100000)
   --request-deadline MS         worker time one request may take; then it stops, changes
                                nothing and is answered DEADLINE_EXCEEDED (default 60000)
@@ -146,6 +148,8 @@ CommandLine parse_command_line(const std::vector<std::string>& args) {
     } else if (a == "--idle-timeout") {
       o.limits.idle_timeout_ms =
           static_cast<std::uint32_t>(parse_unsigned(a, value(), kU32 / 1000) * 1000);
+    } else if (a == "--peer-timeout-ms") {
+      o.limits.peer_timeout_ms = static_cast<std::uint32_t>(parse_unsigned(a, value(), kU32));
     } else if (a == "--max-sweep-points") {
       o.limits.max_sweep_points = static_cast<std::uint32_t>(parse_unsigned(a, value(), kU32));
     } else if (a == "--request-deadline") {

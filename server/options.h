@@ -21,6 +21,9 @@ struct Limits {
   std::uint32_t request_deadline_ms = 60000;  ///< worker time of one request; then it stops
   std::uint32_t max_queued_per_peer = 8;      ///< requests of one peer on the workers at once
   std::uint32_t max_state_bytes = 64 << 10;   ///< one state blob
+  /// Sessions opened with HandshakeRequest.heartbeats end after this long without a request or
+  /// heartbeat (a vanished client's slots come back in seconds); 0: the idle timeout for all.
+  std::uint32_t peer_timeout_ms = 10000;
 };
 
 /// Everything the server is configured with.

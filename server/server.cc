@@ -349,7 +349,17 @@ void Server::on_request(const Route& route, const std::string& user, zmq::messag
                 "session " + hex(q.session()) + " belongs to another client key");
     return;
   }
-  s->last_seen = now;  // every request of the owner, refused or not, keeps its session alive
+  s->last_seen = now;       // every request of the owner, refused or not, keeps its session alive
+  if (q.has_heartbeat()) {  // issue 20: not numbered, never cached, answered at once
+    v1::Response r;
+    r.set_request_id(id);
+    r.set_session(s->id);
+    r.mutable_heartbeat()->set_peer_timeout_ms(s->timeout.count() > 0
+                                                   ? static_cast<std::uint32_t>(s->timeout.count())
+                                                   : options_.limits.idle_timeout_ms);
+    reply(route, r.SerializeAsString());
+    return;
+  }
   if (seq == 0) {
     reply_error(route, id, q.session(), seq, v1::STATUS_CODE_INVALID_ARGUMENT,
                 "sequence 0 is reserved for the handshake: a session's requests are numbered "
@@ -492,6 +502,9 @@ void Server::on_handshake(const Route& route, const std::string& user, const v1:
     stats_.sessions = static_cast<long>(sessions_->size());
     s->nonce = h.nonce();
     if (h.nonce() != 0) nonces_[{user, h.nonce()}] = s->id;
+    if (h.heartbeats() && options_.limits.peer_timeout_ms > 0) {
+      s->timeout = std::chrono::milliseconds(options_.limits.peer_timeout_ms);
+    }
   }
   v1::Response r;
   r.set_request_id(id);
@@ -517,6 +530,8 @@ void Server::on_handshake(const Route& route, const std::string& user, const v1:
   l->set_max_queued_per_peer(options_.limits.max_queued_per_peer);
   l->set_max_state_bytes(options_.limits.max_state_bytes);
   l->set_max_integration_steps(static_cast<std::uint64_t>(SimulationOptions{}.max_steps));
+  l->set_peer_timeout_ms(options_.limits.peer_timeout_ms);
+  out->set_peer_timeout_ms(static_cast<std::uint32_t>(s->timeout.count()));
   out->set_server_version("wheelgait-server 0.2.0 (protocol 1.1)");
   Log(LogLevel::kInfo) << "session " << hex(s->id) << (opened ? " opened" : " resumed") << " by '"
                        << s->client_name << "' on worker " << s->worker;

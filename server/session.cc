@@ -94,7 +94,8 @@ void SessionTable::remove_handle(Session* s, std::uint64_t handle) {
 std::vector<Session> SessionTable::expire(Clock::time_point now) {
   std::vector<std::uint64_t> ids;
   for (const auto& [id, s] : sessions_) {
-    if (!s.in_flight && now - s.last_seen > idle_timeout_) ids.push_back(id);
+    const auto timeout = s.timeout.count() > 0 ? s.timeout : idle_timeout_;
+    if (!s.in_flight && now - s.last_seen > timeout) ids.push_back(id);
   }
   std::vector<Session> out;
   for (std::uint64_t id : ids) out.push_back(close(id));

@@ -42,6 +42,9 @@ struct Session {
   // answers only a byte-identical retry), and the handshake nonce that opened the session.
   RequestDigest request;
   std::uint64_t nonce = 0;
+  /// Issue 20: the peer timeout of a heartbeat session (HandshakeRequest.heartbeats); 0: the
+  /// table's idle timeout.
+  std::chrono::milliseconds timeout{0};
 };
 
 /// What to do with a request's sequence number.

@@ -131,5 +131,22 @@ TEST(SessionTable, ExpiresIdleSessionsButNotInFlightOnes) {
   EXPECT_EQ(t.size(), 1u);
 }
 
+// Issue 20: a heartbeat session ends after its own (peer) timeout, the others after the table's.
+TEST(SessionTable, PeerTimeoutEndsHeartbeatSessionsFirst) {
+  SessionTable t(4, 10000ms);
+  const auto t0 = Clock::now();
+  Session* beating = t.open("", "learner", 0, t0);
+  Session* old = t.open("", "old client", 0, t0);
+  beating->timeout = 100ms;
+  const std::uint64_t beating_id = beating->id, old_id = old->id;
+  EXPECT_TRUE(t.expire(t0 + 50ms).empty());
+  const auto gone = t.expire(t0 + 150ms);
+  ASSERT_EQ(gone.size(), 1u);
+  EXPECT_EQ(gone[0].id, beating_id);
+  ASSERT_NE(t.find(old_id), nullptr);  // an old client keeps the idle timeout
+  EXPECT_EQ(t.expire(t0 + 5000ms).size(), 0u);
+  EXPECT_EQ(t.expire(t0 + 10001ms).size(), 1u);
+}
+
 }  // namespace
 }  // namespace wheelgait::server

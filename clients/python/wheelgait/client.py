@@ -20,7 +20,7 @@ import numpy as np
 import zmq
 from zmq.utils.monitor import recv_monitor_message
 
-from . import _decode, _wire
+from . import _decode, _heartbeat, _wire
 from ._proto import pb
 from .errors import (EnvClosed, ProtocolError, ServerTimeout, ServerUnavailable, SessionLost,
                      server_error)
@@ -65,13 +65,17 @@ class Client:
     heartbeat_interval: seconds between ZMTP heartbeats; default timeout / 5 (at most 1 s).
     curve: optional (server_public_key, client_public_key, client_secret_key), Z85 text.
     name: the client name in the server's log.
+    heartbeats: opt in to the server's peer timeout (ServerLimits.peer_timeout_ms, about 10 s):
+        a background thread of this process sends heartbeats for the session, and the server
+        ends it within the peer timeout once this process is gone (killed, frozen, unplugged)
+        instead of after the idle timeout (600 s). False: the idle timeout, as old clients.
 
     A Client is not thread-safe; use one per thread.
     """
 
     def __init__(self, endpoint=None, *, timeout=5.0, request_timeout=300.0,
-                 heartbeat_interval=None,
-                 curve=None, name="wheelgait-python"):
+                 heartbeat_interval=None, curve=None, name="wheelgait-python",
+                 heartbeats=True):
         if endpoint is None:  # the process's embedded server (wheelgait.embedded)
             from .embedded import default_endpoint
 
@@ -91,6 +95,8 @@ class Client:
                              "client_secret_key)")
         self.curve = curve
         self.name = name
+        self.heartbeats = bool(heartbeats)
+        self.peer_timeout_ms = 0
         self._context = zmq.Context.instance()
         self._socket = None
         self._monitor = None
@@ -352,13 +358,17 @@ class Client:
     def handshake(self):
         """Opens a session (protocol 1.1) with a fresh random nonce, so that a resent handshake
         returns the same session; returns the HandshakeResponse."""
+        _heartbeat.unregister(self)
         self.session = 0
         self._sequence = 0
         self.nonce = secrets.randbits(64) | 1
         reply = self.call("handshake", pb.HandshakeRequest(
             protocol_version=PROTOCOL_VERSION, protocol_minor=PROTOCOL_MINOR, nonce=self.nonce,
-            client_name=self.name))
+            client_name=self.name, heartbeats=self.heartbeats))
         self.session = reply.session
+        self.peer_timeout_ms = reply.peer_timeout_ms  # 0: an old server, or not opted in
+        if self.peer_timeout_ms:
+            _heartbeat.register(self, self.peer_timeout_ms)
         self.protocol_version = (reply.protocol_version, reply.protocol_minor)
         self.capabilities = list(reply.capabilities)
         self.limits = reply.limits
@@ -372,6 +382,7 @@ class Client:
         try:
             return self.call("end_session", pb.EndSessionRequest(), limit=limit)
         finally:
+            _heartbeat.unregister(self)
             self.session = 0
 
     def reconnect(self):
@@ -442,6 +453,7 @@ class Client:
         except Exception:
             pass  # the server is gone or already forgot us: nothing left to free
         finally:
+            _heartbeat.unregister(self)
             self.closed = True
             self._close_socket()
 
