@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 import wheelgait
+from wheelgait._proto import pb
 from wheelgait.errors import EnvClosed, InvalidArgument
 
 NOISE = {"start_noise": {"dtheta": 0.05}}  # seeds then change the start
@@ -392,7 +393,7 @@ def test_deepcopy_is_an_independent_env_at_the_same_state(endpoint):
     env.reset(seed=3)
     env.step([1.12842])
     twin = copy.deepcopy(env)
-    assert twin.session != env.session
+    assert (twin.session, twin._batch.handle) != (env.session, env._batch.handle)
     a = [env.step([1.12842])[0] for _ in range(3)]
     b = [twin.step([1.12842])[0] for _ in range(3)]
     assert np.array_equal(a, b)  # bit for bit the same continuation
@@ -409,7 +410,7 @@ def test_pickle_makes_the_env_again_from_its_configuration(endpoint):
     with wheelgait.WheelGaitEnv(endpoint, "tick", dt=0.02, max_seconds=3.0) as env:
         again = pickle.loads(pickle.dumps(env))
         try:
-            assert again.session != env.session
+            assert again._batch.handle != env._batch.handle
             assert again.config.dt == 0.02 and again.config.max_seconds == 3.0
             assert again.action_mode == "tick"
             first = env.reset(seed=5)[0]
@@ -463,3 +464,38 @@ def test_stride_mode_infos_have_no_unmeasured_loads(endpoint):
         env.reset(seed=0)
         info = env.step([0.0])[4]
         assert info["fz"] > 0 and info["u"] != 0.0
+
+
+def test_256_single_envs_on_a_default_server(servers):
+    """Each WheelGaitEnv was a session: the 33rd of 200 was refused (issue 20). They share
+    sessions now, 8 handles on each (the default limits)."""
+    server = servers()
+    envs = [wheelgait.WheelGaitEnv(server.endpoint, "stride") for _ in range(256)]
+    try:
+        assert len({env.session for env in envs}) == 32
+        for k, env in enumerate(envs[::17]):
+            obs, _ = env.reset(seed=k)
+            assert env.step([1.12842])[2] is False
+        with pytest.raises(wheelgait.ResourceExhausted, match="maximum of 32 sessions"):
+            wheelgait.WheelGaitEnv(server.endpoint, "stride")
+    finally:
+        for env in envs:
+            env.close()
+    clients = [wheelgait.Client(server.endpoint) for _ in range(32)]  # every slot came back
+    for client in clients:
+        client.close()
+
+
+def test_envs_made_from_one_client_share_its_session(endpoint):
+    with wheelgait.Client(endpoint) as client:
+        envs = [wheelgait.WheelGaitEnv(client, "stride") for _ in range(3)]
+        assert {env.session for env in envs} == {client.session}
+        envs[0].reset(seed=0)
+        envs[1].reset(seed=0)
+        assert np.array_equal(envs[0].step([1.12842])[0], envs[1].step([1.12842])[0])
+        for env in envs:
+            env.close()
+        assert not client.closed
+        client.create(pb.CreateRequest(num_envs=1))  # the session lives on
+    with pytest.raises(ValueError, match="resume=True needs a session of its own"):
+        wheelgait.WheelGaitEnv(wheelgait.Client(endpoint), resume=True)

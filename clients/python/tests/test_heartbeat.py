@@ -17,7 +17,7 @@ from wheelgait._proto import pb
 
 LEARNER = r"""
 import sys, time, wheelgait
-envs = [wheelgait.WheelGaitEnv(sys.argv[1]) for _ in range(20)]
+envs = [wheelgait.WheelGaitEnv(sys.argv[1], share_session=False) for _ in range(20)]
 print("ready", flush=True)
 time.sleep(600)
 """

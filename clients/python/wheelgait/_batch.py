@@ -11,6 +11,9 @@ handle again with the same request, restores the checkpoint, replays the calls s
 environment is deterministic, so this is bit for bit the lost state) and then makes the call
 that failed.
 """
+import os
+import threading
+
 import numpy as np
 
 from . import _layout, _wire
@@ -27,15 +30,77 @@ _TAG_TICKS = _wire.varint_bytes(_STEP["ticks"].number << 3 | 0) if "ticks" in _S
 _F8 = np.dtype("<f8")
 
 
-class Batch:
-    """`create` (a pb.CreateRequest) on the server at `endpoint`, with its own session."""
+class SharedSessions:
+    """The sessions that this thread's single environments share, per endpoint and connection
+    options: each carries up to ServerLimits.max_environments_per_session handles (8 by
+    default), a new one is opened when all are full and ended when its last handle closes. So
+    256 single environments take 32 sessions (a default server's all), not 256. Per thread, as
+    a Client is not thread-safe; per process (a forked child starts afresh)."""
 
-    def __init__(self, endpoint, create, connection, resume=False, checkpoint_interval=32):
+    def __init__(self):
+        self.pools = {}  # key -> [[client, handles], ...]
+
+    @staticmethod
+    def key(endpoint, connection):
+        return endpoint, tuple(sorted((k, tuple(v) if isinstance(v, list) else v)
+                                      for k, v in connection.items()))
+
+    def acquire(self, endpoint, connection):
+        pool = self.pools.setdefault(self.key(endpoint, connection), [])
+        for entry in pool:
+            client = entry[0]
+            room = client.limits.max_environments_per_session or 1
+            if not client.closed and not getattr(client, "lost", False) and entry[1] < room:
+                entry[1] += 1
+                return client
+        client = Client(endpoint, **connection)
+        pool.append([client, 1])
+        return client
+
+    def release(self, client, end_session=True):
+        for pool in self.pools.values():
+            for k, entry in enumerate(pool):
+                if entry[0] is client:
+                    entry[1] -= 1
+                    if entry[1] <= 0:
+                        del pool[k]
+                        client.close(end_session=end_session)
+                    return
+
+
+_SHARED = threading.local()
+
+
+def shared_sessions():
+    """This thread's SharedSessions (new in a forked child)."""
+    mine = getattr(_SHARED, "sessions", None)
+    if mine is None or _SHARED.pid != os.getpid():
+        _SHARED.sessions, _SHARED.pid = SharedSessions(), os.getpid()
+    return _SHARED.sessions
+
+
+class Batch:
+    """`create` (a pb.CreateRequest) on the server at `endpoint`: on a session of its own, on
+    `client`'s (a wheelgait.Client, not owned: closing the batch closes its handle only), or
+    (share=True) on one of this thread's shared sessions (see SharedSessions)."""
+
+    def __init__(self, endpoint, create, connection, resume=False, checkpoint_interval=32,
+                 client=None, share=False):
         self.endpoint = endpoint
         self._create_request = create
         self.resume = bool(resume)
         self.checkpoint_interval = int(checkpoint_interval)
-        self.client = Client(endpoint, **connection)
+        if (client is not None or share) and self.resume:
+            raise ValueError("resume=True needs a session of its own (a restore opens a new "
+                             "one): pass an endpoint, not a Client, or share_session=False")
+        self._shared = None
+        if client is not None:
+            self.client, self._owned = client, False
+        elif share:
+            self._shared = shared_sessions()
+            self.client, self._owned = self._shared.acquire(endpoint, connection), False
+        else:
+            self.client, self._owned = Client(endpoint, **connection), True
         self.resumes = 0  # how many times the session was restored
         self._parameters = None
         self._checkpoint = None
@@ -45,7 +110,7 @@ class Batch:
         try:
             self._make_handle()
         except BaseException:
-            self.client.close()
+            self._release()
             raise
 
     def _make_handle(self):
@@ -97,6 +162,7 @@ class Batch:
             reply = self.client.finish(fast=decode)
         except SessionLost:
             if not self.resume:
+                self.client.lost = True  # a shared session: no new handles on it
                 raise
             self._restore()
             reply = self.client.call(kind, self._payload(kind, args), fast=decode)
@@ -196,8 +262,23 @@ class Batch:
             self._log = []
 
     def close(self):
-        """Ends the session, which closes the handle (idempotent; a dead server is not waited
-        for)."""
+        """Ends the session, which closes the handle, or on a shared session closes the handle
+        (idempotent; a dead server is not waited for)."""
+        if self.client is not None:
+            if not self._owned and not self._broken and not self.client.closed and \
+                    not getattr(self.client, "lost", False) and getattr(self, "handle", None):
+                try:
+                    self.client.call("close", pb.CloseRequest(handle=self.handle),
+                                     limit=min(1.0, self.client.timeout))
+                except Exception:
+                    pass  # the server is gone or the session ended: nothing left to free
+            self._release()
+
+    def _release(self):
         client, self.client = self.client, None
-        if client is not None:
+        if client is None:
+            return
+        if self._owned:
             client.close(end_session=not self._broken)
+        elif self._shared is not None:
+            self._shared.release(client, end_session=not self._broken)

@@ -21,11 +21,16 @@ RESET_OPTIONS = ("dtheta_minus", "post_impact")
 
 
 class WheelGaitEnv(EnvBase):
-    """One environment (a batch of one on the server, its own session).
+    """One environment (a handle of one sub-environment on the server).
 
     endpoint: the server, e.g. "tcp://127.0.0.1:5555"; None (the default): $WHEELGAIT_ENDPOINT,
         else a private wheelgait-server of this process (wheelgait.embedded), started at the
-        first use on an ipc endpoint and stopped at exit.
+        first use on an ipc endpoint and stopped at exit; or a wheelgait.Client, whose session
+        the environment then uses (closing the environment closes its handle only).
+    share_session: True (default, without resume): the single environments of a thread share
+        sessions per endpoint, up to ServerLimits.max_environments_per_session (8) handles on
+        each, so a default server (32 sessions) holds 256 of them; False: a session of its
+        own.
     action_mode: "stride" (one action per walking step: [T_set] s, or [T_set, alpha] with
         stride_action_alpha=True) or "tick" (one residual hip torque [N·m] per control period dt).
     config: a wheelgait.EnvConfig or a dict of its keys; further EnvConfig keys may be given as
@@ -49,7 +54,7 @@ class WheelGaitEnv(EnvBase):
     def __init__(self, endpoint=_common.DEFAULT_ENDPOINT, action_mode="stride", *, config=None,
                  render_mode=None, info_detail="full", timeout=5.0, request_timeout=300.0,
                  heartbeat_interval=None, curve=None, resume=False, checkpoint_interval=32,
-                 ticks=1, unit_actions=False, **config_keys):
+                 ticks=1, unit_actions=False, share_session=True, **config_keys):
         self._batch = None
         self.closed = False
         self._given_endpoint = endpoint  # None: the embedded server (of whichever process)
@@ -58,17 +63,25 @@ class WheelGaitEnv(EnvBase):
         self.ticks = _common.check_ticks(ticks, action_mode)
         requested, request = _common.create_request(1, action_mode, "disabled", config,
                                                     config_keys, info_detail)
+        from .client import Client
+
+        client = endpoint if isinstance(endpoint, Client) else None
+        if client is not None:
+            endpoint = client.endpoint
+            self._given_endpoint = client.endpoint  # a pickle or a copy: a session of its own
         self.endpoint = endpoint = _common.resolve_endpoint(endpoint)
         self._kwargs = dict(endpoint=self._given_endpoint, action_mode=action_mode, config=requested,
                             render_mode=render_mode, info_detail=info_detail, timeout=timeout,
                             request_timeout=request_timeout,
                             heartbeat_interval=heartbeat_interval, curve=curve, resume=resume,
                             checkpoint_interval=checkpoint_interval, ticks=ticks,
-                            unit_actions=unit_actions)
+                            unit_actions=unit_actions, share_session=share_session)
         self._batch = Batch(endpoint, request,
                             _common.connection_options(timeout, request_timeout,
                                                        heartbeat_interval, curve),
-                            resume=resume, checkpoint_interval=checkpoint_interval)
+                            resume=resume, checkpoint_interval=checkpoint_interval,
+                            client=client, share=share_session and not resume and
+                            client is None)
         created = self._batch.created
         self.config = _common.resolved_config(created, requested)
         self.observation_space, self.observation_names = _common.spec_box(created.observation_spec)
