@@ -51,6 +51,7 @@ try:
 except ImportError:  # running from a checkout without the package installed
     sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
     import wheelgait
+from wheelgait.progress import progress
 
 T_SET_PAPER = 1.12842  # Table II, as printed
 ALPHA_PAPER = 0.5  # Table II
@@ -297,7 +298,7 @@ def ars_search(train, valid, policy_actions, shape, obs_dim, args, log, extra=No
     _, _, _, n = train.walk(policy_actions(np.zeros((2 * N,) + shape), 0.0, 1.0),
                             rng.integers(0, 2 ** 32 - 1, size=S), on_obs=stat.push)
     steps += n
-    for gen in range(args.generations):
+    for gen in progress(range(args.generations), desc="ARS generations"):
         mean, std = stat.mean.copy(), stat.std.copy()  # frozen within a generation
         seeds = rng.integers(0, 2 ** 32 - 1, size=S)
         delta = rng.standard_normal((N,) + shape)

@@ -55,7 +55,7 @@ import numpy as np
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 import learn_tick  # noqa: E402
 from learn_stride import (EVAL_SEED_BASE, NOISE, VALID_SEED_BASE, RunningStat,  # noqa: E402
-                          make_vector_env)
+                          make_vector_env, progress)
 
 POLICY_FORMAT = "wheelgait-tick-mlp-policy-1"
 OBSERVATION_NAMES = ["theta1", "theta2", "dtheta1", "dtheta2", "time_since_impact",
@@ -426,7 +426,7 @@ def train(endpoint, args, log):
                                             env_config(args.horizon, start_noise, args.u_max,
                                                        args.failure_penalty), args.hold),
                             seeds))
-        for it in range(args.iterations):
+        for it in progress(range(args.iterations), desc="PPO iterations"):
             batch = rollouts.collect(sample, args.steps)
             batch["z"] = normalizer(batch["x"])  # the statistics the rollout acted on
             batch["adv"], batch["ret"] = gae(batch["reward"] * args.reward_scale,

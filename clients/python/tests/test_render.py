@@ -26,3 +26,29 @@ def test_frames_are_rgb_uint8_and_follow_the_state():
     assert (a < 100).sum() > 100  # the legs and masses are drawn dark on white
     assert not np.array_equal(a, b)
     fig.close()
+
+
+def test_save_video_writes_an_animated_gif(tmp_path):
+    from PIL import Image
+
+    from wheelgait.render import save_video
+
+    fig = StickFigure(width=160, height=120)
+    frames = [fig.frame(-0.25 + 0.05 * k, 0.25 - 0.05 * k, 0.1 * k) for k in range(6)]
+    path = save_video(frames, tmp_path / "gait.gif", fps=10)
+    with Image.open(path) as gif:
+        assert gif.size == (160, 120) and gif.n_frames == 6
+        assert gif.info["duration"] == 100  # ms per frame at 10 fps
+    with pytest.raises(ValueError, match=r"\.gif or \.mp4"):
+        save_video(frames, tmp_path / "gait.avi")
+    with pytest.raises(ValueError, match="one shape"):
+        save_video(frames + [np.zeros((10, 10, 3), np.uint8)], tmp_path / "x.gif")
+
+
+def test_progress_is_tqdm_on_a_terminal_only():
+    from wheelgait.progress import progress
+
+    items = range(3)
+    assert progress(items, force=False) is items
+    bar = progress(items, desc="x", force=True)
+    assert list(bar) == [0, 1, 2] and type(bar).__name__ == "tqdm"

@@ -76,3 +76,44 @@ class StickFigure:
 
     def close(self):
         self._figure.clear()
+
+
+def save_video(frames, path, fps=30):
+    """Writes RGB frames (uint8 arrays of one shape (height, width, 3), e.g. from render())
+    as an animated GIF (path ending in .gif: Pillow, which matplotlib needs anyway) or an MP4
+    (.mp4: ffmpeg on PATH), through matplotlib's animation writers. Returns the path."""
+    import pathlib
+
+    from matplotlib import animation
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    frames = [np.asarray(f) for f in frames]
+    if not frames:
+        raise ValueError("save_video: no frames")
+    shape = frames[0].shape
+    if len(shape) != 3 or shape[2] != 3 or any(f.shape != shape for f in frames):
+        raise ValueError("save_video: frames must be (height, width, 3) arrays of one shape, "
+                         "got %s" % sorted({f.shape for f in frames}))
+    path = pathlib.Path(path)
+    suffix = path.suffix.lower()
+    if suffix == ".gif":
+        writer = animation.PillowWriter(fps=fps)
+    elif suffix == ".mp4":
+        if not animation.FFMpegWriter.isAvailable():
+            raise RuntimeError("save_video: an .mp4 needs ffmpeg on PATH (Debian: apt-get "
+                               "install ffmpeg); write a .gif instead")
+        writer = animation.FFMpegWriter(fps=fps)
+    else:
+        raise ValueError("save_video: %s: the path must end in .gif or .mp4" % path)
+    height, width = shape[:2]
+    figure = Figure(figsize=(width / 100, height / 100), dpi=100)
+    FigureCanvasAgg(figure)
+    axes = figure.add_axes([0, 0, 1, 1])
+    axes.set_axis_off()
+    image = axes.imshow(frames[0], interpolation="nearest")
+    with writer.saving(figure, str(path), dpi=100):
+        for f in frames:
+            image.set_data(f)
+            writer.grab_frame()
+    return path
