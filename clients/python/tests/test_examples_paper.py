@@ -252,3 +252,15 @@ def test_baseline_zero_tick_residual_fails_like_the_fixed_T_set(baseline):
         assert tick["paper_start"]["outcomes"] == {"lift_off": 1}, name
         assert tick["noisy"]["strides"] == fixed["noisy"]["strides"], name
         assert tick["noisy"]["outcomes"] == fixed["noisy"]["outcomes"], name
+
+
+def test_baseline_writes_to_a_new_folder_not_the_committed_results(endpoint, tmp_path):
+    """baseline.py --quick rewrote examples/results/baseline.* (issue 20)."""
+    committed = EXAMPLES / "results" / "baseline.json"
+    before = committed.read_bytes() if committed.exists() else None
+    done = subprocess.run([sys.executable, str(EXAMPLES / "baseline.py"), "--endpoint", endpoint,
+                           "--quick", "--starts", "2", "--cap", "3", "--gaits", "table2"],
+                          capture_output=True, text=True, timeout=300, cwd=str(tmp_path))
+    assert done.returncode == 0, done.stderr
+    assert json.loads((tmp_path / "baseline_out" / "baseline.json").read_text())["results"]
+    assert (committed.read_bytes() if committed.exists() else None) == before
