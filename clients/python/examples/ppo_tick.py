@@ -53,7 +53,7 @@ import time
 import numpy as np
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
-import learn_tick  # noqa: E402
+import tick_common  # noqa: E402
 from learn_stride import (EVAL_SEED_BASE, NOISE, VALID_SEED_BASE, RunningStat,  # noqa: E402
                           make_vector_env, progress)
 
@@ -164,7 +164,7 @@ class _Recorder:
         self.env.close()
 
 
-class ObservingWalker(learn_tick.TickWalker):
+class ObservingWalker(tick_common.TickWalker):
     """TickWalker whose act also sees the tick observation: walk(act, seeds, ...) with
     act(obs (P, S, 5), post (P, S, 4), hold_index (P, S)) -> u (P, S, 1)."""
 
@@ -180,7 +180,7 @@ class ObservingWalker(learn_tick.TickWalker):
 
 def env_config(strides, noise, u_max, failure=None):
     """learn_tick's tick config with the residual bound u_max and the failure weight."""
-    config = learn_tick.tick_config(strides, noise)
+    config = tick_common.tick_config(strides, noise)
     config["u_max"] = float(u_max)
     if failure:
         config["reward"] = {"failure": float(failure)}
@@ -188,10 +188,10 @@ def env_config(strides, noise, u_max, failure=None):
 
 
 def evaluate(endpoint, act, n_starts, strides, hold, u_max, label=None, small_noise=None):
-    """learn_tick.evaluate for act(obs (n, 5), post (n, 4)) -> u (n, 1) at the bound u_max:
+    """tick_common.evaluate for act(obs (n, 5), post (n, 4)) -> u (n, 1) at the bound u_max:
     the paper's start, n_starts unseen noisy starts and (small_noise < 1) the same seeds at that
-    fraction of the noise, each up to `strides`; the same keys as learn_tick.evaluate."""
-    return learn_tick.evaluate(endpoint, act, n_starts, strides, hold, label=label,
+    fraction of the noise, each up to `strides`; the same keys as tick_common.evaluate."""
+    return tick_common.evaluate(endpoint, act, n_starts, strides, hold, label=label,
                                small_noise=small_noise, u_max=u_max, walker=ObservingWalker,
                                walk_act=lambda o, p, j: act(o[0], p[0])[None],
                                config=env_config)
@@ -235,8 +235,8 @@ def quick(args):
 
 def tag(args):
     """Output names: learn_tick_ppo (u_max 5), learn_tick_ppo_umax20 (--u-max 20),
-    learn_tick_ppo_umax40_train1 (--u-max 40 --train-noise 1), ... (learn_tick.output_stem)."""
-    return learn_tick.output_stem("learn_tick_ppo", args)
+    learn_tick_ppo_umax40_train1 (--u-max 40 --train-noise 1), ... (tick_common.output_stem)."""
+    return tick_common.output_stem("learn_tick_ppo", args)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -557,7 +557,7 @@ def main(args):
                 args.endpoint, a, args.eval_starts, args.eval_strides, args.hold, args.u_max,
                 label=label, small_noise=args.small_noise)),
             ("zero residual", lambda post, j: np.zeros((len(post), 1)),
-             lambda a, label: learn_tick.evaluate(args.endpoint, a, args.eval_starts,
+             lambda a, label: tick_common.evaluate(args.endpoint, a, args.eval_starts,
                                                   args.eval_strides, args.hold, label=label,
                                                   small_noise=args.small_noise))):
         log("evaluating %s on the paper's start and %d unseen starts, %d strides" %
@@ -569,6 +569,6 @@ def main(args):
                "curve": curve_path.name, "training": stats, "learning_curve": curve,
                "evaluation": evaluations, "export_check": check}
     (args.out / (name + "_results.json")).write_text(json.dumps(results, indent=1) + "\n")
-    learn_tick.print_summary(evaluations, stats, args.eval_strides)
+    tick_common.print_summary(evaluations, stats, args.eval_strides)
     log("done; outputs in %s" % args.out)
     return 0

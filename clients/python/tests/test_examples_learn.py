@@ -140,3 +140,21 @@ def test_output_names_and_defaults_follow_the_algorithm():
         [], ["--u-max", "20"], ["--train-noise", "0.05"], ["--algo", "ppo"],
         ["--algo", "ppo", "--u-max", "40", "--train-noise", "1"])}
     assert list(names.values()) == ["x", "x_umax20", "x_train0.05", "x", "x_umax40_train1"]
+
+
+def test_learn_tick_and_ppo_tick_share_a_module_not_each_other():
+    """Each imported the other (the walker, the config, the summary); both import tick_common
+    now, and ppo_tick.py no longer imports learn_tick.py (which still launches it for
+    --algo ppo)."""
+    import ast
+
+    def imports(script):
+        tree = ast.parse((EXAMPLES / script).read_text())
+        return {a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names} | \
+            {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)}
+
+    assert "learn_tick" not in imports("ppo_tick.py")
+    assert "tick_common" in imports("ppo_tick.py") and "tick_common" in imports("learn_tick.py")
+    import tick_common
+
+    assert learn_tick.TickWalker is tick_common.TickWalker
