@@ -51,6 +51,7 @@ try:
 except ImportError:  # running from a checkout without the package installed
     sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
     import wheelgait
+from wheelgait.progress import progress
 
 T_SET_PAPER = 1.12842  # Table II, as printed
 ALPHA_PAPER = 0.5  # Table II
@@ -302,7 +303,7 @@ def ars_search(train, valid, policy_actions, shape, obs_dim, args, log, extra=No
     _, _, _, n = train.walk(policy_actions(np.zeros((2 * N,) + shape), 0.0, 1.0),
                             rng.integers(0, 2 ** 32 - 1, size=S), on_obs=stat.push)
     steps += n
-    for gen in range(args.generations):
+    for gen in progress(range(args.generations), desc="ARS generations"):
         mean, std = stat.mean.copy(), stat.std.copy()  # frozen within a generation
         seeds = rng.integers(0, 2 ** 32 - 1, size=S)
         delta = rng.standard_normal((N,) + shape)
@@ -432,7 +433,8 @@ def ars_arguments(doc, out, generations, directions, nu, lr):
     """The options every learner here shares (see parse_args), with these defaults."""
     p = argparse.ArgumentParser(description=doc.split("\n\n")[0],
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--endpoint", default="tcp://127.0.0.1:5555")
+    p.add_argument("--endpoint", default=None,
+                   help="server endpoint (default: a private embedded wheelgait-server)")
     p.add_argument("--seed", type=int, default=0, help="seed of the training stream and ARS")
     p.add_argument("--out", type=pathlib.Path, default=pathlib.Path(out))
     p.add_argument("--quick", action="store_true", help="a tiny run (seconds), for tests")

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 import wheelgait
+from wheelgait._proto import pb
 from wheelgait.errors import EnvClosed, InvalidArgument
 
 NOISE = {"start_noise": {"dtheta": 0.05}}  # seeds then change the start
@@ -381,3 +382,120 @@ def test_resume_after_the_server_was_down(servers):
             again.step([0.2])
         expected, expected_reward, *_ = again.step([0.2])
     assert np.array_equal(obs, expected) and reward == expected_reward
+
+
+def test_deepcopy_is_an_independent_env_at_the_same_state(endpoint):
+    """The copy shared the socket and session: collecting it broke the original (ZMQError)."""
+    import copy
+    import gc
+
+    env = wheelgait.WheelGaitEnv(endpoint, "stride")
+    env.reset(seed=3)
+    env.step([1.12842])
+    twin = copy.deepcopy(env)
+    assert (twin.session, twin._batch.handle) != (env.session, env._batch.handle)
+    a = [env.step([1.12842])[0] for _ in range(3)]
+    b = [twin.step([1.12842])[0] for _ in range(3)]
+    assert np.array_equal(a, b)  # bit for bit the same continuation
+    del twin
+    gc.collect()
+    obs, *_ = env.step([1.12842])  # the original still works
+    assert obs.shape == (4,)
+    env.close()
+
+
+def test_pickle_makes_the_env_again_from_its_configuration(endpoint):
+    import pickle
+
+    with wheelgait.WheelGaitEnv(endpoint, "tick", dt=0.02, max_seconds=3.0) as env:
+        again = pickle.loads(pickle.dumps(env))
+        try:
+            assert again._batch.handle != env._batch.handle
+            assert again.config.dt == 0.02 and again.config.max_seconds == 3.0
+            assert again.action_mode == "tick"
+            first = env.reset(seed=5)[0]
+            assert np.array_equal(again.reset(seed=5)[0], first)
+        finally:
+            again.close()
+
+
+def test_a_single_env_error_speaks_of_reset_not_masks(endpoint):
+    with wheelgait.WheelGaitEnv(endpoint, "stride") as env:
+        env.reset(seed=0)
+        terminated = False
+        for _ in range(5):
+            terminated = env.step([0.9])[2] or terminated
+            if terminated:
+                break
+        assert terminated
+        with pytest.raises(wheelgait.FailedPrecondition) as error:
+            env.step([1.12842])
+        assert "call reset()" in error.value.message and "mask" not in error.value.message
+
+
+def test_u_max_is_bounded_with_the_reason(endpoint):
+    with pytest.raises(ValueError, match=r"u_max.*196\.2.*lifts the stance tip off"):
+        wheelgait.WheelGaitEnv(endpoint, "tick", u_max=1e6)
+    with wheelgait.WheelGaitEnv(endpoint, "tick", u_max=150.0) as env:
+        assert env.action_space.high.tolist() == [150.0]
+
+
+def test_unit_scaled_actions_map_onto_the_bounds(endpoint):
+    with wheelgait.WheelGaitEnv(endpoint, "stride", unit_actions=True) as env:
+        assert env.action_space.low.tolist() == [-1.0] and env.action_space.high.tolist() == [1.0]
+        low, high = env.physical_action_space.low[0], env.physical_action_space.high[0]
+        x = 2 * (1.12842 - low) / (high - low) - 1  # Table II's T_set, unit-scaled
+        env.reset(seed=0)
+        with wheelgait.WheelGaitEnv(endpoint, "stride") as raw:
+            raw.reset(seed=0)
+            for _ in range(3):
+                a, b = env.step([x]), raw.step([1.12842])
+                assert np.allclose(a[0], b[0], rtol=0, atol=1e-9) and a[2] == b[2]
+
+
+def test_stride_mode_infos_have_no_unmeasured_loads(endpoint):
+    """u, fx, fz were always 0 in stride mode (issue 20); tick mode measures them."""
+    with wheelgait.WheelGaitEnv(endpoint, "stride") as env:
+        _, info = env.reset(seed=0)
+        obs, _, _, _, info = env.step([1.12842])
+        assert not {"u", "fx", "fz"} & set(info)
+        assert info["fz_min"] > 0 and obs[0] == pytest.approx(-0.25, abs=1e-9)  # θ1 = -α/2
+    with wheelgait.WheelGaitEnv(endpoint, "tick") as env:
+        env.reset(seed=0)
+        info = env.step([0.0])[4]
+        assert info["fz"] > 0 and info["u"] != 0.0
+
+
+def test_256_single_envs_on_a_default_server(servers):
+    """Each WheelGaitEnv was a session: the 33rd of 200 was refused (issue 20). They share
+    sessions now, 8 handles on each (the default limits)."""
+    server = servers()
+    envs = [wheelgait.WheelGaitEnv(server.endpoint, "stride") for _ in range(256)]
+    try:
+        assert len({env.session for env in envs}) == 32
+        for k, env in enumerate(envs[::17]):
+            obs, _ = env.reset(seed=k)
+            assert env.step([1.12842])[2] is False
+        with pytest.raises(wheelgait.ResourceExhausted, match="maximum of 32 sessions"):
+            wheelgait.WheelGaitEnv(server.endpoint, "stride")
+    finally:
+        for env in envs:
+            env.close()
+    clients = [wheelgait.Client(server.endpoint) for _ in range(32)]  # every slot came back
+    for client in clients:
+        client.close()
+
+
+def test_envs_made_from_one_client_share_its_session(endpoint):
+    with wheelgait.Client(endpoint) as client:
+        envs = [wheelgait.WheelGaitEnv(client, "stride") for _ in range(3)]
+        assert {env.session for env in envs} == {client.session}
+        envs[0].reset(seed=0)
+        envs[1].reset(seed=0)
+        assert np.array_equal(envs[0].step([1.12842])[0], envs[1].step([1.12842])[0])
+        for env in envs:
+            env.close()
+        assert not client.closed
+        client.create(pb.CreateRequest(num_envs=1))  # the session lives on
+    with pytest.raises(ValueError, match="resume=True needs a session of its own"):
+        wheelgait.WheelGaitEnv(wheelgait.Client(endpoint), resume=True)

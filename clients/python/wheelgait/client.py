@@ -12,6 +12,7 @@ its reply cache, so a retried step steps once.
 """
 import itertools
 import math
+import os
 import secrets
 import time
 
@@ -19,7 +20,7 @@ import numpy as np
 import zmq
 from zmq.utils.monitor import recv_monitor_message
 
-from . import _fastwire, _wire
+from . import _decode, _heartbeat, _wire
 from ._proto import pb
 from .errors import (EnvClosed, ProtocolError, ServerTimeout, ServerUnavailable, SessionLost,
                      server_error)
@@ -55,7 +56,8 @@ _FAILED = (getattr(zmq, "EVENT_HANDSHAKE_FAILED_NO_DETAIL", 0) |
 class Client:
     """A session with one server.
 
-    endpoint: e.g. "tcp://127.0.0.1:5555" or "ipc:///tmp/wheelgait.sock".
+    endpoint: e.g. "tcp://127.0.0.1:5555" or "ipc:///tmp/wheelgait.sock"; None: the process's
+        embedded server ($WHEELGAIT_ENDPOINT if set).
     timeout: seconds without a connection (refused, dropped, heartbeats unanswered) after which
         a call raises ServerUnavailable; also the wait for the first connection. Default 5.
     request_timeout: the longest wait for one reply from a live server [s]; None: no limit.
@@ -63,12 +65,21 @@ class Client:
     heartbeat_interval: seconds between ZMTP heartbeats; default timeout / 5 (at most 1 s).
     curve: optional (server_public_key, client_public_key, client_secret_key), Z85 text.
     name: the client name in the server's log.
+    heartbeats: opt in to the server's peer timeout (ServerLimits.peer_timeout_ms, about 10 s):
+        a background thread of this process sends heartbeats for the session, and the server
+        ends it within the peer timeout once this process is gone (killed, frozen, unplugged)
+        instead of after the idle timeout (600 s). False: the idle timeout, as old clients.
 
     A Client is not thread-safe; use one per thread.
     """
 
-    def __init__(self, endpoint, *, timeout=5.0, request_timeout=300.0, heartbeat_interval=None,
-                 curve=None, name="wheelgait-python"):
+    def __init__(self, endpoint=None, *, timeout=5.0, request_timeout=300.0,
+                 heartbeat_interval=None, curve=None, name="wheelgait-python",
+                 heartbeats=True):
+        if endpoint is None:  # the process's embedded server (wheelgait.embedded)
+            from .embedded import default_endpoint
+
+            endpoint = default_endpoint()
         if not isinstance(endpoint, str) or "://" not in endpoint:
             raise ValueError("endpoint must be a ZeroMQ endpoint such as 'tcp://127.0.0.1:5555', "
                              "got %r" % (endpoint,))
@@ -84,6 +95,8 @@ class Client:
                              "client_secret_key)")
         self.curve = curve
         self.name = name
+        self.heartbeats = bool(heartbeats)
+        self.peer_timeout_ms = 0
         self._context = zmq.Context.instance()
         self._socket = None
         self._monitor = None
@@ -92,6 +105,7 @@ class Client:
         self._pending = None
         self.session = 0
         self.closed = False
+        self._pid = os.getpid()
         self._open_socket()
         self.handshake()
 
@@ -175,10 +189,21 @@ class Client:
         once; finish() waits for its reply. One request at a time."""
         if self.closed:
             raise EnvClosed("this wheelgait client was closed")
+        self._check_process()
         if self._pending is not None:
             raise RuntimeError("a request is already pending; call finish() first")
         if not isinstance(payload, (bytes, bytearray, memoryview)):
             payload = payload.SerializeToString()
+        limit = getattr(getattr(self, "limits", None), "max_message_bytes", 0)
+        if limit and len(payload) + 64 > limit:
+            from .errors import ResourceExhausted
+
+            raise ResourceExhausted(
+                "STATUS_CODE_RESOURCE_EXHAUSTED",
+                "the %s request is %d bytes, above the server's max_message_bytes of %d "
+                "(ServerLimits): split it (fewer sub-environments per handle or server) or start "
+                "the server with a larger --max-message-bytes" % (field, len(payload), limit),
+                self.endpoint)
         request_id = next(self._ids)
         # The envelope by hand (Request: request_id, session, sequence, then the payload).
         varint = _wire.varint_bytes
@@ -198,7 +223,7 @@ class Client:
 
     def finish(self, fast=False, limit=None):
         """Waits for the pending request's reply and returns its payload: the protobuf message,
-        or (fast=True) a dict of numpy arrays decoded by _wire (views of the received frame),
+        or (fast=True) a dict of numpy arrays decoded by _decode (views of the received frame),
         or (fast a function) what fast(the payload's bytes, a memoryview) returns. Raises
         ServerError subclasses on a Status reply, ServerUnavailable, ServerTimeout. limit: at
         most this many seconds in all (for requests that must not hold the caller up, such as
@@ -300,6 +325,13 @@ class Client:
             elif number in _RESPONSE_FIELDS and isinstance(value, memoryview):
                 kind, raw = _RESPONSE_FIELDS[number], value
         if got_id != request_id:
+            if got_id == 0 and kind == "error":
+                # The server could not read the request (too large, malformed) and so could not
+                # echo its id: with one request in flight, the error is that request's.
+                status = pb.Status.FromString(bytes(raw))
+                raise server_error(_STATUS_NAMES.get(status.code, str(status.code)),
+                                   "%s (the reply to the %s request, which the server could "
+                                   "not read)" % (status.message, field), self.endpoint)
             return _STALE  # a late duplicate of an earlier request's reply
         if kind is None:
             raise ProtocolError("%s: reply to request %d has no payload" %
@@ -318,7 +350,7 @@ class Client:
         if callable(fast):
             return fast(raw)
         if fast:  # in place: a frame received with copy=False is this reply's own memory
-            return _fastwire.decode(_RESPONSE_DESCRIPTORS[kind], raw, copy=False)
+            return _decode.decode(_RESPONSE_DESCRIPTORS[kind], raw, copy=False)
         return _RESPONSE_CLASSES[kind].FromString(bytes(raw))
 
     # ---- the protocol -------------------------------------------------------------------
@@ -326,13 +358,17 @@ class Client:
     def handshake(self):
         """Opens a session (protocol 1.1) with a fresh random nonce, so that a resent handshake
         returns the same session; returns the HandshakeResponse."""
+        _heartbeat.unregister(self)
         self.session = 0
         self._sequence = 0
         self.nonce = secrets.randbits(64) | 1
         reply = self.call("handshake", pb.HandshakeRequest(
             protocol_version=PROTOCOL_VERSION, protocol_minor=PROTOCOL_MINOR, nonce=self.nonce,
-            client_name=self.name))
+            client_name=self.name, heartbeats=self.heartbeats))
         self.session = reply.session
+        self.peer_timeout_ms = reply.peer_timeout_ms  # 0: an old server, or not opted in
+        if self.peer_timeout_ms:
+            _heartbeat.register(self, self.peer_timeout_ms)
         self.protocol_version = (reply.protocol_version, reply.protocol_minor)
         self.capabilities = list(reply.capabilities)
         self.limits = reply.limits
@@ -346,6 +382,7 @@ class Client:
         try:
             return self.call("end_session", pb.EndSessionRequest(), limit=limit)
         finally:
+            _heartbeat.unregister(self)
             self.session = 0
 
     def reconnect(self):
@@ -377,18 +414,46 @@ class Client:
     def sweep(self, request):
         return self.call("sweep", request)
 
+    def _check_process(self):
+        if os.getpid() != self._pid:
+            raise EnvClosed(
+                "this wheelgait client (session %#x) was made in process %d; a forked child "
+                "(process %d) cannot use its socket or session. Make the environment in the "
+                "child (pass a factory such as functools.partial(wheelgait.WheelGaitEnv, ...) "
+                "or use multiprocessing's 'spawn' or 'forkserver' start method)" %
+                (self.session, self._pid, os.getpid()))
+
+    def __reduce__(self):
+        raise TypeError("a wheelgait.Client holds a ZeroMQ socket and a server session and "
+                        "cannot be pickled; pass a factory that makes one (e.g. "
+                        "functools.partial(wheelgait.Client, %r)) instead" % (self.endpoint,))
+
+    def __deepcopy__(self, memo):
+        raise TypeError("a wheelgait.Client is one server session and cannot be copied; make "
+                        "another with wheelgait.Client(%r)" % (self.endpoint,))
+
     def close(self, end_session=True):
         """Ends the session (waiting at most about a second, so a dead server does not hold
-        the caller up) and closes the socket. Idempotent."""
+        the caller up) and closes the socket. Idempotent. In a forked child it only forgets
+        the parent's socket (the parent's session is the parent's)."""
         if self.closed:
             return
+        if os.getpid() != getattr(self, "_pid", os.getpid()):
+            self.closed = True
+            self._socket = self._monitor = None  # the parent's: never closed from here
+            return
         self._pending = None
+        from .embedded import STOPPED
+
+        if self.endpoint in STOPPED:
+            end_session = False  # the embedded server is gone: nobody to tell
         try:
             if end_session and self.session and self._socket is not None:
                 self.end_session(limit=min(1.0, self.timeout))
         except Exception:
             pass  # the server is gone or already forgot us: nothing left to free
         finally:
+            _heartbeat.unregister(self)
             self.closed = True
             self._close_socket()
 
