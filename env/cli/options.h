@@ -58,9 +58,10 @@ struct ModelOptions {
   std::string gait = "wheel", controller = "baseline";
   std::string early_contact = "impact", lift_off = "fail";
   double tol = 1e-10;
+  bool sampled_extremes = false;  ///< --sampled-extremes: SimulationOptions::refine_extremes off
 
   /// Registers --phi --alpha --tset --mH --mL --a --b --g --kp --kd --gait --controller
-  /// --early-contact --lift-off --tol --mu --t-max.
+  /// --early-contact --lift-off --tol --mu --t-max --sampled-extremes.
   void add_to(OptionParser* parser);
   /// Resolves the names and validates everything (throws UsageError with the reason).
   void finish();

@@ -81,6 +81,7 @@ SimulationOptions default_env_simulation_options() {
   SimulationOptions o;
   o.rtol = 1e-8;
   o.atol = 1e-8;
+  o.h_max = 0.05;  // the protocol's documented default (the core's is 1 s)
   o.record_interval = 0;
   return o;
 }

@@ -81,7 +81,29 @@ bool dense_at(Stepper& st, const MakeRhs& make_rhs, double last_residual, double
   return false;
 }
 
+// The steppers' own tolerances: SimulationOptions' rtol and atol times the path's factor (see
+// stepper_tolerance_factor in stride.h), no tighter than 1e-14.
+Walker::Steppers fresh_steppers(const SimulationOptions& o) {
+  auto scaled = [](double tol, double factor) { return std::max(1e-14, tol * factor); };
+  const double kz = stepper_tolerance_factor(IntegrationPath::kZeroDynamics, StepperKind::kDop853);
+  const double k8 = stepper_tolerance_factor(IntegrationPath::kFull, StepperKind::kDop853);
+  const double k5 = stepper_tolerance_factor(IntegrationPath::kFull, StepperKind::kDopri5);
+  Walker::Steppers st;
+  st.full = Dop853<5>(scaled(o.rtol, k8), scaled(o.atol, k8), o.h_max);
+  st.dopri5 = DormandPrince5<5>(scaled(o.rtol, k5), scaled(o.atol, k5), o.h_max);
+  st.zero = Dop853<3>(scaled(o.rtol, kz), scaled(o.atol, kz), o.h_max);
+  return st;
+}
+
 }  // namespace
+
+double stepper_tolerance_factor(IntegrationPath path, StepperKind stepper) {
+  // Measured by work_precision_bench over 1e-4 ... 1e-11 (stride_tolerance_test holds it): the
+  // Fig. 7 stride-20 error over the tolerance is then 0.3-2.4 on the zero dynamics, 0.16-4.3 on
+  // the full model with DOP853 and 0.2-5.3 with DOPRI5.
+  if (path == IntegrationPath::kZeroDynamics) return 1.0 / 300;
+  return stepper == StepperKind::kDop853 ? 1.0 / 20 : 1.0 / 100;
+}
 
 EarlyContactPolicy parse_early_contact_policy(std::string_view name) {
   if (name == "impact") return EarlyContactPolicy::kImpact;
@@ -152,9 +174,7 @@ Walker::Walker(const Model& model, const SimulationOptions& options)
       model_.parameters().controller != ControllerKind::kBaseline)
     throw std::invalid_argument(
         "invalid path 'zero_dynamics': the zero dynamics need the baseline controller");
-  d_.steppers.full = Dop853<5>(options_.rtol, options_.atol, options_.h_max);
-  d_.steppers.dopri5 = DormandPrince5<5>(options_.rtol, options_.atol, options_.h_max);
-  d_.steppers.zero = Dop853<3>(options_.rtol, options_.atol, options_.h_max);
+  d_.steppers = fresh_steppers(options_);
 }
 
 void Walker::begin_stride(const State& post, double stance_x) {
@@ -176,9 +196,7 @@ void Walker::begin_stride(const State& post, double T_set, double alpha, double 
   p.alpha = alpha;
   d_ = Data{};
   Steppers& st = d_.steppers;
-  st.full = Dop853<5>(options_.rtol, options_.atol, options_.h_max);
-  st.dopri5 = DormandPrince5<5>(options_.rtol, options_.atol, options_.h_max);
-  st.zero = Dop853<3>(options_.rtol, options_.atol, options_.h_max);
+  st = fresh_steppers(options_);
   d_.trajectory = DesiredTrajectory::plan(output(post), output_rate(post), p.y_set(), T_set);
   d_.stance_x = stance_x;
   d_.finished = false;
@@ -208,8 +226,9 @@ void Walker::set_data(const Data& d) {
   auto fail = [](const char* what) {
     throw std::invalid_argument(std::string("invalid walker state: ") + what);
   };
-  auto check = [&](const auto& s) {
-    if (s.rtol() != options_.rtol || s.atol() != options_.atol || s.h_max() != options_.h_max)
+  const Steppers fresh = fresh_steppers(options_);
+  auto check = [&](const auto& s, const auto& f) {
+    if (s.rtol() != f.rtol() || s.atol() != f.atol() || s.h_max() != f.h_max())
       fail("integrator tolerances differ from this walker's options");
     if (!s.consistent()) fail("inconsistent integrator bookkeeping");
     if (!(std::isfinite(s.t()) && s.t() >= 0 && s.y().allFinite() && s.f().allFinite() &&
@@ -218,9 +237,9 @@ void Walker::set_data(const Data& d) {
     if (s.has_prev() && !(s.has_last() && s.prev_t0() <= s.last_t0()))
       fail("inconsistent previous step");
   };
-  check(st.full);
-  check(st.dopri5);
-  check(st.zero);
+  check(st.full, fresh.full);
+  check(st.dopri5, fresh.dopri5);
+  check(st.zero, fresh.zero);
   if (st.on_zero != 0 && st.on_zero != 1) fail("bad path flag");
   if (st.on_zero && (options_.path == IntegrationPath::kFull ||
                      model_.parameters().controller != ControllerKind::kBaseline))

@@ -40,7 +40,9 @@ ClosedLoopEval Walker::evaluate_at(double t, const State& s) {
 }
 
 // Feeds one sample of quantity `which` (0: Fz, 1: u, 2: Fx/Fz). When the middle of the last
-// three samples is a strict local extremum, locates it on the dense output by Brent's method.
+// three samples is a strict local extremum, locates it: by Brent's method on the dense output
+// for the Fz minima (lift-off depends on them) and, with SimulationOptions::refine_extremes,
+// for every extremum; otherwise as the vertex of the parabola through the three samples.
 Walker::Refined Walker::feed(Extremum* x, double t, double f, int which) {
   Refined out;
   if (x->n == 2) {
@@ -48,17 +50,26 @@ Walker::Refined Walker::feed(Extremum* x, double t, double f, int which) {
     const bool is_min = fb < fa && fb<f, is_max = fb> fa && fb > f;
     if (is_min || is_max) {
       const double sign = is_min ? 1.0 : -1.0;
-      auto q = [&](double tq) {
-        const State s = state_at(tq).head<4>();
-        const ClosedLoopEval e = evaluate_at(tq, s);
-        const double v = which == 0 ? e.lambda[1] : which == 1 ? e.u : e.lambda[0] / e.lambda[1];
-        return sign * v;
-      };
-      std::uintmax_t iterations = 60;
-      const auto r = boost::math::tools::brent_find_minima(q, x->t[0], t, 40, iterations);
-      out = {true, r.first, sign * r.second};
-      // The refined value can only improve on the sample.
-      if (sign * out.f > sign * fb) out = {true, x->t[1], fb};
+      if (options_.refine_extremes || (which == 0 && is_min)) {
+        auto q = [&](double tq) {
+          const State s = state_at(tq).head<4>();
+          const ClosedLoopEval e = evaluate_at(tq, s);
+          const double v = which == 0 ? e.lambda[1] : which == 1 ? e.u : e.lambda[0] / e.lambda[1];
+          return sign * v;
+        };
+        std::uintmax_t iterations = 60;
+        const auto r = boost::math::tools::brent_find_minima(q, x->t[0], t, 40, iterations);
+        out = {true, r.first, sign * r.second};
+      } else {
+        // The parabola through (t_a, f_a), (t_b, f_b), (t, f): its vertex lies in (t_a, t).
+        const double ta = x->t[0], tb = x->t[1];
+        const double d1 = (fb - fa) / (tb - ta), d2 = (f - fb) / (t - tb);
+        const double c = (d2 - d1) / (t - ta);  // P(τ) = f_a + d1 (τ - t_a) + c (τ - t_a)(τ - t_b)
+        const double tv = 0.5 * (ta + tb) - 0.5 * d1 / c;  // P'(t_v) = 0; c ≠ 0 at a strict one
+        out = {true, tv, fb + (tv - tb) * (d1 + c * (tv - ta))};
+      }
+      // The located value can only improve on the sample.
+      if (!(sign * out.f <= sign * fb)) out = {true, x->t[1], fb};
     }
     x->t[0] = x->t[1];
     x->f[0] = x->f[1];

@@ -65,8 +65,10 @@ double threshold(double lo, double hi, double tol, const std::function<bool(doub
 }
 
 TEST_P(StridePaths, Vector2FixedPointOfTableII) {
-  // The T_set that returns θ̇⁻ = 1.5 to itself, by the secant method on the pre-impact rate.
-  const SimulationOptions o = options();
+  // The T_set that returns θ̇⁻ = 1.5 to itself, by the secant method on the pre-impact rate;
+  // SPEC.md's extremes are located ones.
+  SimulationOptions o = options();
+  o.refine_extremes = true;
   auto residual = [&](double T_set) { return first_stride(table_ii(T_set), o).end[2] - 1.5; };
   double T0 = 1.128, T1 = 1.1285, f0 = residual(T0), f1 = residual(T1);
   for (int i = 0; i < 20 && std::abs(T1 - T0) > 1e-13; ++i) {
@@ -470,6 +472,7 @@ TEST(Stride, ZeroDynamicsAndFullModelAgreeTo1e12) {
                {fig7, State(-0.2813238, 0.2813238, 1.3753721, 0.3850894)}};
   SimulationOptions full, zero;
   full.rtol = full.atol = zero.rtol = zero.atol = 1e-14;
+  full.refine_extremes = zero.refine_extremes = true;
   full.path = IntegrationPath::kFull;
   zero.path = IntegrationPath::kZeroDynamics;
   for (const auto& c : cases) {
@@ -545,6 +548,124 @@ TEST(Stride, ParsesPathsAndSteppers) {
   for (IntegrationPath path :
        {IntegrationPath::kAuto, IntegrationPath::kFull, IntegrationPath::kZeroDynamics})
     EXPECT_EQ(parse_integration_path(to_string(path)), path);
+}
+
+}  // namespace
+}  // namespace wheelgait
+
+namespace wheelgait {
+namespace {
+
+// Post-impact states after each of up to n strides (fewer if the walker fails) from Eq. (20).
+std::vector<StrideResult> walk_strides(const Parameters& p, double dtheta_minus,
+                                       const SimulationOptions& o, int n) {
+  const Model model(p);
+  Walker walker(model, o);
+  State post = eq20_post(p, dtheta_minus);
+  std::vector<StrideResult> out;
+  for (int k = 0; k < n; ++k) {
+    walker.begin_stride(post);
+    walker.advance(std::numeric_limits<double>::infinity());
+    out.push_back(walker.result());
+    if (!walker.result().walking()) break;
+    post = walker.result().post;
+  }
+  return out;
+}
+
+TEST_P(StridePaths, SampledExtremesLeaveEveryOutcomeAsTheLocatedOnes) {
+  // Diagnostics by need: by default only the Fz minima are located (lift-off depends on them);
+  // max |u|, |Fx/Fz| and Fz come from the samples. Every stride of the SPEC vectors ends the same,
+  // bit for bit, as with every extremum located, and costs fewer evaluations.
+  Parameters fig7 = table_ii(1.08752);
+  fig7.alpha = 0.55;
+  const struct {
+    Parameters p;
+    double dtheta_minus;
+    int strides;
+    LiftOffPolicy lift_off;
+  } cases[] = {{table_ii(1.1284205476), 1.5, 1, LiftOffPolicy::kFail},  // vector 2
+               {table_ii(), 1.5, 12, LiftOffPolicy::kFail},             // vector 3: lift-off
+               {table_ii(), 1.5, 12, LiftOffPolicy::kIgnore},           // vector 3: fall
+               {table_ii(1.05), 1.5, 1, LiftOffPolicy::kFail},          // vector 5: lift-off
+               {table_ii(1.2), 1.5, 1, LiftOffPolicy::kFail},           // vector 5: early
+               {table_ii(0.95), 1.5, 1, LiftOffPolicy::kIgnore},        // vector 5: pinned fall
+               {fig7, 1.76674, 30, LiftOffPolicy::kFail}};              // vector 6
+  long sampled_evaluations = 0, located_evaluations = 0;
+  for (const auto& c : cases) {
+    SimulationOptions sampled = options(), located = options();
+    sampled.lift_off = located.lift_off = c.lift_off;
+    located.refine_extremes = true;
+    const auto a = walk_strides(c.p, c.dtheta_minus, sampled, c.strides);
+    const auto b = walk_strides(c.p, c.dtheta_minus, located, c.strides);
+    ASSERT_EQ(a.size(), b.size());
+    for (std::size_t k = 0; k < a.size(); ++k) {
+      const StrideDiagnostics &g = a[k].diagnostics, &h = b[k].diagnostics;
+      EXPECT_EQ(a[k].outcome, b[k].outcome) << k;
+      EXPECT_EQ(a[k].end, b[k].end) << k;
+      EXPECT_EQ(a[k].post, b[k].post) << k;
+      EXPECT_EQ(g.period, h.period) << k;
+      EXPECT_EQ(g.fz_min, h.fz_min) << k;
+      EXPECT_EQ(g.t_fz_min, h.t_fz_min) << k;
+      EXPECT_EQ(g.hip_work, h.hip_work) << k;
+      EXPECT_EQ(g.steps, h.steps) << k;
+      EXPECT_EQ(g.early_contact, h.early_contact) << k;
+      sampled_evaluations += g.rhs_evaluations;
+      located_evaluations += h.rhs_evaluations;
+      if (a[k].outcome != Outcome::kImpact || h.fz_min < 0.5) continue;  // |Fx/Fz| → ∞
+      // The sampled extremes of walking strides: within 0.2% of the located ones.
+      EXPECT_NEAR(g.u_max, h.u_max, 2e-3 * h.u_max) << k;
+      EXPECT_NEAR(g.fx_fz_max, h.fx_fz_max, 2e-3 * h.fx_fz_max) << k;
+      EXPECT_NEAR(g.fz_max, h.fz_max, 2e-3 * h.fz_max) << k;
+    }
+    if (c.strides == 12) {
+      EXPECT_EQ(a.size(), 10u);  // vector 3 ends in stride 10
+    }
+  }
+  // Fewer evaluations (the share saved grows with the steps: 1% at 1e-12 on DOPRI5, about 30%
+  // at the environment's 1e-8 on the zero dynamics; stride_bench measures the time).
+  EXPECT_LT(sampled_evaluations, located_evaluations);
+}
+
+TEST_P(StridePaths, ErrorFollowsTheTolerance) {
+  // The post-impact error against the full model on DOP853 at 1e-14, for rtol = atol = 1e-4 ...
+  // 1e-12 (h_max at its default, which does not cap it): after stride 1 of Table II (θ̇⁻ = 1.5,
+  // T_set* = 1.1284205476) and after stride 20 of the Fig. 7 gait, whose transient amplifies a
+  // stride's error about x5000. Both within 10x the tolerance; at 1e-12 the Fig. 7 bound is
+  // 1e-10, the floor of double precision there (two paths at 1e-14 differ by 3.5e-11).
+  Parameters fig7 = table_ii(1.08752);
+  fig7.alpha = 0.55;
+  SimulationOptions ref;
+  ref.rtol = ref.atol = 1e-14;
+  ref.path = IntegrationPath::kFull;
+  const State t2_ref = walk_strides(table_ii(1.1284205476), 1.5, ref, 1)[0].post;
+  const auto f7_ref = walk_strides(fig7, 1.76674, ref, 20);
+  ASSERT_EQ(f7_ref.size(), 20u);
+  for (int k = 4; k <= 12; ++k) {
+    const double tol = std::pow(10.0, -k);
+    SimulationOptions o = options();
+    o.rtol = o.atol = tol;
+    const State t2 = walk_strides(table_ii(1.1284205476), 1.5, o, 1)[0].post;
+    const auto f7 = walk_strides(fig7, 1.76674, o, 20);
+    ASSERT_EQ(f7.size(), 20u) << tol;
+    const double e1 = (t2 - t2_ref).cwiseAbs().maxCoeff();
+    const double e20 = (f7.back().post - f7_ref.back().post).cwiseAbs().maxCoeff();
+    EXPECT_LE(e1, 10 * tol) << "tol " << tol;
+    EXPECT_LE(e20, std::max(10 * tol, 1e-10)) << "tol " << tol;
+  }
+}
+
+TEST(Stride, DefaultsGiveTheFig7Stride20ErrorWithin2e9) {
+  // The analysis' and the command line's default options (auto path, 1e-10).
+  Parameters fig7 = table_ii(1.08752);
+  fig7.alpha = 0.55;
+  SimulationOptions ref;
+  ref.rtol = ref.atol = 1e-14;
+  ref.path = IntegrationPath::kFull;
+  const auto a = walk_strides(fig7, 1.76674, SimulationOptions{}, 20);
+  const auto b = walk_strides(fig7, 1.76674, ref, 20);
+  ASSERT_EQ(a.size(), 20u);
+  EXPECT_LE((a.back().post - b.back().post).cwiseAbs().maxCoeff(), 2e-9);
 }
 
 }  // namespace

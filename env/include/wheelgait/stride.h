@@ -50,16 +50,33 @@ StepperKind parse_stepper(std::string_view name);  ///< "dop853" | "dopri5"
 std::string_view to_string(IntegrationPath path);
 std::string_view to_string(StepperKind stepper);
 
+/// The factor from SimulationOptions' rtol and atol to a stepper's own tolerances, so that an
+/// error follows the tolerance on every path: with it the Table II stride-1 and the Fig. 7
+/// stride-20 post-impact errors are within 10x rtol = atol from 1e-4 to 1e-11 (the Fig. 7
+/// transient amplifies a stride's error about x5000 in 20 strides; below 1e-11 double precision
+/// sets a floor of about 4e-11 there). The zero dynamics take 1/300 (`kAuto` uses it while on
+/// them), the full model 1/20 on DOP853 and 1/100 on DOPRI5. A stepper tolerance is never below
+/// 1e-14.
+double stepper_tolerance_factor(IntegrationPath path, StepperKind stepper);
+
 /// Integration and event options.
 struct SimulationOptions {
-  double rtol = 1e-10;  ///< relative tolerance of the stepper
-  double atol = 1e-10;  ///< absolute tolerance of the stepper
-  double h_max = 0.05;  ///< largest step [s]
+  double rtol = 1e-10;  ///< relative tolerance (stepper_tolerance_factor gives the stepper's)
+  double atol = 1e-10;  ///< absolute tolerance (likewise)
+  /// Largest step [s]. Large enough by default not to cap the error at loose tolerances (the
+  /// stepper stops at T_set and at events anyway); the environment keeps 0.05.
+  double h_max = 1.0;
   double t_max = 10.0;  ///< stride time after which the stride times out [s]
   EarlyContactPolicy early_contact = EarlyContactPolicy::kImpact;
   LiftOffPolicy lift_off = LiftOffPolicy::kFail;
   double mu = 0;               ///< friction coefficient for the slip check; 0 disables it
   double record_interval = 0;  ///< trace sampling interval [s]; 0 records nothing
+  /// Locate the maxima of |u|, |Fx/Fz| and Fz by Brent's method on the dense output (about 30%
+  /// of a stride's cost at 1e-8). Off (the default), they are the vertex of the parabola through
+  /// the three samples around each extremum (the step ends: no evaluations); the Fz minima, on
+  /// which the lift-off outcome depends, are always located. Outcomes, states and fz_min do not
+  /// depend on this option.
+  bool refine_extremes = false;
   /// Accepted integration steps one stride may take before it ends with Outcome::kStepLimit:
   /// a cap on the work of a stride. The default is about 15x the longest stride measured at
   /// the tightest tolerance: SPEC.md vector 3's 2.26 s fall takes 6,822 DOPRI5 steps at
@@ -73,7 +90,8 @@ struct SimulationOptions {
   void validate() const;
 };
 
-/// What happened over one stride. Extremes are located on the dense output, not just sampled.
+/// What happened over one stride. The Fz minima are located on the dense output; the other
+/// extremes too with SimulationOptions::refine_extremes, else estimated from the samples.
 struct StrideDiagnostics {
   double period = 0;                                         ///< stride time T [s]
   double fz_min = std::numeric_limits<double>::infinity();   ///< [N]
