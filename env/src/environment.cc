@@ -146,7 +146,6 @@ void Environment::Impl::step_tick(double u, double* reward) {
   info.fz_min = fz_min;
   info.hip_work = work;
   info.terminated = failed;
-  record_loads(u);
   const RewardWeights& w = config.reward;
   *reward = w.progress * (hip_x - x_start) - w.torque * u * u * config.dt + w.stride * completed -
             (failed ? w.failure : 0.0);
@@ -358,6 +357,7 @@ void Environment::step_unchecked(const double* action, double* observation, doub
       work = k == 1 ? d.info.hip_work : work + d.info.hip_work;
       fz_min = std::min(fz_min, d.info.fz_min);
       if (d.info.stride_ended || d.info.episode_over() || k >= max_ticks) {
+        d.record_loads(action[0]);  // of the last tick only: the earlier ticks' info is dropped
         // The environment keeps the last tick's info (last_info(), the state), exactly as after
         // single ticks; the caller gets the step's.
         if (info) {

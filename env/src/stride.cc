@@ -256,17 +256,34 @@ void Walker::set_data(const Data& d) {
     fail("non-finite walker fields");
   if (st.on_zero && (d.residual != 0 || d.last_residual != 0 || d.prev_residual != 0))
     fail("a residual torque on the zero dynamics");
+  if (st.ahead != 0) {
+    // A step taken ahead: on a DOP853 stepper, with its dense output, past the walker's time.
+    if (st.ahead != 1 || d.finished) fail("bad step-ahead flag");
+    if (!st.on_zero && options_.stepper != StepperKind::kDop853) fail("a DOPRI5 step ahead");
+    const bool formed = st.on_zero ? st.zero.has_last() && st.zero.formed_dense() != nullptr
+                                   : st.full.has_last() && st.full.formed_dense() != nullptr;
+    const double t0 = st.on_zero ? st.zero.last_t0() : st.full.last_t0();
+    const double t1 = st.on_zero ? st.zero.t() : st.full.t();
+    if (!formed || !(st.t_ahead >= t0 && st.t_ahead < t1)) fail("inconsistent step ahead");
+    for (double v : st.end)
+      if (!std::isfinite(v)) fail("non-finite step-ahead end");
+  }
   d_ = d;
 }
 
 double Walker::phase_time() const {
   const Steppers& st = d_.steppers;
+  if (st.ahead) return st.t_ahead;
   if (st.on_zero) return st.zero.t();
   return options_.stepper == StepperKind::kDop853 ? st.full.t() : st.dopri5.t();
 }
 
 Walker::Vec5 Walker::current() const {
   const Steppers& st = d_.steppers;
+  if (st.ahead) {  // inside the last step, on its dense output (formed when the step was taken)
+    if (st.on_zero) return ZeroLift{&d_.trajectory}(st.t_ahead, (*st.zero.formed_dense())(st.t_ahead));
+    return (*st.full.formed_dense())(st.t_ahead);
+  }
   if (st.on_zero) return ZeroLift{&d_.trajectory}(st.zero.t(), st.zero.y());
   return options_.stepper == StepperKind::kDop853 ? st.full.y() : st.dopri5.y();
 }
@@ -311,7 +328,7 @@ ClosedLoopEval Walker::evaluate(double u_residual) const {
   return ClosedLoop(model_, d_.trajectory, u_residual).evaluate(phase_time(), state());
 }
 
-bool Walker::advance(double duration, double u_residual) {
+bool Walker::advance(double duration, double u_residual, bool exact) {
   if (d_.finished) throw std::logic_error("Walker::advance: the stride has ended; begin a new one");
   if (!std::isfinite(u_residual)) throw invalid_value("u_residual", u_residual, "must be finite");
   if (!(duration >= 0)) throw invalid_value("duration", duration, "must be >= 0");
@@ -321,8 +338,9 @@ bool Walker::advance(double duration, double u_residual) {
       throw std::invalid_argument("invalid u_residual " + std::to_string(u_residual) +
                                   ": the zero_dynamics path takes no residual torque");
     // A residual torque leaves the zero dynamics: the full model from here to the impact.
-    const double t = st.zero.t();
+    const double t = phase_time();
     const Vec5 x = current();
+    st.ahead = 0;  // a zero-dynamics step taken past t is given up
     FullRhs rhs{&model_, &d_.trajectory, u_residual};
     if (options_.stepper == StepperKind::kDop853) {
       st.full.reset(rhs, t, x);
@@ -333,39 +351,61 @@ bool Walker::advance(double duration, double u_residual) {
     st.on_zero = 0;
     d_.residual = u_residual;
     restart_trackers(t, rhs.last);
+    exact = true;  // a new torque: this advance ends a step at its end
   }
   if (st.on_zero) {
     ZeroRhs rhs{&model_, &d_.trajectory};
-    return integrate(st.zero, rhs, ZeroLift{&d_.trajectory}, duration, 0.0);
+    return integrate(st.zero, rhs, ZeroLift{&d_.trajectory}, duration, 0.0, exact);
   }
   FullRhs rhs{&model_, &d_.trajectory, u_residual};
   if (options_.stepper == StepperKind::kDop853)
-    return integrate(st.full, rhs, FullLift{}, duration, u_residual);
-  return integrate(st.dopri5, rhs, FullLift{}, duration, u_residual);
+    return integrate(st.full, rhs, FullLift{}, duration, u_residual, exact);
+  return integrate(st.dopri5, rhs, FullLift{}, duration, u_residual, true);
 }
 
 template <class Stepper, class Rhs, class Lift>
 bool Walker::integrate(Stepper& stepper, Rhs& rhs, const Lift& lift, double duration,
-                       double u_residual) {
+                       double u_residual, bool exact) {
   StrideDiagnostics& g = d_.result.diagnostics;
+  Steppers& st = d_.steppers;
+  const double r = model_.r();
   if (u_residual != d_.residual) {
-    stepper.reset(rhs, stepper.t(), stepper.y(), stepper.h_next());  // f changed: FSAL is void
+    // f changed: FSAL is void, and a step taken ahead is given up at the walker's time.
+    const double t = phase_time();
+    const typename Stepper::Vector y = st.ahead ? stepper.dense(rhs)(t) : stepper.y();
+    st.ahead = 0;
+    stepper.reset(rhs, t, y, stepper.h_next());
     ++g.rhs_evaluations;
     d_.residual = u_residual;
-    restart_trackers(stepper.t(), rhs.last);
+    restart_trackers(t, rhs.last);
+    exact = true;  // a torque that changes may change again at the end of this advance
   }
-  const double r = model_.r();
   if (!d_.sampled_start) {
     Event unused;
     sample(0.0, evaluate_at(0.0, state()), &unused);
     record_until(0.0);
     d_.sampled_start = true;
   }
-  const double t_stop = stepper.t() + duration;
+  const double t_stop = phase_time() + duration;
+  if (st.ahead) {
+    if (t_stop < stepper.t()) {  // still inside the step taken ahead
+      st.t_ahead = t_stop;
+      return false;
+    }
+    st.ahead = 0;  // reached its end: fold it in as if just taken
+    const ClosedLoopEval e1{Vec4(st.end[0], st.end[1], st.end[2], st.end[3]), st.end[4],
+                            Vec2(st.end[5], st.end[6])};
+    Geometry g0 = geometry(r, lift(stepper.last_t0(), stepper.last_y0()).template head<4>());
+    if (fold_step(stepper, rhs, lift, &g0, e1)) return true;
+  }
+  if constexpr (std::is_same_v<Stepper, DormandPrince5<5>>) exact = true;
+  if (options_.record_interval > 0) exact = true;
   const double T_set = d_.trajectory.T_set();
   Geometry g_prev = geometry(r, state());  // at the start of each step
+  bool clamp = exact;
   while (stepper.t() < t_stop) {
-    double t_end = std::min(t_stop, options_.t_max);
+    double t_end = options_.t_max;
+    if (clamp) t_end = std::min(t_end, t_stop);
     if (stepper.t() < T_set) t_end = std::min(t_end, T_set);  // y_d is only C2 at T_set
     if (t_end - stepper.t() <= 1e-13 * std::max(1.0, std::abs(t_end))) {
       // A boundary within round-off (ticks summing to 1e-16 short of T_set): already there.
@@ -384,6 +424,7 @@ bool Walker::integrate(Stepper& stepper, Rhs& rhs, const Lift& lift, double dura
       finish(stepper, rhs, lift, e);
       return true;
     }
+    const double last_residual = d_.last_residual, prev_residual = d_.prev_residual;
     if (stepper.has_last()) d_.prev_residual = d_.last_residual;
     d_.last_residual = u_residual;
     const long evals0 = stepper.evaluations();
@@ -396,31 +437,89 @@ bool Walker::integrate(Stepper& stepper, Rhs& rhs, const Lift& lift, double dura
       return true;
     }
     ++g.steps;
-    const double t0 = stepper.last_t0(), t1 = stepper.t();
-    const State s1 = lift(t1, stepper.y()).template head<4>();
-    const Geometry g0 = g_prev, g1 = geometry(r, s1);
-    g_prev = g1;
-    // The step's dense output, formed only if a guard needs it.
-    auto at = [&](double t) -> State { return lift(t, stepper.dense(rhs)(t)).template head<4>(); };
-    auto lambda_at = [&](double t) { return evaluate_at(t, at(t)).lambda; };
     const ClosedLoopEval e1 = rhs.last;  // f(t1, y1): forming the dense output overwrites it
-    bool armed = d_.armed, arm_now = false;
-    Event event = stride_detail::detect(model_, options_, t0, t1, g0, g1, s1, e1, &armed, &arm_now,
-                                        at, lambda_at);
-    d_.armed = armed;
-    if (event.kind == Event::kNone) {
-      if (sample(t1, e1, &event)) {
-        finish(stepper, rhs, lift, event);  // Fz dipped below zero between samples
-        return true;
+    if constexpr (!std::is_same_v<Stepper, DormandPrince5<5>>) {
+      if (stepper.t() > t_stop) {
+        // Past the end of this advance with the torque held: keep the step for the next
+        // advance if nothing happens in it, else take it again to end at t_stop.
+        if (quiet_step(stepper, rhs, lift, g_prev, e1)) {
+          const long evals1 = stepper.evaluations();
+          stepper.dense(rhs);
+          g.rhs_evaluations += stepper.evaluations() - evals1;
+          st.ahead = 1;
+          st.t_ahead = t_stop;
+          const double end[7] = {e1.ds[0], e1.ds[1], e1.ds[2], e1.ds[3],
+                                 e1.u,     e1.lambda[0], e1.lambda[1]};
+          std::copy(end, end + 7, st.end);
+          return false;
+        }
+        stepper.undo_last();
+        --g.steps;
+        d_.last_residual = last_residual;
+        d_.prev_residual = prev_residual;
+        clamp = true;
+        continue;
       }
-      record_until(t1);
-      if (arm_now) d_.armed = true;
-      continue;
     }
-    finish(stepper, rhs, lift, event);
-    return true;
+    if (fold_step(stepper, rhs, lift, &g_prev, e1)) return true;
   }
   return false;
+}
+
+// Folds the last accepted step [t0, t1] into the stride: every guard over it (an event ends the
+// stride there), then the diagnostics sample at t1 (a dip of Fz below zero between the samples
+// ends it too). `*g` is the geometry at t0 on entry, at t1 on return; e1 is f(t1, y1).
+template <class Stepper, class Rhs, class Lift, class G>
+bool Walker::fold_step(Stepper& stepper, Rhs& rhs, const Lift& lift, G* g,
+                       const ClosedLoopEval& e1) {
+  const double t0 = stepper.last_t0(), t1 = stepper.t();
+  const State s1 = lift(t1, stepper.y()).template head<4>();
+  const Geometry g0 = *g, g1 = geometry(model_.r(), s1);
+  *g = g1;
+  // The step's dense output, formed only if a guard needs it.
+  auto at = [&](double t) -> State { return lift(t, stepper.dense(rhs)(t)).template head<4>(); };
+  auto lambda_at = [&](double t) { return evaluate_at(t, at(t)).lambda; };
+  bool armed = d_.armed, arm_now = false;
+  Event event = stride_detail::detect(model_, options_, t0, t1, g0, g1, s1, e1, &armed, &arm_now,
+                                      at, lambda_at);
+  d_.armed = armed;
+  if (event.kind == Event::kNone) {
+    if (sample(t1, e1, &event)) {
+      finish(stepper, rhs, lift, event);  // Fz dipped below zero between samples
+      return true;
+    }
+    record_until(t1);
+    if (arm_now) d_.armed = true;
+    return false;
+  }
+  finish(stepper, rhs, lift, event);
+  return true;
+}
+
+// True when folding the last step in would change nothing but the samples: no guard fires in
+// it and Fz does not dip below zero between the samples. Changes nothing (but counts the
+// evaluations of a located Fz minimum).
+template <class Stepper, class Rhs, class Lift, class G>
+bool Walker::quiet_step(Stepper& stepper, Rhs& rhs, const Lift& lift, const G& g0,
+                        const ClosedLoopEval& e1) {
+  const double t0 = stepper.last_t0(), t1 = stepper.t();
+  const State s1 = lift(t1, stepper.y()).template head<4>();
+  const Geometry g1 = geometry(model_.r(), s1);
+  auto at = [&](double t) -> State { return lift(t, stepper.dense(rhs)(t)).template head<4>(); };
+  auto lambda_at = [&](double t) { return evaluate_at(t, at(t)).lambda; };
+  bool armed = d_.armed, arm_now = false;
+  const Event event = stride_detail::detect(model_, options_, t0, t1, g0, g1, s1, e1, &armed,
+                                            &arm_now, at, lambda_at);
+  if (event.kind != Event::kNone) return false;
+  const Extremum& fz = d_.fz;
+  const double Fz = e1.lambda[1];
+  if (options_.lift_off == LiftOffPolicy::kFail && fz.n == 2 && fz.f[1] < fz.f[0] &&
+      fz.f[1] < Fz && fz.f[0] > 0) {
+    Extremum trial = fz;  // the minimum sample() would locate
+    const Refined rf = feed(&trial, t1, Fz, 0);
+    if (rf.found && rf.f <= 0) return false;
+  }
+  return true;
 }
 
 // Ends the stride at `event`: the accurate state there, then conclude() (stride_events.cc).

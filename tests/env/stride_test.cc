@@ -429,7 +429,11 @@ TEST(Stride, ForgedSnapshotsAreRejectedAndChangeNothing) {
   bad = good;
   bad.stance_x = NAN;
   EXPECT_THROW(walker.set_data(bad), std::invalid_argument);
-  EXPECT_EQ(walker.phase_time(), good.steppers.zero.t());
+  bad = good;
+  ASSERT_EQ(good.steppers.ahead, 1);  // 0.37 s is inside a step taken ahead
+  bad.steppers.t_ahead = good.steppers.zero.t() + 1;  // not inside it
+  EXPECT_THROW(walker.set_data(bad), std::invalid_argument);
+  EXPECT_EQ(walker.phase_time(), 0.37);
   EXPECT_NO_THROW(walker.set_data(good));
   EXPECT_TRUE(walker.advance(10.0));
   EXPECT_EQ(walker.result().outcome, Outcome::kImpact);
@@ -666,6 +670,88 @@ TEST(Stride, DefaultsGiveTheFig7Stride20ErrorWithin2e9) {
   const auto b = walk_strides(fig7, 1.76674, ref, 20);
   ASSERT_EQ(a.size(), 20u);
   EXPECT_LE((a.back().post - b.back().post).cwiseAbs().maxCoeff(), 2e-9);
+}
+
+
+TEST_P(StridePaths, HeldTorqueTickEndsFromTheDenseOutputEqualSteppingToThem) {
+  // Ticks of 0.01 s with the torque held: stepping across the tick ends and reading them from
+  // the dense output gives, at every tick end, the state, rate and hip work of steps that end
+  // there, to the tolerance in force (rtol = atol = 1e-8 here: within 1e-8), and the same stride
+  // end, with fewer steps. A zero torque on the Table II stride (the zero dynamics under auto),
+  // and 0.3 N·m held from 0.2 s on (the full model).
+  const Parameters p = table_ii();
+  const Model model(p);
+  SimulationOptions o = options();
+  o.rtol = o.atol = 1e-8;
+  if (o.path == IntegrationPath::kZeroDynamics) o.path = IntegrationPath::kAuto;
+  for (const double u : {0.0, 0.3}) {
+    Walker ahead(model, o), exact(model, o);
+    ahead.begin_stride(eq20_post(p, 1.5));
+    exact.begin_stride(eq20_post(p, 1.5));
+    double worst = 0;
+    int ticks = 0;
+    for (bool done = false; !done; ++ticks) {
+      const double torque = ticks >= 20 ? u : 0.0;
+      done = ahead.advance(0.01, torque);
+      ASSERT_EQ(done, exact.advance(0.01, torque, true)) << ticks;
+      if (done) break;
+      EXPECT_EQ(ahead.phase_time(), exact.phase_time());
+      worst = std::max({worst, (ahead.state() - exact.state()).cwiseAbs().maxCoeff(),
+                        std::abs(ahead.hip_work() - exact.hip_work())});
+    }
+    EXPECT_LT(worst, 1e-8) << "u " << u;
+    if (GetParam().stepper == StepperKind::kDop853) {
+      EXPECT_GT(worst, 0) << "u " << u;  // two computations
+    }
+    const StrideResult &a = ahead.result(), &b = exact.result();
+    EXPECT_EQ(a.outcome, Outcome::kImpact);
+    EXPECT_EQ(a.outcome, b.outcome);
+    EXPECT_LT((a.post - b.post).cwiseAbs().maxCoeff(), 1e-8) << "u " << u;
+    EXPECT_NEAR(a.diagnostics.period, b.diagnostics.period, 1e-9);
+    EXPECT_NEAR(a.diagnostics.fz_min, b.diagnostics.fz_min, 1e-6);
+    if (GetParam().stepper == StepperKind::kDop853) {
+      // About the steps of one advance over the stride (with the torque from 0.2 s on).
+      Walker whole(model, o);
+      whole.begin_stride(eq20_post(p, 1.5));
+      whole.advance(0.2);
+      whole.advance(kInf, u);
+      const int one_go = whole.result().diagnostics.steps;
+      EXPECT_LT(a.diagnostics.steps, b.diagnostics.steps) << "u " << u;
+      EXPECT_LE(a.diagnostics.steps, one_go + one_go / 10 + 3) << "u " << u;
+    } else {
+      EXPECT_EQ(a.diagnostics.steps, b.diagnostics.steps);  // DOPRI5 always ends at the ticks
+    }
+  }
+}
+
+TEST(Stride, ANewTorqueStartsFromTheTickEndOfAStepTakenAhead) {
+  // Held zero torque, then a new torque at a tick end inside a step taken ahead: the stride goes
+  // on from the dense output's state there, and equals the one stepped to every tick end, to
+  // the tolerance (1e-8: within 1e-7, the two step differently from there).
+  const Parameters p = table_ii();
+  const Model model(p);
+  SimulationOptions o;
+  o.rtol = o.atol = 1e-8;
+  Walker ahead(model, o), exact(model, o);
+  ahead.begin_stride(eq20_post(p, 1.5));
+  exact.begin_stride(eq20_post(p, 1.5));
+  for (int k = 0; k < 37; ++k) {
+    ahead.advance(0.01);
+    exact.advance(0.01, 0.0, true);
+  }
+  ASSERT_EQ(ahead.data().steppers.ahead, 1);
+  const double u[] = {0.5, -0.25, -0.25, -0.25, 1.0};
+  int ticks = 0;
+  while (true) {
+    const double torque = u[std::min(ticks, 4)];
+    const bool done = ahead.advance(0.01, torque);
+    ASSERT_EQ(done, exact.advance(0.01, torque, true));
+    ++ticks;
+    if (done) break;
+    EXPECT_LT((ahead.state() - exact.state()).cwiseAbs().maxCoeff(), 1e-7) << ticks;
+  }
+  EXPECT_EQ(ahead.result().outcome, exact.result().outcome);
+  EXPECT_LT((ahead.result().post - exact.result().post).cwiseAbs().maxCoeff(), 1e-7);
 }
 
 }  // namespace

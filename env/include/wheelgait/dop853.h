@@ -194,6 +194,22 @@ class Dop853 {
     attempt(rhs, b.t0, b.y0, b.k[0], h, &scratch);
     return scratch.y1;
   }
+  /// Takes back the last accepted step (requires has_last()): the stepper is at that step's start
+  /// again, with its size as the next proposal; the step before it becomes the last one, and
+  /// the one before that is gone (has_prev() false). For a step that went past where it may.
+  void undo_last() {
+    const Buffer& b = buf_[last_];
+    t_ = b.t0;
+    y_ = b.y0;
+    f_ = b.k[0];
+    h_ = b.h;
+    last_ = 1 - last_;
+    have_last_ = have_prev_;
+    have_prev_ = 0;
+  }
+  /// The dense output of the last accepted step, once formed by dense() (else nullptr).
+  const Segment* formed_dense() const { return buf_[last_].dense ? &buf_[last_].seg : nullptr; }
+  const Vector& last_y0() const { return buf_[last_].y0; }  ///< state at last_t0()
   bool has_last() const { return have_last_ != 0; }
   bool has_prev() const { return have_prev_ != 0; }
   double last_t0() const { return buf_[last_].t0; }  ///< start of the last accepted step

@@ -160,6 +160,7 @@ class DormandPrince5 {
   const DenseSegment<N>& dense_prev(Rhs&) const {
     return seg_[1 - cur_];
   }
+  const Vector& last_y0() const { return seg_[cur_].rcont[0]; }  ///< state at last_t0()
   bool has_last() const { return have_last_ != 0; }
   bool has_prev() const { return have_prev_ != 0; }
   double last_t0() const { return seg_[cur_].t0; }

@@ -143,7 +143,16 @@ class Walker {
 
   /// Integrates for at most `duration` seconds of phase time with u_residual added to the
   /// controller's torque (held constant). Returns true when the stride has ended.
-  bool advance(double duration, double u_residual = 0);
+  ///
+  /// Held torques step across the ends of advances: when u_residual is the torque in force (the
+  /// last advance's, or 0 at the start of a stride), the DOP853 steppers take their steps as in
+  /// one call, and an advance that ends inside a step reads the state there from the step's 7th-
+  /// order dense output (phase_time(), state() and hip_work() are then those of the end of the
+  /// advance, to the tolerance in force), leaving the step to be finished by the next advance
+  /// with the same torque; a new torque starts again from there. A step in which an event or a
+  /// lift-off happens is taken again to end at the advance's end. With `exact`, or a new
+  /// torque, or DOPRI5, or record_interval > 0, steps end exactly at the end of the advance.
+  bool advance(double duration, double u_residual = 0, bool exact = false);
 
   bool finished() const { return d_.finished; }
   const StrideResult& result() const { return d_.result; }  ///< valid once finished()
@@ -174,6 +183,12 @@ class Walker {
     DormandPrince5<5> dopri5;
     Dop853<3> zero;
     long on_zero = 0;  ///< the stride is on the zero dynamics
+    /// The active stepper's last step ends after the walker's phase time `t_ahead`: taken with
+    /// the torque in force and not yet folded into the stride (guards, samples); its dense
+    /// output is formed. `end` is f there: [θ̇1, θ̇2, θ̈1, θ̈2, u, Fx, Fz].
+    long ahead = 0;
+    double t_ahead = 0;
+    double end[7] = {0, 0, 0, 0, 0, 0, 0};
   };
   struct Data {
     Steppers steppers;
@@ -209,7 +224,14 @@ class Walker {
   bool sample(double t, const ClosedLoopEval& e, Event* lift_off);
   void record_until(double t_end);
   template <class Stepper, class Rhs, class Lift>
-  bool integrate(Stepper& stepper, Rhs& rhs, const Lift& lift, double duration, double u_residual);
+  bool integrate(Stepper& stepper, Rhs& rhs, const Lift& lift, double duration, double u_residual,
+                 bool exact);
+  template <class Stepper, class Rhs, class Lift, class Geometry>
+  bool fold_step(Stepper& stepper, Rhs& rhs, const Lift& lift, Geometry* g,
+                 const ClosedLoopEval& e1);
+  template <class Stepper, class Rhs, class Lift, class Geometry>
+  bool quiet_step(Stepper& stepper, Rhs& rhs, const Lift& lift, const Geometry& g0,
+                  const ClosedLoopEval& e1);
   template <class Stepper, class Rhs, class Lift>
   void finish(Stepper& stepper, Rhs& rhs, const Lift& lift, const Event& event);
   bool conclude(const Event& event, double t, const Vec5& x, Event* earlier);
