@@ -281,7 +281,8 @@ double Walker::phase_time() const {
 Walker::Vec5 Walker::current() const {
   const Steppers& st = d_.steppers;
   if (st.ahead) {  // inside the last step, on its dense output (formed when the step was taken)
-    if (st.on_zero) return ZeroLift{&d_.trajectory}(st.t_ahead, (*st.zero.formed_dense())(st.t_ahead));
+    if (st.on_zero)
+      return ZeroLift{&d_.trajectory}(st.t_ahead, (*st.zero.formed_dense())(st.t_ahead));
     return (*st.full.formed_dense())(st.t_ahead);
   }
   if (st.on_zero) return ZeroLift{&d_.trajectory}(st.zero.t(), st.zero.y());
@@ -448,7 +449,7 @@ bool Walker::integrate(Stepper& stepper, Rhs& rhs, const Lift& lift, double dura
           g.rhs_evaluations += stepper.evaluations() - evals1;
           st.ahead = 1;
           st.t_ahead = t_stop;
-          const double end[7] = {e1.ds[0], e1.ds[1], e1.ds[2], e1.ds[3],
+          const double end[7] = {e1.ds[0], e1.ds[1],     e1.ds[2],    e1.ds[3],
                                  e1.u,     e1.lambda[0], e1.lambda[1]};
           std::copy(end, end + 7, st.end);
           return false;
@@ -513,8 +514,8 @@ bool Walker::quiet_step(Stepper& stepper, Rhs& rhs, const Lift& lift, const G& g
   if (event.kind != Event::kNone) return false;
   const Extremum& fz = d_.fz;
   const double Fz = e1.lambda[1];
-  if (options_.lift_off == LiftOffPolicy::kFail && fz.n == 2 && fz.f[1] < fz.f[0] &&
-      fz.f[1] < Fz && fz.f[0] > 0) {
+  if (options_.lift_off == LiftOffPolicy::kFail && fz.n == 2 && fz.f[1] < fz.f[0] && fz.f[1] < Fz &&
+      fz.f[0] > 0) {
     Extremum trial = fz;  // the minimum sample() would locate
     const Refined rf = feed(&trial, t1, Fz, 0);
     if (rf.found && rf.f <= 0) return false;

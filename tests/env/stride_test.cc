@@ -430,7 +430,7 @@ TEST(Stride, ForgedSnapshotsAreRejectedAndChangeNothing) {
   bad.stance_x = NAN;
   EXPECT_THROW(walker.set_data(bad), std::invalid_argument);
   bad = good;
-  ASSERT_EQ(good.steppers.ahead, 1);  // 0.37 s is inside a step taken ahead
+  ASSERT_EQ(good.steppers.ahead, 1);                  // 0.37 s is inside a step taken ahead
   bad.steppers.t_ahead = good.steppers.zero.t() + 1;  // not inside it
   EXPECT_THROW(walker.set_data(bad), std::invalid_argument);
   EXPECT_EQ(walker.phase_time(), 0.37);
@@ -671,7 +671,6 @@ TEST(Stride, DefaultsGiveTheFig7Stride20ErrorWithin2e9) {
   ASSERT_EQ(a.size(), 20u);
   EXPECT_LE((a.back().post - b.back().post).cwiseAbs().maxCoeff(), 2e-9);
 }
-
 
 TEST_P(StridePaths, HeldTorqueTickEndsFromTheDenseOutputEqualSteppingToThem) {
   // Ticks of 0.01 s with the torque held: stepping across the tick ends and reading them from
