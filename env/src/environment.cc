@@ -110,8 +110,9 @@ void Environment::Impl::step_tick(double u, double* reward) {
     if (!walker.advance(remaining, u)) {
       work += walker.hip_work();
       fz_min = std::min(fz_min, walker.result().diagnostics.fz_min);
-      write_observation(walker.state(), walker.phase_time());
-      hip_x = hip_position(walker, walker.stance_x(), walker.state());
+      const State s = walker.state();  // on a step's dense output when the tick ends inside it
+      write_observation(s, walker.phase_time());
+      hip_x = hip_position(walker, walker.stance_x(), s);
       break;
     }
     const StrideResult& r = walker.result();

@@ -42,18 +42,27 @@ struct FullLift {
   Vec5 operator()(double, const Vec5& x) const { return x; }
 };
 
-// The zero dynamics on [θ1, θ̇1, W] (zero_dynamics.h); on them ẏ = ẏ_d.
+// The zero dynamics on [θ1, θ̇1, W] (zero_dynamics.h); on them ẏ = ẏ_d. The stages take the
+// lean rate (no λ); end_eval gives the whole evaluation at a step's end.
 struct ZeroRhs {
   const Model* model;
   const DesiredTrajectory* trajectory;
-  ClosedLoopEval last{};
+  ClosedLoopEval last{};  // unused: the full model's restarts read FullRhs::last
 
   Vec3 operator()(double t, const Vec3& z) {
     const DesiredTrajectory::Point d = (*trajectory)(t);
-    last = zero_dynamics_evaluate(*model, d, z[0], z[1]);
-    return Vec3(z[1], last.ds[2], last.u * d.dy);
+    const ZeroDynamicsRate r = zero_dynamics_rate(*model, d, z[0], z[1]);
+    return Vec3(z[1], r.ddtheta1, r.u * d.dy);
+  }
+  ClosedLoopEval end_eval(double t, const Vec3& z) const {
+    return zero_dynamics_evaluate(*model, (*trajectory)(t), z[0], z[1]);
   }
 };
+// f at a step's end with u and λ: the full model's last stage has it, the zero dynamics evaluate.
+inline ClosedLoopEval end_eval_of(FullRhs& rhs, double, const Vec5&) { return rhs.last; }
+inline ClosedLoopEval end_eval_of(ZeroRhs& rhs, double t, const Vec3& z) {
+  return rhs.end_eval(t, z);
+}
 struct ZeroLift {
   const DesiredTrajectory* trajectory;
   Vec5 operator()(double t, const Vec3& z) const {
@@ -438,7 +447,9 @@ bool Walker::integrate(Stepper& stepper, Rhs& rhs, const Lift& lift, double dura
       return true;
     }
     ++g.steps;
-    const ClosedLoopEval e1 = rhs.last;  // f(t1, y1): forming the dense output overwrites it
+    // f(t1, y1), with u and λ (before forming the dense output, which overwrites FullRhs::last).
+    const ClosedLoopEval e1 = end_eval_of(rhs, stepper.t(), stepper.y());
+    if constexpr (std::is_same_v<Rhs, ZeroRhs>) ++g.rhs_evaluations;
     if constexpr (!std::is_same_v<Stepper, DormandPrince5<5>>) {
       if (stepper.t() > t_stop) {
         // Past the end of this advance with the torque held: keep the step for the next

@@ -40,6 +40,24 @@ TEST(ZeroDynamics, AgreesWithTheClosedLoopOnTheManifold) {
   }
 }
 
+TEST(ZeroDynamics, TheLeanRateIsTheEvaluationsBitForBit) {
+  // The integrator's stages take zero_dynamics_rate: the same θ̈1 and u, without λ.
+  const Model model{Parameters{}};
+  const Parameters& p = model.parameters();
+  std::mt19937_64 gen(11);
+  std::uniform_real_distribution<double> angle(-0.4, 0.4), rate(-2.0, 2.0), time(0.0, 1.3);
+  for (int i = 0; i < 200; ++i) {
+    const DesiredTrajectory traj =
+        DesiredTrajectory::plan(-2 * angle(gen), rate(gen), p.y_set(), p.T_set);
+    const DesiredTrajectory::Point d = traj(time(gen));
+    const double theta1 = angle(gen), dtheta1 = rate(gen);
+    const ClosedLoopEval z = zero_dynamics_evaluate(model, d, theta1, dtheta1);
+    const ZeroDynamicsRate r = zero_dynamics_rate(model, d, theta1, dtheta1);
+    EXPECT_EQ(r.ddtheta1, z.ds[2]) << i;
+    EXPECT_EQ(r.u, z.u) << i;
+  }
+}
+
 TEST(ZeroDynamics, AfterTSetTheHipIsLocked) {
   const Model model{Parameters{}};
   const Parameters& p = model.parameters();

@@ -26,4 +26,13 @@ inline State zero_dynamics_state(const DesiredTrajectory::Point& d, double theta
 ClosedLoopEval zero_dynamics_evaluate(const Model& model, const DesiredTrajectory::Point& d,
                                       double theta1, double dtheta1);
 
+/// θ̈1 and u of zero_dynamics_evaluate, bit for bit, without λ: the integrator's stages need no
+/// more (the θ rows only: M33, M34, M44, h3, h4 of Appendix A).
+struct ZeroDynamicsRate {
+  double ddtheta1;  ///< [rad/s²]
+  double u;         ///< [N·m]
+};
+ZeroDynamicsRate zero_dynamics_rate(const Model& model, const DesiredTrajectory::Point& d,
+                                    double theta1, double dtheta1);
+
 }  // namespace wheelgait
