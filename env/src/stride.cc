@@ -108,7 +108,7 @@ Walker::Steppers fresh_steppers(const SimulationOptions& o) {
 
 double stepper_tolerance_factor(IntegrationPath path, StepperKind stepper) {
   // Measured by work_precision_bench over 1e-4 ... 1e-11 (stride_tolerance_test holds it): the
-  // Fig. 7 stride-20 error over the tolerance is then 0.3-2.4 on the zero dynamics, 0.16-4.3 on
+  // Fig. 7 stride-20 error over the tolerance is then 0.67-6.7 on the zero dynamics, 0.16-4.3 on
   // the full model with DOP853 and 0.2-5.3 with DOPRI5.
   if (path == IntegrationPath::kZeroDynamics) return 1.0 / 300;
   return stepper == StepperKind::kDop853 ? 1.0 / 20 : 1.0 / 100;
