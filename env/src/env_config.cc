@@ -72,16 +72,17 @@ ActionMode parse_action_mode(std::string_view name) {
                               "' (expected stride|tick)");
 }
 
-// The env's tolerance, 1e-8 (the core's default is 1e-10): see environment.h. Tick mode clamps
-// the integrator's steps at every tick boundary, stride mode does not, so the two differ by the
-// integration error, which the Table II gait amplifies about x3.8 a stride: after 9 strides the
-// tick-vs-stride difference of the post-impact state is 2.7e-7 at 1e-10, 5.6e-8 at 2e-11 and
-// 2.6e-8 at 1e-11 (environment_test, TickWithZeroResidualMatchesStride, runs at 1e-11).
+// The env's tolerance, 1e-8 (the core's default is 1e-10): see environment.h. Tick mode ends
+// steps at the tick ends where the residual changes (and retakes a step with an event in it to
+// end at the tick's end), stride mode does not, so the two differ by the integration error, which
+// the Table II gait amplifies about x3.8 a stride (environment_test,
+// TickWithZeroResidualMatchesStride, runs at 1e-11). The environment keeps h_max = 0.05 s, its
+// documented default (the core's is 1 s).
 SimulationOptions default_env_simulation_options() {
   SimulationOptions o;
   o.rtol = 1e-8;
   o.atol = 1e-8;
-  o.h_max = 0.05;  // the protocol's documented default (the core's is 1 s)
+  o.h_max = 0.05;
   o.record_interval = 0;
   return o;
 }
