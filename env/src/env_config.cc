@@ -114,6 +114,12 @@ void EnvConfig::validate() const {
   require(alpha_bounds.high < kPi, "alpha_bounds.high", alpha_bounds.high, "must be < pi");
   require(std::isfinite(dt) && dt >= 1e-4 && dt <= 0.1, "dt", dt, "must be in [1e-4, 0.1]");
   require(std::isfinite(u_max) && u_max > 0, "u_max", u_max, "must be finite and > 0");
+  // A hip torque of the order of the robot's weight times its leg length already lifts the
+  // stance tip (the ground can only push): ten times that, (m_H + 2 m_L) g (a + b), bounds the
+  // residual (196.2 N·m for Table I), as the Python client's u_max_limit says.
+  const double u_max_limit = 10 * (params.m_H + 2 * params.m_L) * params.g * (params.a + params.b);
+  require(u_max <= u_max_limit, "u_max", u_max,
+          "must be <= 10 (m_H + 2 m_L) g (a + b) = " + std::to_string(u_max_limit) + " N·m");
   require_finite("dtheta_minus", dtheta_minus);
   require(std::isfinite(start_noise.dtheta_minus) && start_noise.dtheta_minus >= 0,
           "start_noise.dtheta_minus", start_noise.dtheta_minus, "must be finite and >= 0");

@@ -33,6 +33,10 @@ TEST(EnvConfigTest, ValidateNamesTheValue) {
   EnvConfig c2 = c;
   c2.u_max = 0;
   EXPECT_NE(message(c2).find("u_max = 0"), std::string::npos);
+  c2.u_max = 196.19;  // 10 (m_H + 2 m_L) g (a + b) = 196.2 N·m for Table I
+  EXPECT_EQ(message(c2), "");
+  c2.u_max = 1e6;
+  EXPECT_NE(message(c2).find("u_max = 1000000"), std::string::npos) << message(c2);
   EnvConfig c3 = c;
   c3.alpha_bounds = {0.2, 3.5};
   EXPECT_NE(message(c3).find("alpha_bounds.high = 3.5"), std::string::npos);
