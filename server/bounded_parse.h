@@ -35,11 +35,15 @@ struct WireScan {
   std::size_t estimated_bytes = 0;  ///< heap the parsed message would take (estimate)
 };
 
-/// Scans `size` bytes as a `type` message (recursing into known message fields). Refuses: a
-/// repeated string/bytes/message field with more than max_repeated_objects elements, a repeated
-/// scalar field with more than max_repeated_scalars, a string
-/// or unknown field over max_string_bytes, an estimate over the expansion bound, groups, and
-/// truncated or invalid wire data.
+/// Scans `size` bytes as a `type` message (recursing into known message fields). The estimate
+/// counts every field: unknown fields, known fields in a wire type the parser does not take for
+/// them (both kept as unknown fields: 32 bytes each, plus their bytes), and every occurrence of
+/// a repeated or singular field, added up. Element limits hold over all occurrences: a singular
+/// message field sent several times parses into one merged message, so its elements are counted
+/// together. Refuses: a repeated string/bytes/message field with more than max_repeated_objects
+/// elements, a repeated scalar field with more than max_repeated_scalars, a string or unknown
+/// length-delimited field over max_string_bytes, an estimate over the expansion bound, groups,
+/// and truncated or invalid wire data.
 WireScan scan_wire(const google::protobuf::Descriptor* type, const void* data, std::size_t size,
                    const ParseBounds& bounds);
 

@@ -64,6 +64,20 @@ void ServerOptions::validate() const {
     throw std::invalid_argument("--request-deadline must be positive");
   if (limits.max_queued_per_peer == 0)
     throw std::invalid_argument("--max-queued-per-peer must be positive");
+  if (limits.max_sessions_per_peer == 0)
+    throw std::invalid_argument("--max-sessions-per-peer must be positive");
+  if (limits.max_receive_bytes_per_connection != 0 &&
+      limits.max_receive_bytes_per_connection < limits.max_message_bytes) {
+    throw std::invalid_argument(
+        "--max-receive-bytes = " + std::to_string(limits.max_receive_bytes_per_connection) +
+        ": must be 0 (default) or >= --max-message-bytes");
+  }
+  if (limits.max_queued_reply_bytes_per_peer != 0 &&
+      limits.max_queued_reply_bytes_per_peer < limits.max_message_bytes) {
+    throw std::invalid_argument(
+        "--max-queued-reply-bytes = " + std::to_string(limits.max_queued_reply_bytes_per_peer) +
+        ": must be 0 (default) or >= --max-message-bytes");
+  }
   if (curve_secret_key_file.empty() != curve_allow_file.empty()) {
     throw std::invalid_argument("CURVE needs both --curve-secret-key and --curve-allow");
   }
@@ -98,6 +112,12 @@ Options:
   --request-deadline MS         worker time one request may take; then it stops, changes
                                nothing and is answered DEADLINE_EXCEEDED (default 60000)
   --max-queued-per-peer N      requests of one peer on the workers at once (default 8)
+  --max-sessions-per-peer N    sessions open per connection and per CURVE key (default 8)
+  --max-reply-cache-bytes N    cached replies of all sessions, oldest evicted first (256 MiB)
+  --max-queued-request-bytes N requests on the workers in all (default 256 MiB)
+  --max-receive-bytes N        bytes buffered from one connection (default 2 x message limit)
+  --max-queued-reply-bytes N   replies queued to one connection that does not read; past it
+                               they are dropped (default 8 x message limit)
   --state-key FILE             key state blobs' MAC with FILE (>= 32 secret bytes) so blobs
                                survive a restart (default: a random key per server)
   --curve-secret-key FILE      enable CurveZMQ with this server secret key (Z85 text)
@@ -152,6 +172,17 @@ CommandLine parse_command_line(const std::vector<std::string>& args) {
       o.limits.request_deadline_ms = static_cast<std::uint32_t>(parse_unsigned(a, value(), kU32));
     } else if (a == "--max-queued-per-peer") {
       o.limits.max_queued_per_peer = static_cast<std::uint32_t>(parse_unsigned(a, value(), kU32));
+    } else if (a == "--max-sessions-per-peer") {
+      o.limits.max_sessions_per_peer = static_cast<std::uint32_t>(parse_unsigned(a, value(), kU32));
+    } else if (a == "--max-reply-cache-bytes") {
+      o.limits.max_reply_cache_bytes = parse_unsigned(a, value(), std::uint64_t{1} << 40);
+    } else if (a == "--max-queued-request-bytes") {
+      o.limits.max_queued_request_bytes = parse_unsigned(a, value(), std::uint64_t{1} << 40);
+    } else if (a == "--max-receive-bytes") {
+      o.limits.max_receive_bytes_per_connection =
+          parse_unsigned(a, value(), std::uint64_t{1} << 40);
+    } else if (a == "--max-queued-reply-bytes") {
+      o.limits.max_queued_reply_bytes_per_peer = parse_unsigned(a, value(), std::uint64_t{1} << 40);
     } else if (a == "--state-key") {
       o.state_key_file = value();
     } else if (a == "--curve-secret-key") {

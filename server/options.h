@@ -21,6 +21,40 @@ struct Limits {
   std::uint32_t request_deadline_ms = 60000;  ///< worker time of one request; then it stops
   std::uint32_t max_queued_per_peer = 8;      ///< requests of one peer on the workers at once
   std::uint32_t max_state_bytes = 64 << 10;   ///< one state blob
+  // Memory and routing (issue 17): byte budgets, announced in ServerLimits 16-20.
+  /// Bytes ZeroMQ may buffer received from one connection (its RCVHWM in messages of the
+  /// largest size: at least one). 0: 2 x max_message_bytes.
+  std::uint64_t max_receive_bytes_per_connection = 0;
+  /// Bytes of the requests on the workers (queued or running) in all; more: RESOURCE_EXHAUSTED.
+  /// At least max_message_bytes in force.
+  std::uint64_t max_queued_request_bytes = 256ull << 20;
+  /// Bytes of replies queued to one connection that does not read, as ZeroMQ's SNDHWM in
+  /// replies of the largest size (at least 8: a connection's sessions each have one reply in
+  /// flight); past it the connection's replies are dropped (and logged) until it reads.
+  /// 0: 8 x max_message_bytes.
+  std::uint64_t max_queued_reply_bytes_per_peer = 0;
+  /// Bytes of the cached replies of all sessions (the oldest go first); at least
+  /// max_message_bytes in force (the newest reply is always kept).
+  std::uint64_t max_reply_cache_bytes = 256ull << 20;
+  /// Sessions open per connection and, with CURVE, per client key.
+  std::uint32_t max_sessions_per_peer = 8;
+
+  /// The per-connection budgets with their defaults resolved.
+  std::uint64_t receive_bytes_per_connection() const {
+    return max_receive_bytes_per_connection ? max_receive_bytes_per_connection
+                                            : 2 * max_message_bytes;
+  }
+  std::uint64_t reply_cache_bytes() const {
+    return max_reply_cache_bytes > max_message_bytes ? max_reply_cache_bytes : max_message_bytes;
+  }
+  std::uint64_t queued_request_bytes() const {
+    return max_queued_request_bytes > max_message_bytes ? max_queued_request_bytes
+                                                        : max_message_bytes;
+  }
+  std::uint64_t queued_reply_bytes_per_peer() const {
+    return max_queued_reply_bytes_per_peer ? max_queued_reply_bytes_per_peer
+                                           : 8 * max_message_bytes;
+  }
 };
 
 /// Everything the server is configured with.

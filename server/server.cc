@@ -3,6 +3,7 @@
 #include <malloc.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <chrono>
 #include <iterator>
@@ -10,8 +11,10 @@
 #include <stdexcept>
 
 #include "bounded_parse.h"
+#include "connections.h"
 #include "curve.h"
 #include "dispatch.h"
+#include "ipc_path.h"
 #include "logging.h"
 #include "session.h"
 #include "state_mac.h"
@@ -27,6 +30,9 @@ constexpr std::uint32_t kProtocolVersion = 1;
 constexpr std::uint32_t kProtocolMinor = 1;  // protocol 1.1
 constexpr int kPollMs = 50;                  // bounds the stop latency
 constexpr int kMaxBurst = 256;               // messages read per poll round before serving workers
+// ... and at most this long (a flood of large bodies must not hold the workers' results back):
+// the worker results are collected between bursts.
+constexpr auto kBurstBudget = std::chrono::milliseconds(2);
 constexpr auto kExpiryPeriod = std::chrono::milliseconds(500);
 constexpr std::size_t kMaxFrames = 3;                      // routing id, delimiter, body
 constexpr std::size_t kTrimAfterBytes = 1u << 20;          // malloc_trim after larger requests
@@ -97,7 +103,8 @@ Server::Server(ServerOptions options) : options_(std::move(options)), context_(1
     zap_ = std::make_unique<ZapHandler>(context_, read_allow_list(options_.curve_allow_file));
   }
   sessions_ = std::make_unique<SessionTable>(
-      options_.limits.max_sessions, std::chrono::milliseconds(options_.limits.idle_timeout_ms));
+      options_.limits.max_sessions, std::chrono::milliseconds(options_.limits.idle_timeout_ms),
+      options_.limits.max_sessions_per_peer, options_.limits.reply_cache_bytes());
 }
 
 Server::~Server() { stop(); }
@@ -108,8 +115,13 @@ void Server::start() {
   router->set(zmq::sockopt::linger, 0);
   router->set(zmq::sockopt::router_mandatory, 1);
   router->set(zmq::sockopt::maxmsgsize, hard_max_message_bytes(options_.limits.max_message_bytes));
-  router->set(zmq::sockopt::sndhwm, 1000);
-  router->set(zmq::sockopt::rcvhwm, 1000);
+  // Byte budgets per connection, as ZeroMQ's watermarks in messages of the largest size.
+  const auto messages = [&](std::uint64_t bytes, std::uint64_t at_least) {
+    return static_cast<int>(std::max<std::uint64_t>(
+        at_least, std::min<std::uint64_t>(1000, bytes / options_.limits.max_message_bytes)));
+  };
+  router->set(zmq::sockopt::sndhwm, messages(options_.limits.queued_reply_bytes_per_peer(), 8));
+  router->set(zmq::sockopt::rcvhwm, messages(options_.limits.receive_bytes_per_connection(), 1));
   router->set(zmq::sockopt::heartbeat_ivl, 1000);
   router->set(zmq::sockopt::heartbeat_timeout, 5000);
   router->set(zmq::sockopt::heartbeat_ttl, 5000);
@@ -119,18 +131,25 @@ void Server::start() {
     router->set(zmq::sockopt::curve_secretkey, secret_key_);
     router->set(zmq::sockopt::zap_domain, "wheelgait");
   }
+  std::ostringstream monitor;
+  monitor << "wheelgait-monitor-" << static_cast<const void*>(this);
+  auto tracker = std::make_unique<ConnectionTracker>(context_, *router, monitor.str());
   std::vector<std::string> binds = options_.extra_binds;
   binds.insert(binds.begin(), options_.bind);
   endpoints_.clear();
+  ipc_files_.clear();
   for (const std::string& b : binds) {
+    refuse_live_ipc(b);  // never take over the socket file of a live server
     try {
       router->bind(b);
     } catch (const zmq::error_t& e) {
       throw std::runtime_error("cannot bind " + b + ": " + e.what());
     }
     endpoints_.push_back(router->get(zmq::sockopt::last_endpoint));
+    ipc_files_.push_back(ipc_file_of(endpoints_.back()));
   }
   router_ = std::move(router);
+  connections_ = std::move(tracker);
   std::ostringstream prefix;
   prefix << "wheelgait-worker-" << static_cast<const void*>(this) << "-";
   for (int i = 0; i < options_.threads; ++i) {
@@ -150,10 +169,9 @@ void Server::stop() {
   stop_ = true;
   if (thread_.joinable()) thread_.join();
   if (running_) {
-    // The router socket is closed: remove the socket files of ipc endpoints (not abstract ones).
-    for (const std::string& e : endpoints_) {
-      if (e.rfind("ipc://", 0) == 0 && e.size() > 6 && e[6] != '@') ::unlink(e.c_str() + 6);
-    }
+    // The router socket is closed: remove the socket files of ipc endpoints (not abstract
+    // ones) that are still this server's.
+    for (const IpcFile& f : ipc_files_) unlink_if_ours(f);
   }
   running_ = false;
 }
@@ -171,7 +189,8 @@ void Server::run() {
         while (Job* job = workers_[w]->take()) on_done(static_cast<int>(w), job);
       }
       if (items[0].revents & ZMQ_POLLIN) {
-        for (int n = 0; n < kMaxBurst; ++n) {
+        const auto burst_end = Clock::now() + kBurstBudget;
+        for (int n = 0; n < kMaxBurst && Clock::now() < burst_end; ++n) {
           std::vector<zmq::message_t> frames;
           if (!receive_message(&frames)) break;
           if (!frames.empty()) on_message(frames);
@@ -200,6 +219,7 @@ void Server::run() {
   // Let the last replies (UNAVAILABLE) leave before the socket closes.
   router_->set(zmq::sockopt::linger, 1000);
   router_.reset();
+  connections_.reset();
   Log(LogLevel::kInfo) << "wheelgait-server stopped";
 }
 
@@ -264,6 +284,7 @@ void Server::on_message(std::vector<zmq::message_t>& frames) {
   Route route;
   route.routing_id = frames[0].to_string();
   route.delimiter = frames.size() >= 2 && frames[1].size() == 0;
+  route.connection = connections_->connection_of(frames.back());
   const std::size_t body_index = route.delimiter ? 2 : 1;
   if (frames.size() != body_index + 1) {
     reply_error(route, 0, 0, 0, v1::STATUS_CODE_INVALID_ARGUMENT,
@@ -313,6 +334,11 @@ void Server::on_request(const Route& route, const std::string& user, zmq::messag
                     " bytes as a wheelgait.v1.Request");
     return;
   }
+  // Unknown fields are not kept (a queued request holds only what it uses); an unknown payload
+  // is answered UNIMPLEMENTED below.
+  const bool unknown_payload = q.payload_case() == v1::Request::PAYLOAD_NOT_SET &&
+                               !q.GetReflection()->GetUnknownFields(q).empty();
+  q.DiscardUnknownFields();
   const auto id = q.request_id();
   const auto seq = q.sequence();
   if (options_.curve() && (user.empty() || !zap_->allowed(user))) {
@@ -370,6 +396,18 @@ void Server::on_request(const Route& route, const std::string& user, zmq::messag
       s->last_seen = now;
       reply(route, s->cached_reply);
       return;
+    case SequenceDecision::kEvicted:
+      reply_error(route, id, q.session(), seq,
+                  s->request == digest ? v1::STATUS_CODE_DATA_LOSS : v1::STATUS_CODE_ABORTED,
+                  "sequence " + std::to_string(seq) +
+                      (s->request == digest
+                           ? " was executed, but its reply was evicted from the reply cache "
+                             "(ServerLimits.max_reply_cache_bytes); continue with a sequence "
+                             "above it"
+                           : " was used by a different request; the next sequence must be "
+                             "above " +
+                                 std::to_string(s->last_sequence)));
+      return;
     case SequenceDecision::kInFlight:
       if (s->request != digest) {
         reply_error(route, id, q.session(), seq, v1::STATUS_CODE_ABORTED,
@@ -395,7 +433,7 @@ void Server::on_request(const Route& route, const std::string& user, zmq::messag
   }
   // The sequence is accepted: from here every reply is cached.
   if (q.payload_case() == v1::Request::PAYLOAD_NOT_SET) {
-    const bool unknown = !q.GetReflection()->GetUnknownFields(q).empty();
+    const bool unknown = unknown_payload;
     refuse_accepted(route, s->id, digest, q,
                     unknown ? v1::STATUS_CODE_UNIMPLEMENTED : v1::STATUS_CODE_INVALID_ARGUMENT,
                     unknown ? "unknown request payload (this server speaks wheelgait.v1, protocol "
@@ -450,9 +488,21 @@ void Server::on_request(const Route& route, const std::string& user, zmq::messag
     if (q.has_create()) total_envs_ -= job->reserved_envs;
     return;
   }
+  // The bytes of the parsed requests on the workers, over all sessions (unknown fields dropped).
+  const std::size_t parsed_bytes = q.SpaceUsedLong();
+  if (queued_request_bytes_ + parsed_bytes > options_.limits.queued_request_bytes()) {
+    reply_error(route, id, q.session(), seq, v1::STATUS_CODE_RESOURCE_EXHAUSTED,
+                "the requests on the workers take " + std::to_string(queued_request_bytes_) +
+                    " bytes; this one's " + std::to_string(parsed_bytes) +
+                    " more would exceed ServerLimits.max_queued_request_bytes = " +
+                    std::to_string(options_.limits.queued_request_bytes()) + "; retry later");
+    if (q.has_create()) total_envs_ -= job->reserved_envs;
+    return;
+  }
+  queued_request_bytes_ += parsed_bytes;
   ++queued;
   s->queued_peer = route.routing_id;
-  s->in_flight_bytes = body.size();
+  s->in_flight_bytes = parsed_bytes;
   ++outstanding_;
   job->session = s->id;
   SessionTable::begin(s, seq, route, now);
@@ -481,13 +531,12 @@ void Server::on_handshake(const Route& route, const std::string& user, const v1:
   }
   const bool opened = s == nullptr;
   if (!s) {
-    s = sessions_->open(user, h.client_name(), next_worker_, now);
-    if (!s) {
-      reply_error(route, id, 0, seq, v1::STATUS_CODE_RESOURCE_EXHAUSTED,
-                  "the server has its maximum of " + std::to_string(options_.limits.max_sessions) +
-                      " sessions open");
+    const std::string refused = sessions_->refusal(user, route.routing_id);
+    if (!refused.empty()) {
+      reply_error(route, id, 0, seq, v1::STATUS_CODE_RESOURCE_EXHAUSTED, refused);
       return;
     }
+    s = sessions_->open(user, h.client_name(), next_worker_, now, route.routing_id);
     next_worker_ = (next_worker_ + 1) % static_cast<int>(workers_.size());
     stats_.sessions = static_cast<long>(sessions_->size());
     s->nonce = h.nonce();
@@ -517,6 +566,11 @@ void Server::on_handshake(const Route& route, const std::string& user, const v1:
   l->set_max_queued_per_peer(options_.limits.max_queued_per_peer);
   l->set_max_state_bytes(options_.limits.max_state_bytes);
   l->set_max_integration_steps(static_cast<std::uint64_t>(SimulationOptions{}.max_steps));
+  l->set_max_receive_bytes_per_connection(options_.limits.receive_bytes_per_connection());
+  l->set_max_queued_request_bytes(options_.limits.queued_request_bytes());
+  l->set_max_queued_reply_bytes_per_peer(options_.limits.queued_reply_bytes_per_peer());
+  l->set_max_reply_cache_bytes(options_.limits.reply_cache_bytes());
+  l->set_max_sessions_per_peer(options_.limits.max_sessions_per_peer);
   out->set_server_version("wheelgait-server 0.2.0 (protocol 1.1)");
   Log(LogLevel::kInfo) << "session " << hex(s->id) << (opened ? " opened" : " resumed") << " by '"
                        << s->client_name << "' on worker " << s->worker;
@@ -536,8 +590,7 @@ void Server::refuse_accepted(const Route& route, std::uint64_t session, const Re
   const auto now = Clock::now();
   SessionTable::begin(s, q.sequence(), route, now);
   s->request = digest;
-  SessionTable::complete(s, r.SerializeAsString(), now);
-  reply(route, s->cached_reply);
+  reply(route, sessions_->complete(s, r.SerializeAsString(), now));
 }
 
 void Server::end_session(const Route& route, std::uint64_t id, const RequestDigest& digest,
@@ -610,10 +663,11 @@ void Server::on_done(int /*worker*/, Job* raw) {
     release_handle(q.close().handle());
   }
   const Route route = s->in_flight_route;
+  queued_request_bytes_ -= s->in_flight_bytes;
   const auto peer = peer_queued_.find(s->queued_peer);
   if (peer != peer_queued_.end() && --peer->second == 0) peer_queued_.erase(peer);
-  SessionTable::complete(s, std::move(job->reply), Clock::now());
-  reply(route, s->cached_reply);
+  hold_to_message_limit(q, &job->reply);
+  reply(route, sessions_->complete(s, std::move(job->reply), Clock::now()));
   if (s->in_flight_bytes > kTrimAfterBytes) {
     job.reset();
     malloc_trim(0);  // give a large request's memory back to the system
@@ -627,6 +681,8 @@ void Server::expire_sessions() {
              ? ended_.erase(it)
              : std::next(it);
   }
+  for (auto it = slow_peers_.begin(); it != slow_peers_.end();)
+    it = now - it->second > std::chrono::seconds(10) ? slow_peers_.erase(it) : std::next(it);
   for (Session& s : sessions_->expire(now)) {
     forget_session(s.id, s.nonce, s.owner_key);
     Log(LogLevel::kInfo) << "session " << hex(s.id) << " expired with " << s.handles.size()
@@ -650,10 +706,54 @@ void Server::release_handle(std::uint64_t handle) {
   handle_envs_.erase(it);
 }
 
+void Server::hold_to_message_limit(const v1::Request& q, std::string* reply) const {
+  const std::uint64_t limit = options_.limits.max_message_bytes;
+  if (reply->size() <= limit) return;
+  // Only read-only requests (get_state, sweep) have replies this large: nothing changed.
+  v1::Response r;
+  r.set_request_id(q.request_id());
+  r.set_session(q.session());
+  r.set_sequence(q.sequence());
+  set_error(&r, v1::STATUS_CODE_RESOURCE_EXHAUSTED,
+            "the reply of " + std::to_string(reply->size()) +
+                " bytes exceeds ServerLimits.max_message_bytes = " + std::to_string(limit) +
+                "; ask for less at a time (fewer sub-environments or sweep points)");
+  Log(LogLevel::kWarn) << "a reply of " << reply->size() << " bytes to request " << q.request_id()
+                       << " was over the message limit";
+  *reply = r.SerializeAsString();
+}
+
 void Server::reply(const Route& route, const std::string& bytes) {
+  if (connections_ && !connections_->alive(route.connection)) {
+    // The connection the request came on is gone: whoever has its routing id now is another
+    // client. The reply stays cached for a retry of the owner.
+    ++stats_.dropped;
+    Log(LogLevel::kDebug) << "reply dropped: its connection is gone";
+    return;
+  }
   try {
-    router_->send(zmq::buffer(route.routing_id),
-                  zmq::send_flags::sndmore | zmq::send_flags::dontwait);
+    // With ZMQ_ROUTER_MANDATORY the first frame fails (EAGAIN) when the peer's queue is full.
+    // The router learns of the peer's reads by commands: process them (ZMQ_EVENTS) and retry.
+    auto first = router_->send(zmq::buffer(route.routing_id),
+                               zmq::send_flags::sndmore | zmq::send_flags::dontwait);
+    if (!first) {
+      (void)router_->get(zmq::sockopt::events);
+      first = router_->send(zmq::buffer(route.routing_id),
+                            zmq::send_flags::sndmore | zmq::send_flags::dontwait);
+    }
+    if (!first) {
+      ++stats_.dropped;
+      const auto now = Clock::now();
+      auto [it, new_peer] = slow_peers_.try_emplace(route.routing_id, now);
+      if (new_peer || now - it->second > std::chrono::seconds(10)) {
+        it->second = now;
+        Log(LogLevel::kWarn) << "a connection does not read its replies: a reply of "
+                             << bytes.size() << " bytes dropped (its queue is full: "
+                             << options_.limits.queued_reply_bytes_per_peer()
+                             << " bytes, ServerLimits.max_queued_reply_bytes_per_peer)";
+      }
+      return;
+    }
     if (route.delimiter) router_->send(zmq::message_t(), zmq::send_flags::sndmore);
     if (!router_->send(zmq::buffer(bytes), zmq::send_flags::dontwait)) ++stats_.dropped;
   } catch (const zmq::error_t& e) {

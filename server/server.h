@@ -13,6 +13,7 @@
 #include <vector>
 #include <zmq.hpp>
 
+#include "ipc_path.h"
 #include "options.h"
 #include "request_digest.h"
 
@@ -22,6 +23,7 @@ class Request;
 
 namespace wheelgait::server {
 
+class ConnectionTracker;
 class Worker;
 class ZapHandler;
 class SessionTable;
@@ -74,12 +76,18 @@ class Server {
   void on_done(int worker, Job* job);
   void expire_sessions();
   void reply(const Route& route, const std::string& bytes);
+  /// Replaces a reply over max_message_bytes with RESOURCE_EXHAUSTED naming its size.
+  void hold_to_message_limit(const v1::Request& q, std::string* reply) const;
   void reply_error(const Route& route, std::uint64_t request_id, std::uint64_t session,
                    std::uint64_t sequence, int code, const std::string& message);
 
   ServerOptions options_;
   std::string secret_key_, public_key_;
   std::vector<std::string> endpoints_{""};
+  std::vector<IpcFile> ipc_files_;                  ///< the socket files bound (issue 17)
+  std::unique_ptr<ConnectionTracker> connections_;  ///< router thread: replies' connections
+  std::unordered_map<std::string, std::chrono::steady_clock::time_point>
+      slow_peers_;  ///< last "does not read" log
   zmq::context_t context_;
   std::unique_ptr<ZapHandler> zap_;
   std::unique_ptr<zmq::socket_t> router_;
@@ -98,6 +106,7 @@ class Server {
   // returned by the workers, and the shutdown drain.
   std::unordered_map<std::string, std::uint32_t> peer_queued_;
   std::size_t outstanding_ = 0;
+  std::size_t queued_request_bytes_ = 0;  ///< parsed bytes of the requests on the workers
   bool receive_message(std::vector<zmq::message_t>* frames);
   void drain_at_shutdown();
 

@@ -3,6 +3,7 @@
 #pragma once
 
 #include <chrono>
+#include <cstddef>
 #include <cstdint>
 #include <map>
 #include <set>
@@ -21,22 +22,28 @@ using Clock = std::chrono::steady_clock;
 struct Route {
   std::string routing_id;
   bool delimiter = true;
+  /// The connection the request came on (ConnectionTracker): a reply goes only to that same
+  /// connection, never to a later one that took over the routing id (0: not tracked).
+  std::uint64_t connection = 0;
 };
 
 struct Session {
   std::uint64_t id = 0;
   std::string owner_key;  ///< CURVE public key (Z85) of the client that opened it, or ""
+  std::string opened_by;  ///< routing id of the connection that opened it
   std::string client_name;
   int worker = 0;  ///< the worker that owns this session's environments
   Clock::time_point last_seen;
   std::uint64_t last_sequence = 0;  ///< of the last completed request
   std::string cached_reply;         ///< its serialized Response
   bool has_cached = false;
+  bool evicted = false;  ///< the reply to last_sequence was dropped from the cache (its budget)
+  Clock::time_point completed_at;  ///< when cached_reply was stored (eviction goes oldest first)
   bool in_flight = false;
   std::uint64_t in_flight_sequence = 0;
   Route in_flight_route;    ///< the latest route of the in-flight request (retries update it)
   std::string queued_peer;  ///< routing id the in-flight request is counted against
-  std::size_t in_flight_bytes = 0;  ///< its size on the wire
+  std::size_t in_flight_bytes = 0;  ///< its parsed size (ServerLimits.max_queued_request_bytes)
   std::set<std::uint64_t> handles;
   // Protocol 1.1 (server.cc): the digest of the in-flight or last completed request (the cache
   // answers only a byte-identical retry), and the handshake nonce that opened the session.
@@ -51,6 +58,7 @@ enum class SequenceDecision {
   kInFlight,  ///< a retry of the request being served: its reply will go to the new route
   kBusy,      ///< another request of the session is in flight
   kStale,     ///< older than the last completed request
+  kEvicted,   ///< the last completed request again, but its reply was evicted from the cache
 };
 
 /// Whether a handle may be used by a session.
@@ -60,11 +68,19 @@ class SessionTable {
  public:
   /// Session ids are 64 random bits from the operating system's CSPRNG (getrandom(2)), drawn
   /// afresh for every session: no id can be predicted or derived from other ids.
-  SessionTable(std::uint32_t max_sessions, std::chrono::milliseconds idle_timeout);
+  /// At most `max_per_peer` sessions are open per connection (routing id) and, with CURVE, per
+  /// client key; the cached replies of all sessions take at most `max_cache_bytes` (the oldest
+  /// are evicted first; the newest reply is always kept, so the budget must hold one reply).
+  SessionTable(std::uint32_t max_sessions, std::chrono::milliseconds idle_timeout,
+               std::uint32_t max_per_peer = UINT32_MAX, std::size_t max_cache_bytes = SIZE_MAX);
 
-  /// Opens a session owned by `owner_key` on `worker`; nullptr when max_sessions are open.
+  /// Why a session cannot be opened for this key and connection ("" if it can): the server's
+  /// or the peer's maximum is reached. `owner_key` "" (no CURVE) is not counted per key.
+  std::string refusal(const std::string& owner_key, const std::string& peer) const;
+  /// Opens a session owned by `owner_key` on `worker`, opened by connection `peer`; nullptr
+  /// when refusal() is not empty.
   Session* open(const std::string& owner_key, const std::string& client_name, int worker,
-                Clock::time_point now);
+                Clock::time_point now, const std::string& peer = "");
   Session* find(std::uint64_t id);
   std::size_t size() const { return sessions_.size(); }
 
@@ -73,8 +89,13 @@ class SessionTable {
   /// Marks a new request in flight.
   static void begin(Session* session, std::uint64_t sequence, const Route& route,
                     Clock::time_point now);
-  /// Completes the in-flight request, caching its reply.
-  static void complete(Session* session, std::string reply, Clock::time_point now);
+  /// Completes the in-flight request, caching its reply (evicting the oldest other cached
+  /// replies while the cache would exceed its budget). Returns the reply to send.
+  const std::string& complete(Session* session, std::string reply, Clock::time_point now);
+  /// Bytes of the cached replies (all sessions).
+  std::size_t cache_bytes() const { return cache_bytes_; }
+  /// Replies evicted so far.
+  std::size_t evictions() const { return evictions_; }
 
   HandleAccess access(const Session& session, std::uint64_t handle) const;
   /// A new, never used handle id (not yet owned).
@@ -96,6 +117,11 @@ class SessionTable {
   std::unordered_map<std::uint64_t, Session> sessions_;
   std::unordered_map<std::uint64_t, std::uint64_t> handle_owner_;  ///< handle -> session id
   std::uint64_t last_handle_ = 0;
+  std::uint32_t max_per_peer_;
+  std::size_t max_cache_bytes_;
+  std::size_t cache_bytes_ = 0, evictions_ = 0;
+  std::unordered_map<std::string, std::uint32_t> per_peer_, per_key_;  ///< open sessions
+  void drop_cached(Session* session);
 };
 
 }  // namespace wheelgait::server

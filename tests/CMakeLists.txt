@@ -25,6 +25,14 @@ wheelgait_add_tests(cli LIBS wheelgait_cli)
 if(TARGET wheelgait::server_lib)
   wheelgait_add_tests(server LIBS wheelgait::server_lib wheelgait::client)
   add_subdirectory(fuzz)
+  # Issue 17: short versions of the load and fault scripts (Debian's Python, python3-zmq).
+  if(EXISTS /usr/bin/python3)
+    add_test(NAME load_test_script COMMAND /usr/bin/python3 ${CMAKE_SOURCE_DIR}/scripts/load_test.py
+             --clients 8 --requests 500 --build ${CMAKE_BINARY_DIR} --max-seconds 300)
+    add_test(NAME fault_test_script
+             COMMAND /usr/bin/python3 ${CMAKE_SOURCE_DIR}/scripts/fault_test.py)
+    set_tests_properties(load_test_script fault_test_script PROPERTIES RUN_SERIAL TRUE TIMEOUT 600)
+  endif()
 endif()
 
 if(WHEELGAIT_BUILD_BENCHMARKS)

@@ -3,7 +3,11 @@
 // Layout (host byte order, IEEE-754 doubles):
 //   magic "WGENVST\0" (8) | version u32 | mode u32 | config hash u64 | payload size u64 |
 //   payload | FNV-1a of everything before it u64.
-// The payload writes every mutable field, one by one, in the order of write_payload below.
+// The payload writes every mutable field, one by one, in the order of serialize below. The
+// walker's steppers (4,008 bytes) are written only while a stride is under way: a finished
+// walker's steppers are never read again (begin_stride starts from fresh ones), so a finished
+// walker is restored with fresh steppers, and a stride-mode blob, taken between strides, takes
+// about 950 bytes (4,096 of them fit a 16 MiB message).
 #include <algorithm>
 #include <cmath>
 #include <cstring>
@@ -19,7 +23,8 @@ namespace {
 constexpr char kMagic[8] = {'W', 'G', 'E', 'N', 'V', 'S', 'T', '\0'};
 // 2: the generator's seeded flag, the episode statistics and the 1.1 info fields.
 // 3: the walker's steppers (DOP853, DOPRI5, zero dynamics) and the residual of its last step.
-constexpr std::uint32_t kVersion = 3;
+// 4: the steppers only while a stride is under way (a flag byte says whether they follow).
+constexpr std::uint32_t kVersion = 4;
 
 // The steppers are plain data (doubles, Eigen fixed-size vectors of doubles, longs) with private
 // members: they are copied as bytes (Walker::set_data checks them).
@@ -225,7 +230,9 @@ std::string serialize(const EnvData& d) {
   io_parameters(out, d.params);
   io_episode(out, d);
   const Walker::Data& wd = d.walker.data();
-  w.raw(&wd.steppers, sizeof(Steppers));
+  const bool steppers = !wd.finished;
+  out(steppers);
+  if (steppers) w.raw(&wd.steppers, sizeof(Steppers));
   const auto& a = wd.trajectory.coefficients();
   for (double c : a) out(c);
   out(wd.trajectory.y_set()), out(wd.trajectory.T_set());
@@ -272,7 +279,13 @@ void deserialize(std::string_view blob, EnvData* d) {
   io_episode(in, *d);
   check_enum(d->info.outcome, 9, "outcome");
   Walker::Data wd;
-  r.raw(&wd.steppers, sizeof(Steppers));
+  bool steppers = false;
+  in(steppers);
+  if (steppers) {
+    r.raw(&wd.steppers, sizeof(Steppers));
+  } else {
+    wd.steppers = Walker(Model(p), d->config.sim).data().steppers;  // fresh, with these options
+  }
   std::array<double, 6> a;
   double y_set, T_set;
   for (double& c : a) in(c);
@@ -281,6 +294,10 @@ void deserialize(std::string_view blob, EnvData* d) {
   io_walker_data(in, wd);
   check_enum(wd.result.outcome, 9, "stride outcome");
   if (!r.done()) throw std::invalid_argument("invalid environment state: trailing bytes");
+  if (steppers == wd.finished)
+    throw std::invalid_argument(std::string("invalid environment state: ") +
+                                (steppers ? "a finished walker with integrator state"
+                                          : "a stride under way without integrator state"));
   if (d->running && d->config.mode == ActionMode::kTick && wd.finished)
     throw std::invalid_argument("invalid environment state: a running tick episode has no stride");
   if (d->running && !d->has_episode)

@@ -5,6 +5,7 @@
 #include <mutex>
 #include <sstream>
 #include <stdexcept>
+#include <string>
 
 #include "invalid_value.h"
 #include "wheelgait/analysis.h"
@@ -25,13 +26,13 @@ double SweepAxis::value(int i) const {
 }
 
 void SweepGrid::validate() const {
-  const auto check = [](const SweepAxis& a, const char* name_min, const char* name_n) {
-    if (!std::isfinite(a.min) || !std::isfinite(a.max))
-      throw invalid_value(name_min, a.min, "must be finite");
-    if (a.n < 1) throw invalid_value(name_n, a.n, "must be >= 1");
+  const auto check = [](const SweepAxis& a, const std::string& name) {
+    if (!std::isfinite(a.min)) throw invalid_value(name + ".min", a.min, "must be finite");
+    if (!std::isfinite(a.max)) throw invalid_value(name + ".max", a.max, "must be finite");
+    if (a.n < 1) throw invalid_value(name + ".n", a.n, "must be >= 1");
   };
-  check(dtheta1_first, "dtheta1_first.min", "dtheta1_first.n");
-  check(T_set, "T_set.min", "T_set.n");
+  check(dtheta1_first, "dtheta1_first");
+  check(T_set, "T_set");
   for (int j = 0; j < T_set.n; ++j)
     if (!(T_set.value(j) > 0))
       throw invalid_value("T_set", T_set.value(j), "grid values must be > 0");

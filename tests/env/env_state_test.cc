@@ -1,6 +1,7 @@
 // Tests of the environment state blobs (env/src/env_state.cc): save, restore, refuse.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <random>
@@ -208,6 +209,27 @@ TEST(EnvironmentTest, EpisodeStatisticsSurviveSaveRestore) {
   } catch (const std::invalid_argument& e) {
     EXPECT_NE(std::string(e.what()).find("version"), std::string::npos) << e.what();
   }
+}
+
+// Issue 17, finding 8: a stride-mode blob (taken between strides) leaves out the steppers, so a
+// full default batch of 4,096 blobs, each with its 32-byte MAC and 3 bytes of protobuf framing,
+// fits the default 16 MiB message (4,930 bytes a blob before: 20.2 MB). A tick-mode blob taken
+// mid-stride keeps them, and still restores bit for bit (SaveRestoreContinuesBitForBit).
+TEST(EnvironmentTest, StrideModeBlobsFitAFullBatchInOneMessage) {
+  EnvConfig c;
+  Environment env(c);
+  env.reset(5);
+  std::size_t largest = env.get_state().size();
+  for (int k = 0; k < 6; ++k) {
+    if (env.step({kTableII_T_set}).info.episode_over()) env.reset();
+    largest = std::max(largest, env.get_state().size());
+  }
+  EXPECT_LE(largest, 1024u);
+  EXPECT_LT(4096 * (largest + 32 + 3), std::size_t{16} << 20);
+  Environment tick(tick_config());
+  tick.reset(7);
+  for (int k = 0; k < 20; ++k) tick.step({0.2});
+  EXPECT_GT(tick.get_state().size(), largest + 4000);  // the steppers: 4,008 bytes
 }
 
 }  // namespace

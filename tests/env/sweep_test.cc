@@ -3,6 +3,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <limits>
 #include <stdexcept>
 #include <string>
 
@@ -91,6 +92,25 @@ TEST(Sweep, RejectsBadGrids) {
                std::invalid_argument);
   EXPECT_DOUBLE_EQ((SweepAxis{1.0, 2.0, 5}).value(4), 2.0);
   EXPECT_DOUBLE_EQ((SweepAxis{1.0, 2.0, 1}).value(0), 1.0);
+}
+
+// The message names the bound that is not finite, with its value (issue 17, finding 12).
+TEST(Sweep, NamesTheNonFiniteBound) {
+  const auto message = [](const SweepGrid& grid) {
+    try {
+      grid.validate();
+    } catch (const std::invalid_argument& e) {
+      return std::string(e.what());
+    }
+    return std::string("no error");
+  };
+  const double inf = std::numeric_limits<double>::infinity();
+  EXPECT_EQ(message({{0.0, inf, 2}, {1.0, 1.2, 3}}),
+            "invalid dtheta1_first.max = inf: must be finite");
+  EXPECT_EQ(message({{-inf, 1.0, 2}, {1.0, 1.2, 3}}),
+            "invalid dtheta1_first.min = -inf: must be finite");
+  EXPECT_EQ(message({{0.0, 1.0, 2}, {1.0, inf, 3}}), "invalid T_set.max = inf: must be finite");
+  EXPECT_EQ(message({{0.0, 1.0, 0}, {1.0, 1.2, 3}}), "invalid dtheta1_first.n = 0: must be >= 1");
 }
 
 }  // namespace

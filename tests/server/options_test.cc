@@ -33,6 +33,30 @@ TEST(Options, ParsesEveryOption) {
   EXPECT_EQ(keys.gen_keys_prefix, "/tmp/k");
 }
 
+TEST(Options, ParsesTheMemoryBudgets) {
+  const CommandLine cl =
+      parse_command_line({"--max-sessions-per-peer", "3", "--max-reply-cache-bytes", "40000000",
+                          "--max-queued-request-bytes", "50000000", "--max-receive-bytes",
+                          "20000000", "--max-queued-reply-bytes", "30000000"});
+  const Limits& l = cl.options.limits;
+  EXPECT_EQ(l.max_sessions_per_peer, 3u);
+  EXPECT_EQ(l.reply_cache_bytes(), 40000000u);
+  EXPECT_EQ(l.queued_request_bytes(), 50000000u);
+  EXPECT_EQ(l.receive_bytes_per_connection(), 20000000u);
+  EXPECT_EQ(l.queued_reply_bytes_per_peer(), 30000000u);
+  // Defaults: derived from max_message_bytes, and never below one message.
+  const Limits d;
+  EXPECT_EQ(d.max_sessions_per_peer, 8u);
+  EXPECT_EQ(d.receive_bytes_per_connection(), 2 * d.max_message_bytes);
+  EXPECT_EQ(d.queued_reply_bytes_per_peer(), 8 * d.max_message_bytes);
+  Limits small;
+  small.max_reply_cache_bytes = 1;
+  EXPECT_EQ(small.reply_cache_bytes(), small.max_message_bytes);
+  EXPECT_THROW(parse_command_line({"--max-sessions-per-peer", "0"}), std::invalid_argument);
+  EXPECT_THROW(parse_command_line({"--max-receive-bytes", "1000"}), std::invalid_argument);
+  EXPECT_THROW(parse_command_line({"--max-queued-reply-bytes", "1000"}), std::invalid_argument);
+}
+
 TEST(Options, RepeatedBindAddsEndpoints) {
   const CommandLine cl =
       parse_command_line({"--bind", "tcp://127.0.0.1:7000", "--bind", "ipc:///tmp/wg.sock"});

@@ -86,13 +86,13 @@ TEST(SessionTable, SequenceDecisions) {
   SessionTable::begin(s, 1, Route{"r1", true}, now);
   EXPECT_EQ(SessionTable::classify(*s, 1), SequenceDecision::kInFlight);
   EXPECT_EQ(SessionTable::classify(*s, 2), SequenceDecision::kBusy);
-  SessionTable::complete(s, "reply-1", now);
+  t.complete(s, "reply-1", now);
   EXPECT_EQ(SessionTable::classify(*s, 1), SequenceDecision::kReplay);
   EXPECT_EQ(s->cached_reply, "reply-1");
   EXPECT_EQ(SessionTable::classify(*s, 0), SequenceDecision::kStale);
   EXPECT_EQ(SessionTable::classify(*s, 5), SequenceDecision::kNew);  // gaps are allowed
   SessionTable::begin(s, 5, Route{"r2", false}, now);
-  SessionTable::complete(s, "reply-5", now);
+  t.complete(s, "reply-5", now);
   EXPECT_EQ(SessionTable::classify(*s, 1), SequenceDecision::kStale);
   EXPECT_EQ(SessionTable::classify(*s, 5), SequenceDecision::kReplay);
 }
@@ -129,6 +129,63 @@ TEST(SessionTable, ExpiresIdleSessionsButNotInFlightOnes) {
   EXPECT_EQ(t.find(a_id), nullptr);
   ASSERT_NE(t.find(b_id), nullptr);
   EXPECT_EQ(t.size(), 1u);
+}
+
+// Issue 17, finding 5: one connection opened all 32 sessions. Now at most max_per_peer per
+// connection (routing id) and per CURVE key; ending one frees its slot.
+TEST(SessionTable, AtMostNSessionsPerConnectionAndPerKey) {
+  SessionTable t(32, 1000ms, 3);
+  const auto now = Clock::now();
+  std::vector<std::uint64_t> ids;
+  for (int i = 0; i < 3; ++i) ids.push_back(t.open("", "", 0, now, "conn-a")->id);
+  EXPECT_EQ(t.open("", "", 0, now, "conn-a"), nullptr);
+  EXPECT_NE(t.refusal("", "conn-a").find("this connection already has its maximum of 3"),
+            std::string::npos)
+      << t.refusal("", "conn-a");
+  EXPECT_NE(t.open("", "", 0, now, "conn-b"), nullptr);  // another connection, no key: fine
+  t.close(ids[0]);
+  EXPECT_NE(t.open("", "", 0, now, "conn-a"), nullptr);
+  // With CURVE: the key is counted whatever the connection.
+  for (int i = 0; i < 3; ++i)
+    ASSERT_NE(t.open("KEY", "", 0, now, "c" + std::to_string(i)), nullptr);
+  EXPECT_EQ(t.open("KEY", "", 0, now, "c9"), nullptr);
+  EXPECT_NE(t.refusal("KEY", "c9").find("this client key"), std::string::npos);
+  EXPECT_NE(t.open("OTHER", "", 0, now, "c9"), nullptr);
+  // Expiry frees the slots too.
+  EXPECT_EQ(t.expire(now + 2000ms).size(), 8u);
+  EXPECT_EQ(t.size(), 0u);
+  EXPECT_EQ(t.refusal("KEY", "conn-a"), "");
+}
+
+// Issue 17, finding 7: every session kept a largest reply. Now the cache has a byte budget,
+// the oldest replies go first, and a retry of an evicted one is told (kEvicted).
+TEST(SessionTable, TheReplyCacheHasAByteBudget) {
+  SessionTable t(32, 1000ms, 32, 3000);
+  auto now = Clock::now();
+  std::vector<Session*> s;
+  for (int i = 0; i < 4; ++i) {
+    s.push_back(t.open("", "", 0, now, "p"));
+    t.begin(s[i], 1, Route{}, now);
+    now += 1ms;
+    EXPECT_EQ(t.complete(s[i], std::string(1000, static_cast<char>('a' + i)), now),
+              std::string(1000, static_cast<char>('a' + i)));
+    EXPECT_LE(t.cache_bytes(), 3000u);
+  }
+  EXPECT_EQ(t.cache_bytes(), 3000u);
+  EXPECT_EQ(t.evictions(), 1u);
+  EXPECT_EQ(SessionTable::classify(*s[0], 1), SequenceDecision::kEvicted);  // the oldest
+  EXPECT_TRUE(s[0]->cached_reply.empty());
+  for (int i = 1; i < 4; ++i)
+    EXPECT_EQ(SessionTable::classify(*s[i], 1), SequenceDecision::kReplay);
+  EXPECT_EQ(SessionTable::classify(*s[0], 2), SequenceDecision::kNew);  // it can go on
+  // A new reply replaces the session's own entry (its bytes are given back first).
+  t.begin(s[1], 2, Route{}, now);
+  t.complete(s[1], std::string(1500, 'x'), now + 1ms);
+  EXPECT_EQ(t.cache_bytes(), 3500u - 1000u);  // s[2] went (oldest), s[1]'s 1000 replaced
+  EXPECT_EQ(SessionTable::classify(*s[2], 1), SequenceDecision::kEvicted);
+  // Closing a session gives its bytes back.
+  t.close(s[3]->id);
+  EXPECT_EQ(t.cache_bytes(), 1500u);
 }
 
 }  // namespace

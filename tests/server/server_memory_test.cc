@@ -1,0 +1,163 @@
+// Tests of server.cc as a shared service (issue 17): bounded memory per connection, honest
+// routing, blobs that fit. Each test names the finding it checks; each fails on the old code.
+#include <gtest/gtest.h>
+
+#include <string>
+#include <vector>
+
+#include "server_test_util.h"
+
+namespace wheelgait::server {
+namespace {
+
+using testing::client_options;
+using testing::RawPeer;
+using testing::start_server;
+using testing::test_options;
+
+v1::Request handshake_request(std::uint64_t nonce) {
+  v1::Request q;
+  q.set_request_id(nonce);
+  q.mutable_handshake()->set_protocol_version(1);
+  q.mutable_handshake()->set_protocol_minor(1);
+  q.mutable_handshake()->set_nonce(nonce);
+  return q;
+}
+
+// Finding 1: 16 MB of `0x28 0x00` under a made-up session was parsed (352 ms, +143 MB RSS) and
+// answered NOT_FOUND. Now it is refused unparsed.
+TEST(ServerMemory, AFloodOfUnknownFieldsIsRefusedUnparsed) {
+  auto server = start_server();
+  RawPeer raw(server->endpoint());
+  std::string body;
+  body.reserve(16 << 20);
+  while (body.size() < (16u << 20) - 64) body += std::string("\x28\x00", 2);
+  raw.send(body);
+  const auto reply = raw.receive(std::chrono::milliseconds(20000));
+  ASSERT_TRUE(reply.has_value());
+  v1::Response r;
+  ASSERT_TRUE(r.ParseFromString(*reply));
+  EXPECT_EQ(r.error().code(), v1::STATUS_CODE_RESOURCE_EXHAUSTED) << r.ShortDebugString();
+  EXPECT_NE(r.error().message().find("refused before parsing"), std::string::npos)
+      << r.error().message();
+}
+
+// Finding 5: one connection opened all 32 sessions and a fresh client was refused. Now one
+// connection gets max_sessions_per_peer (announced), and a fresh client gets a session.
+TEST(ServerMemory, OneConnectionCannotTakeEverySessionSlot) {
+  auto server = start_server();
+  RawPeer hog(server->endpoint());
+  int opened = 0;
+  std::string refusal;
+  for (std::uint64_t nonce = 1; nonce <= 32; ++nonce) {
+    const auto r = hog.call(handshake_request(nonce));
+    ASSERT_TRUE(r.has_value()) << "handshake " << nonce << ", replies dropped "
+                               << server->stats().dropped.load();
+    if (r->has_handshake()) {
+      ++opened;
+      EXPECT_EQ(r->handshake().limits().max_sessions_per_peer(), 8u);
+    } else {
+      EXPECT_EQ(r->error().code(), v1::STATUS_CODE_RESOURCE_EXHAUSTED);
+      refusal = r->error().message();
+    }
+  }
+  EXPECT_EQ(opened, 8);
+  EXPECT_NE(refusal.find("max_sessions_per_peer"), std::string::npos) << refusal;
+  client::Client fresh(client_options(*server));
+  EXPECT_NO_THROW(fresh.handshake());
+}
+
+// The budgets are announced as configured (ServerLimits 16-20).
+TEST(ServerMemory, TheBudgetsAreAnnounced) {
+  ServerOptions o = test_options();
+  o.limits.max_reply_cache_bytes = 100 << 20;
+  o.limits.max_queued_request_bytes = 120 << 20;
+  auto server = start_server(o);
+  client::Client c(client_options(*server));
+  const v1::ServerLimits& l = c.handshake().limits();
+  EXPECT_EQ(l.max_reply_cache_bytes(), 100u << 20);
+  EXPECT_EQ(l.max_queued_request_bytes(), 120u << 20);
+  EXPECT_EQ(l.max_receive_bytes_per_connection(), 2 * l.max_message_bytes());
+  EXPECT_EQ(l.max_queued_reply_bytes_per_peer(), 8 * l.max_message_bytes());
+  EXPECT_EQ(l.max_sessions_per_peer(), 8u);
+}
+
+// Finding 7: replies were not held to max_message_bytes, and the cache kept a largest reply per
+// session. Now a reply over the limit is RESOURCE_EXHAUSTED, the cache has a byte budget, and a
+// retry whose reply was evicted is told so (DATA_LOSS).
+TEST(ServerMemory, RepliesAreHeldToTheLimitAndTheCacheToItsBudget) {
+  ServerOptions o = test_options();
+  o.limits.max_message_bytes = 256 << 10;
+  o.limits.max_reply_cache_bytes = 256 << 10;
+  auto server = start_server(o);
+  // A get_state of 400 stride-mode sub-environments: about 390 KB, over 256 KiB.
+  client::Client big(client_options(*server));
+  big.handshake();
+  const auto h = big.create(v1::EnvConfig(), 400).handle();
+  big.reset(h, {1});
+  v1::Request q;
+  q.mutable_get_state()->set_handle(h);
+  const v1::Response& r = big.call(&q);
+  ASSERT_TRUE(r.has_error()) << r.ShortDebugString().substr(0, 200);
+  EXPECT_EQ(r.error().code(), v1::STATUS_CODE_RESOURCE_EXHAUSTED);
+  EXPECT_NE(r.error().message().find("exceeds ServerLimits.max_message_bytes"), std::string::npos)
+      << r.error().message();
+  // Three sessions' get_state replies of ~95 KB each: the first is evicted by the third.
+  std::vector<std::unique_ptr<client::Client>> clients;
+  std::vector<std::string> requests;
+  RawPeer raw(server->endpoint());
+  for (int i = 0; i < 3; ++i) {
+    clients.push_back(std::make_unique<client::Client>(client_options(*server)));
+    clients.back()->handshake();
+    const auto handle = clients.back()->create(v1::EnvConfig(), 100).handle();
+    clients.back()->reset(handle, {2});
+    v1::Request g;
+    g.set_request_id(77);
+    g.set_session(clients.back()->session());
+    g.set_sequence(1000);
+    g.mutable_get_state()->set_handle(handle);
+    requests.push_back(g.SerializeAsString());
+    raw.send(requests.back());
+    const auto reply = raw.receive();
+    ASSERT_TRUE(reply.has_value());
+    v1::Response ok;
+    ASSERT_TRUE(ok.ParseFromString(*reply));
+    ASSERT_TRUE(ok.has_get_state()) << ok.ShortDebugString().substr(0, 200);
+    EXPECT_GT(reply->size(), 90000u);
+  }
+  raw.send(requests[2]);  // the newest: still cached
+  auto reply = raw.receive();
+  ASSERT_TRUE(reply.has_value());
+  v1::Response again;
+  ASSERT_TRUE(again.ParseFromString(*reply));
+  EXPECT_TRUE(again.has_get_state());
+  raw.send(requests[0]);  // the oldest: evicted
+  reply = raw.receive();
+  ASSERT_TRUE(reply.has_value());
+  ASSERT_TRUE(again.ParseFromString(*reply));
+  EXPECT_EQ(again.error().code(), v1::STATUS_CODE_DATA_LOSS) << again.ShortDebugString();
+  EXPECT_NE(again.error().message().find("evicted"), std::string::npos);
+}
+
+// Finding 8: a set_state of a full default batch (4,096 blobs of 4,930 bytes) was refused at the
+// default 16 MiB limit. Now the blobs of a stride-mode batch take ~950 bytes and the batch is
+// restored in one message.
+TEST(ServerMemory, AFullDefaultBatchIsSavedAndRestoredInOneMessage) {
+  auto server = start_server();
+  client::Client c(client_options(*server, std::chrono::milliseconds(60000)));
+  c.handshake();
+  const auto h = c.create(v1::EnvConfig(), 4096).handle();
+  c.reset(h, {3});
+  const v1::GetStateResponse saved = c.get_state(h);
+  ASSERT_EQ(saved.states_size(), 4096);
+  std::vector<std::string> blobs(saved.states().begin(), saved.states().end());
+  std::size_t bytes = 0;
+  for (const auto& b : blobs) bytes += b.size();
+  std::printf("4096 blobs: %zu bytes (%.0f a blob)\n", bytes, bytes / 4096.0);
+  EXPECT_LT(bytes, std::size_t{8} << 20);
+  EXPECT_NO_THROW(c.set_state(h, blobs));
+  EXPECT_EQ(c.get_state(h).states(17), blobs[17]);
+}
+
+}  // namespace
+}  // namespace wheelgait::server
