@@ -216,13 +216,14 @@ TEST(BoundedParse, WhatPassesTheScanStaysWithinItsEstimate) {
        [](std::size_t n) {
          v1::Request q;
          q.mutable_set_state()->set_handle(1);
-         while (q.ByteSizeLong() < n) q.mutable_set_state()->add_states(std::string(16, 'x'));
+         for (std::size_t k = 0; k < n / 18; ++k)  // 18 bytes each on the wire
+           q.mutable_set_state()->add_states(std::string(16, 'x'));
          return q.SerializeAsString();
        }},
       {"1-byte seeds",
        [](std::size_t n) {
          v1::Request q;
-         while (q.ByteSizeLong() < n) q.mutable_reset()->add_seeds(1);
+         for (std::size_t k = 0; k < n; ++k) q.mutable_reset()->add_seeds(1);  // 1 byte each
          return q.SerializeAsString();
        }},
   };
