@@ -437,7 +437,13 @@ def floods(args):
         q.step.actions.append(1.12842)
         t0 = time.perf_counter()
         r = c.call(q)
-        return (time.perf_counter() - t0) * 1e3 if r is not None and r.HasField("step") else None
+        ms = (time.perf_counter() - t0) * 1e3
+        if r is None:
+            return None
+        while r is not None and r.request_id != c.next_id:  # a late reply to an earlier one
+            r = c.recv(120000)
+        ms = (time.perf_counter() - t0) * 1e3
+        return ms if r is not None and r.HasField("step") else -ms
 
     scenarios = [("flood 2a: 1 peer x 24 bodies of 16 MB", [24]),
                  ("flood 2b: 4 peers x 16 bodies of 16 MB", [16] * 4),
