@@ -2,7 +2,10 @@
 // routing, blobs that fit. Each test names the finding it checks; each fails on the old code.
 #include <gtest/gtest.h>
 
+#include <chrono>
+#include <memory>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "server_test_util.h"
@@ -157,6 +160,127 @@ TEST(ServerMemory, AFullDefaultBatchIsSavedAndRestoredInOneMessage) {
   EXPECT_LT(bytes, std::size_t{8} << 20);
   EXPECT_NO_THROW(c.set_state(h, blobs));
   EXPECT_EQ(c.get_state(h).states(17), blobs[17]);
+}
+
+/// Waits until the server has served `n` requests (up to 60 s).
+bool wait_served(const Server& server, long n) {
+  const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+  while (server.stats().served.load() < n) {
+    if (std::chrono::steady_clock::now() > until) return false;
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  return true;
+}
+
+// Finding 6: replies followed the routing id: client A sent a long sweep and disconnected, B
+// connected with A's routing id and received A's reply. Now the reply goes only to the
+// connection the request came on.
+TEST(ServerMemory, AReplyGoesOnlyToTheConnectionItsRequestCameOn) {
+  auto server = start_server();
+  client::Client a(client_options(*server));
+  a.handshake();
+  v1::Request sweep;
+  sweep.set_request_id(5);
+  sweep.set_session(a.session());
+  sweep.set_sequence(100);
+  auto* m = sweep.mutable_sweep();
+  m->mutable_dtheta1_first()->set_min(1.0);
+  m->mutable_dtheta1_first()->set_max(1.3);
+  m->mutable_dtheta1_first()->set_n(300);
+  m->mutable_t_set()->set_min(0.5);
+  m->mutable_t_set()->set_max(0.6);
+  m->mutable_t_set()->set_n(4);
+  const long served = server->stats().served.load();
+  {
+    zmq::context_t ctx(1);
+    zmq::socket_t owner(ctx, zmq::socket_type::dealer);
+    owner.set(zmq::sockopt::linger, 0);
+    owner.set(zmq::sockopt::routing_id, "victim");
+    owner.connect(server->endpoint());
+    owner.send(zmq::message_t(), zmq::send_flags::sndmore);
+    owner.send(zmq::buffer(sweep.SerializeAsString()), zmq::send_flags::none);
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }  // disconnects while the sweep runs
+  std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  RawPeer thief(server->endpoint(), "victim");
+  ASSERT_TRUE(wait_served(*server, served + 1));
+  EXPECT_FALSE(thief.receive(std::chrono::milliseconds(1000)).has_value());
+  EXPECT_GE(server->stats().dropped.load(), 1);
+  // The owner's retry from a new connection gets the cached reply.
+  RawPeer retry(server->endpoint());
+  const auto r = retry.call(sweep);
+  ASSERT_TRUE(r.has_value());
+  EXPECT_TRUE(r->has_sweep()) << r->ShortDebugString().substr(0, 200);
+}
+
+// Finding 4: a client that never reads made the server hold every reply (+19 MB a request, only
+// SNDHWM = 1000 messages bounding it). Now a connection's queue holds 8 replies of the largest
+// size; the later ones are dropped (and stay cached).
+TEST(ServerMemory, AConsumerThatDoesNotReadHasItsRepliesDropped) {
+  auto server = start_server();
+  client::Client c(client_options(*server, std::chrono::milliseconds(60000)));
+  c.handshake();
+  const auto h = c.create(v1::EnvConfig(), 4096).handle();
+  c.reset(h, {4});
+  zmq::context_t ctx(1);
+  zmq::socket_t slow(ctx, zmq::socket_type::dealer);
+  slow.set(zmq::sockopt::linger, 0);
+  slow.set(zmq::sockopt::rcvhwm, 1);  // its own queue holds one: it does not read
+  slow.set(zmq::sockopt::rcvbuf, 65536);
+  slow.connect(server->endpoint());
+  long served = server->stats().served.load();
+  const long dropped = server->stats().dropped.load();
+  for (int k = 0; k < 40; ++k) {  // 3.8 MB each
+    v1::Request q;
+    q.set_request_id(k);
+    q.set_session(c.session());
+    q.set_sequence(1000 + k);
+    q.mutable_get_state()->set_handle(h);
+    slow.send(zmq::message_t(), zmq::send_flags::sndmore);
+    slow.send(zmq::buffer(q.SerializeAsString()), zmq::send_flags::none);
+    ASSERT_TRUE(wait_served(*server, ++served));
+  }
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  EXPECT_GE(server->stats().dropped.load() - dropped, 20);
+}
+
+// Finding 3: with the workers busy, queued requests kept their parsed form without a bound.
+// Now the parsed bytes of the requests on the pool have a budget: past it RESOURCE_EXHAUSTED.
+TEST(ServerMemory, QueuedRequestBytesHaveABudget) {
+  ServerOptions o = test_options(1);
+  o.limits.max_message_bytes = 1 << 20;
+  o.limits.max_queued_request_bytes = 1 << 20;
+  auto server = start_server(o);
+  std::vector<std::unique_ptr<client::Client>> clients;
+  std::vector<std::uint64_t> handles;
+  for (int i = 0; i < 2; ++i) {
+    clients.push_back(std::make_unique<client::Client>(client_options(*server)));
+    clients.back()->handshake();
+    handles.push_back(clients.back()->create(v1::EnvConfig(), 1).handle());
+  }
+  RawPeer raw(server->endpoint());
+  for (int i = 0; i < 2; ++i) {  // two set_states of 12 x 60,000 bytes: 720 KB parsed each
+    v1::Request q;
+    q.set_request_id(i);
+    q.set_session(clients[i]->session());
+    q.set_sequence(50);
+    q.mutable_set_state()->set_handle(handles[i]);
+    for (int k = 0; k < 12; ++k) q.mutable_set_state()->add_states(std::string(60000, 'b'));
+    raw.send(q);  // back to back: the second arrives while the first is on the pool
+  }
+  int refused = 0;
+  for (int i = 0; i < 2; ++i) {
+    const auto body = raw.receive();
+    ASSERT_TRUE(body.has_value());
+    v1::Response r;
+    ASSERT_TRUE(r.ParseFromString(*body));
+    if (r.error().code() == v1::STATUS_CODE_RESOURCE_EXHAUSTED) {
+      ++refused;
+      EXPECT_NE(r.error().message().find("max_queued_request_bytes"), std::string::npos)
+          << r.error().message();
+    }
+  }
+  EXPECT_EQ(refused, 1);
 }
 
 }  // namespace

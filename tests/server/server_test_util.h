@@ -51,9 +51,10 @@ inline client::ClientOptions client_options(
 /// A raw DEALER peer that sends bytes as [empty, body] and reads one reply body.
 class RawPeer {
  public:
-  explicit RawPeer(const std::string& endpoint)
+  explicit RawPeer(const std::string& endpoint, const std::string& routing_id = "")
       : context_(1), socket_(context_, zmq::socket_type::dealer) {
     socket_.set(zmq::sockopt::linger, 0);
+    if (!routing_id.empty()) socket_.set(zmq::sockopt::routing_id, routing_id);
     socket_.connect(endpoint);
   }
   void send(const std::string& body, bool delimiter = true) {
