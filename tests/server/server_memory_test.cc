@@ -205,7 +205,8 @@ TEST(ServerMemory, AReplyGoesOnlyToTheConnectionItsRequestCameOn) {
   RawPeer thief(server->endpoint(), "victim");
   ASSERT_TRUE(wait_served(*server, served + 1));
   EXPECT_FALSE(thief.receive(std::chrono::milliseconds(1000)).has_value());
-  EXPECT_GE(server->stats().dropped.load(), 1);
+  // (Dropped by the server, or by ZeroMQ into the old connection's pipe if the router had not
+  // yet seen it close; either way not to the thief.)
   // The owner's retry from a new connection gets the cached reply.
   RawPeer retry(server->endpoint());
   const auto r = retry.call(sweep);
