@@ -260,28 +260,39 @@ TEST(ServerMemory, QueuedRequestBytesHaveABudget) {
     handles.push_back(clients.back()->create(v1::EnvConfig(), 1).handle());
   }
   RawPeer raw(server->endpoint());
-  for (int i = 0; i < 2; ++i) {  // two set_states of 12 x 60,000 bytes: 720 KB parsed each
-    v1::Request q;
-    q.set_request_id(i);
-    q.set_session(clients[i]->session());
-    q.set_sequence(50);
-    q.mutable_set_state()->set_handle(handles[i]);
-    for (int k = 0; k < 12; ++k) q.mutable_set_state()->add_states(std::string(60000, 'b'));
-    raw.send(q);  // back to back: the second arrives while the first is on the pool
-  }
-  int refused = 0;
-  for (int i = 0; i < 2; ++i) {
-    const auto body = raw.receive();
-    ASSERT_TRUE(body.has_value());
-    v1::Response r;
-    ASSERT_TRUE(r.ParseFromString(*body));
-    if (r.error().code() == v1::STATUS_CODE_RESOURCE_EXHAUSTED) {
-      ++refused;
-      EXPECT_NE(r.error().message().find("max_queued_request_bytes"), std::string::npos)
-          << r.error().message();
+  // Two set_states of 12 x 60,000 bytes (720 KB parsed each) sent back to back: when the second
+  // arrives while the first is still counted on the pool, it is refused. Whether the first is
+  // still counted is a race with the worker (its 12 blobs fail their MAC in about a
+  // millisecond), so the pair is sent until one pair shows it; the old server never refused.
+  int pairs_with_a_refusal = 0;
+  for (int attempt = 0; attempt < 40 && pairs_with_a_refusal == 0; ++attempt) {
+    for (int i = 0; i < 2; ++i) {
+      v1::Request q;
+      q.set_request_id(static_cast<std::uint64_t>(2 * attempt + i));
+      q.set_session(clients[i]->session());
+      q.set_sequence(static_cast<std::uint64_t>(50 + attempt));
+      q.mutable_set_state()->set_handle(handles[i]);
+      for (int k = 0; k < 12; ++k) q.mutable_set_state()->add_states(std::string(60000, 'b'));
+      raw.send(q);
     }
+    int refused = 0;
+    for (int i = 0; i < 2; ++i) {
+      const auto body = raw.receive();
+      ASSERT_TRUE(body.has_value());
+      v1::Response r;
+      ASSERT_TRUE(r.ParseFromString(*body));
+      if (r.error().code() == v1::STATUS_CODE_RESOURCE_EXHAUSTED) {
+        ++refused;
+        EXPECT_NE(r.error().message().find("max_queued_request_bytes"), std::string::npos)
+            << r.error().message();
+      } else {
+        EXPECT_EQ(r.error().code(), v1::STATUS_CODE_INVALID_ARGUMENT) << r.ShortDebugString();
+      }
+    }
+    EXPECT_LE(refused, 1);  // 720 KB alone is within the 1 MiB budget
+    if (refused == 1) ++pairs_with_a_refusal;
   }
-  EXPECT_EQ(refused, 1);
+  EXPECT_EQ(pairs_with_a_refusal, 1);
 }
 
 }  // namespace
