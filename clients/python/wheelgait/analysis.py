@@ -172,14 +172,20 @@ def multipliers(server, *, fd_step=None, T_set=None, guess=None, solve_T_set=Fal
         stable=bool(m.get("stable", False)))
 
 
-def _axis(name, value):
+def axis_values(name, value):
+    """A sweep axis (min, max, n) checked: floats and a positive int, or ValueError naming it."""
     try:
         low, high, n = value
     except (TypeError, ValueError):
         raise ValueError("%s must be (min, max, n), got %r" % (name, value))
     if int(n) != n or n < 1:
         raise ValueError("%s: n must be a positive int, got %r" % (name, n))
-    return pb.SweepAxis(min=float(low), max=float(high), n=int(n))
+    return (float(low), float(high), int(n))
+
+
+def _axis(name, value):
+    low, high, n = axis_values(name, value)
+    return pb.SweepAxis(min=low, max=high, n=n)
 
 
 def sweep(server, *, dtheta1_first, T_set, parameters=None, simulation=None, timeout=5.0,

@@ -574,14 +574,7 @@ def _sweep(client, dtheta1_first, T_set, parameters, simulation, chunk, on_piece
     return analysis.Sweep(**{k: out[k] for k in _COLUMNS}), [texts[p] for p in parts if text]
 
 
-def _axis(name, value):
-    try:
-        low, high, n = value
-    except (TypeError, ValueError):
-        raise ValueError("%s must be (min, max, n), got %r" % (name, value))
-    if int(n) != n or n < 1:
-        raise ValueError("%s: n must be a positive int, got %r" % (name, n))
-    return (float(low), float(high), int(n))
+_axis = analysis.axis_values
 
 
 def _g(x):

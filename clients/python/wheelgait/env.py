@@ -20,6 +20,19 @@ from .errors import EnvClosed, FailedPrecondition
 RESET_OPTIONS = ("dtheta_minus", "post_impact")
 
 
+def _deepcopy(env, memo):
+    """A new environment (single or vector) with env's arguments at env's state."""
+    env._check_open()
+    new = type(env)(**env._kwargs)
+    try:
+        new.set_state(env.get_state())
+        _copy_client_state(env, new, memo)
+    except BaseException:
+        new.close()
+        raise
+    return new
+
+
 class WheelGaitEnv(EnvBase):
     """One environment (a handle of one sub-environment on the server).
 
@@ -209,15 +222,7 @@ class WheelGaitEnv(EnvBase):
         """An independent environment at the same state: a new session with the same
         configuration, set_state(get_state()), and the client-side state (last observation and
         info, episode parameters, np_random) copied."""
-        self._check_open()
-        new = type(self)(**self._kwargs)
-        try:
-            new.set_state(self.get_state())
-            _copy_client_state(self, new, memo)
-        except BaseException:
-            new.close()
-            raise
-        return new
+        return _deepcopy(self, memo)
 
     def __copy__(self):
         return self.__deepcopy__({})

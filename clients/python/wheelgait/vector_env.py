@@ -265,17 +265,9 @@ class WheelGaitVectorEnv(VectorEnvBase):
     def __deepcopy__(self, memo):
         """Independent sub-environments at the same states: new sessions with the same
         configuration, set_state(get_state()), the client-side state copied."""
-        from .env import _copy_client_state
+        from .env import _deepcopy
 
-        self._check_open()
-        new = type(self)(**self._kwargs)
-        try:
-            new.set_state(self.get_state())
-            _copy_client_state(self, new, memo)
-        except BaseException:
-            new.close()
-            raise
-        return new
+        return _deepcopy(self, memo)
 
     def __copy__(self):
         return self.__deepcopy__({})
