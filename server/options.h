@@ -68,9 +68,6 @@ struct ServerOptions {
   std::vector<std::string> extra_binds;
   int threads = 2;  ///< worker threads, >= 1
   Limits limits;
-  /// Large batches (at least this many sub-environments) are stepped on `threads` threads of the
-  /// handle's own pool; smaller ones on the owning worker alone.
-  std::uint32_t parallel_batch_threshold = 64;
   std::string curve_secret_key_file;  ///< server secret key (Z85 text); enables CURVE
   std::string curve_allow_file;       ///< allowed client public keys (Z85, one per line)
   bool insecure = false;              ///< allow a non-loopback bind without CURVE

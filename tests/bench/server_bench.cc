@@ -40,6 +40,23 @@ server::Server& shared_server() {
   return *s;
 }
 
+/// A raw request on a DEALER socket, framed as the server expects (empty delimiter first).
+void send_raw(zmq::socket_t& s, const v1::Request& q) {
+  s.send(zmq::message_t(), zmq::send_flags::sndmore);
+  s.send(zmq::buffer(q.SerializeAsString()), zmq::send_flags::none);
+}
+
+/// The next response on a DEALER socket (its last frame), parsed.
+v1::Response receive_raw(zmq::socket_t& s) {
+  zmq::message_t frame;
+  do {
+    (void)s.recv(frame, zmq::recv_flags::none);
+  } while (frame.more());
+  v1::Response r;
+  r.ParseFromArray(frame.data(), static_cast<int>(frame.size()));
+  return r;
+}
+
 ActionMode mode_of(int64_t m) { return m == 0 ? ActionMode::kTick : ActionMode::kStride; }
 double action_of(int64_t m) { return m == 0 ? 0.0 : 1.12842; }
 
@@ -333,19 +350,8 @@ void BM_FreshClientUnderAttack(benchmark::State& state) {
   const int sweeps = static_cast<int>(state.range(1));
   zmq::context_t context(1);
   std::vector<std::unique_ptr<zmq::socket_t>> peers;
-  auto send = [](zmq::socket_t& s, const v1::Request& q) {
-    s.send(zmq::message_t(), zmq::send_flags::sndmore);
-    s.send(zmq::buffer(q.SerializeAsString()), zmq::send_flags::none);
-  };
-  auto receive = [](zmq::socket_t& s) {
-    zmq::message_t frame;
-    do {
-      (void)s.recv(frame, zmq::recv_flags::none);
-    } while (frame.more());
-    v1::Response r;
-    r.ParseFromArray(frame.data(), static_cast<int>(frame.size()));
-    return r;
-  };
+  const auto send = send_raw;
+  const auto receive = receive_raw;
   for (int i = 0; i < sweeps + 2; ++i) {
     peers.push_back(std::make_unique<zmq::socket_t>(context, zmq::socket_type::dealer));
     zmq::socket_t& s = *peers.back();
@@ -447,15 +453,8 @@ int process_threads() {
 /// count). Args: threads, sessions.
 void BM_ServerThreads(benchmark::State& state) {
   auto call = [](zmq::socket_t& s, const v1::Request& q) {
-    s.send(zmq::message_t(), zmq::send_flags::sndmore);
-    s.send(zmq::buffer(q.SerializeAsString()), zmq::send_flags::none);
-    zmq::message_t frame;
-    do {
-      (void)s.recv(frame, zmq::recv_flags::none);
-    } while (frame.more());
-    v1::Response r;
-    r.ParseFromArray(frame.data(), static_cast<int>(frame.size()));
-    return r;
+    send_raw(s, q);
+    return receive_raw(s);
   };
   for (auto _ : state) {
     server::ServerOptions so;
