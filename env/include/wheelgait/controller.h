@@ -23,7 +23,7 @@ class DesiredTrajectory {
   static DesiredTrajectory from_coefficients(const std::array<double, 6>& a, double y_set,
                                              double T_set);
 
-  Point operator()(double t) const;
+  Point operator()(double t) const;  ///< inline (below): every stage evaluates it
   /// a_0 ... a_5 of Eq. (17).
   const std::array<double, 6>& coefficients() const { return a_; }
   double y_set() const { return y_set_; }
@@ -34,13 +34,25 @@ class DesiredTrajectory {
   double y_set_ = 0, T_set_ = 1;
 };
 
+inline DesiredTrajectory::Point DesiredTrajectory::operator()(double t) const {
+  if (t >= T_set_) return {y_set_, 0, 0};  // Eq. (16), second case
+  const auto& a = a_;
+  // Horner's scheme on Eq. (16) and its derivatives.
+  const double y = a[0] + t * (a[1] + t * (a[2] + t * (a[3] + t * (a[4] + t * a[5]))));
+  const double dy = a[1] + t * (2 * a[2] + t * (3 * a[3] + t * (4 * a[4] + t * 5 * a[5])));
+  const double ddy = 2 * a[2] + t * (6 * a[3] + t * (12 * a[4] + t * 20 * a[5]));
+  return {y, dy, ddy};
+}
+
 /// Output y = Sᵀq = θ1 - θ2 (Eq. 12) and its rate.
 inline double output(const State& s) { return s[0] - s[1]; }
 inline double output_rate(const State& s) { return s[2] - s[3]; }
 
 /// Eq. (15): v = ÿ_d + k_d (ẏ_d - ẏ) + k_p (y_d - y).
-double desired_acceleration(const Parameters& p, const DesiredTrajectory::Point& d, double y,
-                            double dy);
+inline double desired_acceleration(const Parameters& p, const DesiredTrajectory::Point& d, double y,
+                            double dy) {
+  return d.ddy + p.k_d * (d.dy - dy) + p.k_p * (d.y - y);
+}
 
 /// Eq. (14): u = (SᵀM⁻¹Y_cS)⁻¹ (v + SᵀM⁻¹Y_c h), on the θ block (Y_c removes the pinned rows).
 double output_tracking_torque(const StanceTerms& t, double v);
@@ -59,7 +71,7 @@ class ClosedLoop {
   ClosedLoop(const Model& model, const DesiredTrajectory& trajectory, double u_residual)
       : model_(&model), trajectory_(&trajectory), u_residual_(u_residual) {}
 
-  ClosedLoopEval evaluate(double t, const State& s) const;
+  ClosedLoopEval evaluate(double t, const State& s) const;  ///< inline (below)
   Vec4 operator()(double t, const State& s) const { return evaluate(t, s).ds; }
 
  private:
@@ -67,5 +79,24 @@ class ClosedLoop {
   const DesiredTrajectory* trajectory_;
   double u_residual_;
 };
+
+inline ClosedLoopEval ClosedLoop::evaluate(double t, const State& s) const {
+  const StanceTerms terms = stance_terms(*model_, s);
+  const Parameters& p = model_->parameters();
+  // One inverse of the θ block serves Eq. (14) and Eq. (5): w = M_θθ⁻¹ S_θ, θ̈ = w u - M_θθ⁻¹ h_θ.
+  const Mat2& M = terms.M_tt;
+  const double inv_det = 1.0 / (M(0, 0) * M(1, 1) - M(0, 1) * M(1, 0));
+  const double i00 = M(1, 1) * inv_det, i01 = -M(0, 1) * inv_det, i11 = M(0, 0) * inv_det;
+  const double w0 = i00 - i01, w1 = i01 - i11;
+  const double Mh0 = i00 * terms.h_t[0] + i01 * terms.h_t[1];
+  const double Mh1 = i01 * terms.h_t[0] + i11 * terms.h_t[1];
+  double u = u_residual_;
+  if (p.controller == ControllerKind::kBaseline) {
+    const double v = desired_acceleration(p, (*trajectory_)(t), output(s), output_rate(s));
+    u += (v + w0 * terms.h_t[0] + w1 * terms.h_t[1]) / (w0 - w1);  // Eq. (14)
+  }
+  const Vec2 ddtheta(w0 * u - Mh0, w1 * u - Mh1);  // Eq. (5) on the θ block
+  return {Vec4(s[2], s[3], ddtheta[0], ddtheta[1]), u, terms.M_xt * ddtheta + terms.h_x};
+}
 
 }  // namespace wheelgait
