@@ -42,6 +42,53 @@ struct FullLift {
   Vec5 operator()(double, const Vec5& x) const { return x; }
 };
 
+// The output reference of the error coordinates: y_d(t) under the baseline controller, else 0.
+inline DesiredTrajectory::Point output_reference(const Model& model, const DesiredTrajectory& d,
+                                                 double t) {
+  if (model.parameters().controller != ControllerKind::kBaseline) return {0, 0, 0};
+  return d(t);
+}
+
+// The full model on DOP853, in output-error coordinates [θ1, e, θ̇1, ė, W] with e = y - y_d(t)
+// = θ1 - θ2 - y_d(t) (Eq. 12). The same equations as FullRhs; but under the baseline controller
+// e obeys ë + k_d ė + k_p e = (w0 - w1) u_residual (Eqs. 14-15), so it stays small and smooth,
+// and the steps resolve the slow motion of θ1 instead of the swing leg's whole turn (y_d falls
+// by 2π - α), which cost four times the steps at equal error. Without the baseline controller
+// the reference is 0 (e = y).
+struct ErrorRhs {
+  const Model* model;
+  const DesiredTrajectory* trajectory;
+  double u_residual;
+  ClosedLoopEval last{};
+
+  Vec5 operator()(double t, const Vec5& x) {
+    const DesiredTrajectory::Point d = output_reference(*model, *trajectory, t);
+    const State s(x[0], x[0] - d.y - x[1], x[2], x[2] - d.dy - x[3]);
+    last = ClosedLoop(*model, *trajectory, u_residual).evaluate(t, s);
+    Vec5 dx;
+    dx << x[2], x[3], last.ds[2], (last.ds[2] - last.ds[3]) - d.ddy, last.u * (s[2] - s[3]);
+    return dx;
+  }
+};
+inline ClosedLoopEval end_eval_of(ErrorRhs& rhs, double, const Vec5&) { return rhs.last; }
+// [θ1, e, θ̇1, ė, W] -> [θ1, θ2, θ̇1, θ̇2, W], and back (`drop`).
+struct ErrorLift {
+  const Model* model;
+  const DesiredTrajectory* trajectory;
+  Vec5 operator()(double t, const Vec5& x) const {
+    const DesiredTrajectory::Point d = output_reference(*model, *trajectory, t);
+    Vec5 out;
+    out << x[0], x[0] - d.y - x[1], x[2], x[2] - d.dy - x[3], x[4];
+    return out;
+  }
+  Vec5 drop(double t, const Vec5& x) const {
+    const DesiredTrajectory::Point d = output_reference(*model, *trajectory, t);
+    Vec5 out;
+    out << x[0], (x[0] - x[1]) - d.y, x[2], (x[2] - x[3]) - d.dy, x[4];
+    return out;
+  }
+};
+
 // The zero dynamics on [θ1, θ̇1, W] (zero_dynamics.h); on them ẏ = ẏ_d. The stages take the
 // lean rate (no λ); end_eval gives the whole evaluation at a step's end.
 struct ZeroRhs {
@@ -107,11 +154,12 @@ Walker::Steppers fresh_steppers(const SimulationOptions& o) {
 }  // namespace
 
 double stepper_tolerance_factor(IntegrationPath path, StepperKind stepper) {
-  // Measured by work_precision_bench over 1e-4 ... 1e-11 (stride_tolerance_test holds it): the
-  // Fig. 7 stride-20 error over the tolerance is then 0.67-6.7 on the zero dynamics, 0.16-4.3 on
-  // the full model with DOP853 and 0.2-5.3 with DOPRI5.
-  if (path == IntegrationPath::kZeroDynamics) return 1.0 / 300;
-  return stepper == StepperKind::kDop853 ? 1.0 / 20 : 1.0 / 100;
+  // Measured by work_precision_bench over 1e-4 ... 1e-11 (stride_test's ErrorFollowsTheTolerance
+  // holds it). A Fig. 7 stride-20 error is 100-1100x the DOP853 stepper's tolerance, erratically
+  // (a stride's error, 0.02-0.2x, amplified x5000), on the zero dynamics and, in output-error
+  // coordinates (ErrorRhs), on the full model alike: 1/300 keeps it within 4x the tolerance.
+  if (path == IntegrationPath::kZeroDynamics || stepper == StepperKind::kDop853) return 1.0 / 300;
+  return 1.0 / 100;
 }
 
 EarlyContactPolicy parse_early_contact_policy(std::string_view name) {
@@ -218,12 +266,13 @@ void Walker::begin_stride(const State& post, double T_set, double alpha, double 
     ZeroRhs rhs{&model_, &d_.trajectory};
     st.zero.reset(rhs, 0.0, Vec3(post[0], post[2], 0.0));
   } else {
-    FullRhs rhs{&model_, &d_.trajectory, 0.0};
     Vec5 x;
     x << post, 0.0;
     if (options_.stepper == StepperKind::kDop853) {
-      st.full.reset(rhs, 0.0, x);
+      ErrorRhs rhs{&model_, &d_.trajectory, 0.0};
+      st.full.reset(rhs, 0.0, ErrorLift{&model_, &d_.trajectory}.drop(0.0, x));
     } else {
+      FullRhs rhs{&model_, &d_.trajectory, 0.0};
       st.dopri5.reset(rhs, 0.0, x);
     }
   }
@@ -292,10 +341,12 @@ Walker::Vec5 Walker::current() const {
   if (st.ahead) {  // inside the last step, on its dense output (formed when the step was taken)
     if (st.on_zero)
       return ZeroLift{&d_.trajectory}(st.t_ahead, (*st.zero.formed_dense())(st.t_ahead));
-    return (*st.full.formed_dense())(st.t_ahead);
+    return ErrorLift{&model_, &d_.trajectory}(st.t_ahead, (*st.full.formed_dense())(st.t_ahead));
   }
   if (st.on_zero) return ZeroLift{&d_.trajectory}(st.zero.t(), st.zero.y());
-  return options_.stepper == StepperKind::kDop853 ? st.full.y() : st.dopri5.y();
+  if (options_.stepper == StepperKind::kDop853)
+    return ErrorLift{&model_, &d_.trajectory}(st.full.t(), st.full.y());
+  return st.dopri5.y();
 }
 
 double Walker::last_step_t0() const {
@@ -320,10 +371,12 @@ Walker::Vec5 Walker::state_at(double t) {
   Steppers& st = d_.steppers;
   Vec5 x;
   auto full_rhs = [this](double u) { return FullRhs{&model_, &d_.trajectory, u}; };
+  auto error_rhs = [this](double u) { return ErrorRhs{&model_, &d_.trajectory, u}; };
   if (!st.on_zero) {
     const bool found =
         options_.stepper == StepperKind::kDop853
-            ? dense_at(st.full, full_rhs, d_.last_residual, d_.prev_residual, FullLift{}, t, &x)
+            ? dense_at(st.full, error_rhs, d_.last_residual, d_.prev_residual,
+                       ErrorLift{&model_, &d_.trajectory}, t, &x)
             : dense_at(st.dopri5, full_rhs, d_.last_residual, d_.prev_residual, FullLift{}, t, &x);
     if (found) return x;
   }
@@ -351,25 +404,32 @@ bool Walker::advance(double duration, double u_residual, bool exact) {
     const double t = phase_time();
     const Vec5 x = current();
     st.ahead = 0;  // a zero-dynamics step taken past t is given up
-    FullRhs rhs{&model_, &d_.trajectory, u_residual};
+    ClosedLoopEval e0;
     if (options_.stepper == StepperKind::kDop853) {
-      st.full.reset(rhs, t, x);
+      ErrorRhs rhs{&model_, &d_.trajectory, u_residual};
+      st.full.reset(rhs, t, ErrorLift{&model_, &d_.trajectory}.drop(t, x));
+      e0 = rhs.last;
     } else {
+      FullRhs rhs{&model_, &d_.trajectory, u_residual};
       st.dopri5.reset(rhs, t, x);
+      e0 = rhs.last;
     }
     ++d_.result.diagnostics.rhs_evaluations;
     st.on_zero = 0;
     d_.residual = u_residual;
-    restart_trackers(t, rhs.last);
+    restart_trackers(t, e0);
     exact = true;  // a new torque: this advance ends a step at its end
   }
   if (st.on_zero) {
     ZeroRhs rhs{&model_, &d_.trajectory};
     return integrate(st.zero, rhs, ZeroLift{&d_.trajectory}, duration, 0.0, exact);
   }
+  if (options_.stepper == StepperKind::kDop853) {
+    ErrorRhs rhs{&model_, &d_.trajectory, u_residual};
+    return integrate(st.full, rhs, ErrorLift{&model_, &d_.trajectory}, duration, u_residual,
+                     exact);
+  }
   FullRhs rhs{&model_, &d_.trajectory, u_residual};
-  if (options_.stepper == StepperKind::kDop853)
-    return integrate(st.full, rhs, FullLift{}, duration, u_residual, exact);
   return integrate(st.dopri5, rhs, FullLift{}, duration, u_residual, true);
 }
 

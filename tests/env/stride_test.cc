@@ -492,7 +492,9 @@ TEST(Stride, ZeroDynamicsAndFullModelAgreeTo1e12) {
     EXPECT_NEAR(a.diagnostics.fz_min, b.diagnostics.fz_min, 1e-9);
     EXPECT_NEAR(a.diagnostics.u_max, b.diagnostics.u_max, 1e-9);
     EXPECT_EQ(a.diagnostics.early_contact, b.diagnostics.early_contact);
-    EXPECT_LT(b.diagnostics.rhs_evaluations, a.diagnostics.rhs_evaluations / 2);
+    // The full model on DOP853 steps in output-error coordinates (e = y - y_d stays near 0):
+    // no dearer than the zero dynamics (it took 6x their evaluations in θ2, which turns 2π - α).
+    EXPECT_LT(a.diagnostics.rhs_evaluations, 1.3 * b.diagnostics.rhs_evaluations);
   }
 }
 
@@ -635,8 +637,9 @@ TEST_P(StridePaths, ErrorFollowsTheTolerance) {
   // The post-impact error against the full model on DOP853 at 1e-14, for rtol = atol = 1e-4 ...
   // 1e-12 (h_max at its default, which does not cap it): after stride 1 of Table II (θ̇⁻ = 1.5,
   // T_set* = 1.1284205476) and after stride 20 of the Fig. 7 gait, whose transient amplifies a
-  // stride's error about x5000. Both within 10x the tolerance; at 1e-12 the Fig. 7 bound is
-  // 1e-10, the floor of double precision there (two paths at 1e-14 differ by 3.5e-11).
+  // stride's error about x5000. Both within 10x the tolerance; below 1e-10 the Fig. 7 bound is
+  // 4e-10, the floor of double precision there: the amplified round-off, by which the paths at
+  // their tightest tolerance differ by 1e-10 to 4e-10.
   Parameters fig7 = table_ii(1.08752);
   fig7.alpha = 0.55;
   SimulationOptions ref;
@@ -655,7 +658,7 @@ TEST_P(StridePaths, ErrorFollowsTheTolerance) {
     const double e1 = (t2 - t2_ref).cwiseAbs().maxCoeff();
     const double e20 = (f7.back().post - f7_ref.back().post).cwiseAbs().maxCoeff();
     EXPECT_LE(e1, 10 * tol) << "tol " << tol;
-    EXPECT_LE(e20, std::max(10 * tol, 1e-10)) << "tol " << tol;
+    EXPECT_LE(e20, std::max(10 * tol, 4e-10)) << "tol " << tol;
   }
 }
 

@@ -52,11 +52,11 @@ std::string_view to_string(StepperKind stepper);
 
 /// The factor from SimulationOptions' rtol and atol to a stepper's own tolerances, so that an
 /// error follows the tolerance on every path: with it the Table II stride-1 and the Fig. 7
-/// stride-20 post-impact errors are within 10x rtol = atol from 1e-4 to 1e-11 (the Fig. 7
-/// transient amplifies a stride's error about x5000 in 20 strides; below 1e-11 double precision
-/// sets a floor of about 4e-11 there). The zero dynamics take 1/300 (`kAuto` uses it while on
-/// them), the full model 1/20 on DOP853 and 1/100 on DOPRI5. A stepper tolerance is never below
-/// 1e-14.
+/// stride-20 post-impact errors are within 10x rtol = atol from 1e-4 to 1e-10 (the Fig. 7
+/// transient amplifies a stride's error about x5000 in 20 strides; below 1e-10 double precision
+/// sets a floor of 1e-10 to 4e-10 there). DOP853 takes 1/300, on the zero dynamics and on the
+/// full model (which it steps in output-error coordinates, as cheaply), DOPRI5 1/100. A stepper
+/// tolerance is never below 1e-14.
 double stepper_tolerance_factor(IntegrationPath path, StepperKind stepper);
 
 /// Integration and event options.
@@ -177,7 +177,9 @@ class Walker {
     int n = 0;                            ///< samples seen (capped at 2)
   };
   /// The steppers, plain data (copied as bytes by a state blob): the full model's (one of the
-  /// two is used, by SimulationOptions::stepper) and the zero dynamics' on [θ1, θ̇1, W].
+  /// two is used, by SimulationOptions::stepper; DOP853 on [θ1, e, θ̇1, ė, W] with the output
+  /// error e = θ1 - θ2 - y_d(t), DOPRI5 on [θ1, θ2, θ̇1, θ̇2, W]) and the zero dynamics' on
+  /// [θ1, θ̇1, W].
   struct Steppers {
     Dop853<5> full;
     DormandPrince5<5> dopri5;
