@@ -1,20 +1,19 @@
 #include "wheelgait/zero_dynamics.h"
 
-#include "wheelgait/trig.h"
-
 namespace wheelgait {
 
 ClosedLoopEval zero_dynamics_evaluate(const Model& model, const DesiredTrajectory::Point& d,
                                       double theta1, double dtheta1) {
-  const State s = zero_dynamics_state(d, theta1, dtheta1);
-  const StanceTerms t = stance_terms(model, s);
-  const double M33 = t.M_tt(0, 0), M34 = t.M_tt(0, 1), M44 = t.M_tt(1, 1);
-  const double h3 = t.h_t[0], h4 = t.h_t[1];
-  const double ddtheta1 = ((M34 + M44) * d.ddy - h3 - h4) / (M33 + 2 * M34 + M44);
-  const double ddtheta2 = ddtheta1 - d.ddy;
-  const double u = M33 * ddtheta1 + M34 * ddtheta2 + h3;  // first θ row of Eq. (1)
-  const Vec2 ddtheta(ddtheta1, ddtheta2);
-  return {Vec4(s[2], s[3], ddtheta1, ddtheta2), u, t.M_xt * ddtheta + t.h_x};
+  const zero_detail::Rows r = zero_detail::rows(model, d, theta1, dtheta1);
+  const Model::Constants& k = model.constants();
+  const double m2 = model.m2(), dtheta2 = dtheta1 - d.dy;
+  const double w1 = dtheta1 * dtheta1, w2 = dtheta2 * dtheta2;
+  // λ = M_xθ θ̈ + h_x, the (x, z) rows of Eq. (1) with the tip pinned (Eq. 4; stance_terms).
+  const double Fx = m2 * r.c1 * r.ddtheta1 - k.mL_b * r.c2 * r.ddtheta2 +
+                    (-k.m_g_sin_phi - m2 * w1 * r.s1 + k.mL_b * w2 * r.s2);
+  const double Fz = -m2 * r.s1 * r.ddtheta1 + k.mL_b * r.s2 * r.ddtheta2 +
+                    (k.m_g_cos_phi - m2 * w1 * r.c1 + k.mL_b * w2 * r.c2);
+  return {Vec4(dtheta1, dtheta2, r.ddtheta1, r.ddtheta2), r.u, Vec2(Fx, Fz)};
 }
 
 }  // namespace wheelgait

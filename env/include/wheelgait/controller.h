@@ -80,12 +80,17 @@ class ClosedLoop {
   double u_residual_;
 };
 
-inline ClosedLoopEval ClosedLoop::evaluate(double t, const State& s) const {
+[[gnu::always_inline]] inline ClosedLoopEval ClosedLoop::evaluate(double t,
+                                                                  const State& s) const {
   const StanceTerms terms = stance_terms(*model_, s);
   const Parameters& p = model_->parameters();
   // One inverse of the θ block serves Eq. (14) and Eq. (5): w = M_θθ⁻¹ S_θ, θ̈ = w u - M_θθ⁻¹ h_θ.
+  // With S_θ = [1, -1], SᵀM⁻¹S = w0 - w1 = (M00 + 2 M01 + M11) / det: its reciprocal and
+  // 1 / det are two independent divisions (they overlap), and u needs no 1 / det.
   const Mat2& M = terms.M_tt;
-  const double inv_det = 1.0 / (M(0, 0) * M(1, 1) - M(0, 1) * M(1, 0));
+  const double det = M(0, 0) * M(1, 1) - M(0, 1) * M(1, 0);
+  const double inv_det = 1.0 / det;
+  const double inv_SMS_det = 1.0 / (M(0, 0) + 2 * M(0, 1) + M(1, 1));  // 1 / (det SᵀM⁻¹S)
   const double i00 = M(1, 1) * inv_det, i01 = -M(0, 1) * inv_det, i11 = M(0, 0) * inv_det;
   const double w0 = i00 - i01, w1 = i01 - i11;
   const double Mh0 = i00 * terms.h_t[0] + i01 * terms.h_t[1];
@@ -93,7 +98,9 @@ inline ClosedLoopEval ClosedLoop::evaluate(double t, const State& s) const {
   double u = u_residual_;
   if (p.controller == ControllerKind::kBaseline) {
     const double v = desired_acceleration(p, (*trajectory_)(t), output(s), output_rate(s));
-    u += (v + w0 * terms.h_t[0] + w1 * terms.h_t[1]) / (w0 - w1);  // Eq. (14)
+    // Eq. (14): (v + w·h_θ) / (w0 - w1), with det w = [M11 + M01, -(M01 + M00)].
+    u += (v * det + (M(1, 1) + M(0, 1)) * terms.h_t[0] - (M(1, 0) + M(0, 0)) * terms.h_t[1]) *
+         inv_SMS_det;
   }
   const Vec2 ddtheta(w0 * u - Mh0, w1 * u - Mh1);  // Eq. (5) on the θ block
   return {Vec4(s[2], s[3], ddtheta[0], ddtheta[1]), u, terms.M_xt * ddtheta + terms.h_x};

@@ -33,25 +33,46 @@ struct ZeroDynamicsRate {
   double ddtheta1;  ///< [rad/s²]
   double u;         ///< [N·m]
 };
-/// Inline: the integrator's stages call it.
-[[gnu::always_inline]] inline ZeroDynamicsRate zero_dynamics_rate(const Model& model, const DesiredTrajectory::Point& d,
-                                    double theta1, double dtheta1) {
-  // The θ rows of stance_terms (dynamics.cc), the same operations in the same order.
+
+namespace zero_detail {
+/// The θ rows of Eq. (1) on the zero dynamics, shared by the rate and the whole evaluation. On
+/// them θ1 - θ2 = y_d(t), so cos(θ1 - θ2), sin(θ1 - θ2), M34 and M33 + 2 M34 + M44 depend on t
+/// alone, and θ2's sine and cosine follow from θ1's and y_d's: one sin_cos of the state per
+/// evaluation, and the division is off the state's dependency chain (the stages' latency).
+struct Rows {
+  double s1, c1, s2, c2;  ///< sin and cos of θ1, θ2
+  double ddtheta1, ddtheta2, u;
+};
+[[gnu::always_inline]] inline Rows rows(const Model& model, const DesiredTrajectory::Point& d,
+                                        double theta1, double dtheta1) {
   const Model::Constants& k = model.constants();
-  const double theta2 = theta1 - d.y, dtheta2 = dtheta1 - d.dy;
-  double s1, c1, s2, c2;
+  const double dtheta2 = dtheta1 - d.dy;
+  double sy, cy, s1, c1;
+  sin_cos(d.y, &sy, &cy);  // y = θ1 - θ2: c12 = cos y, s12 = sin y
   sin_cos(theta1, &s1, &c1);
-  sin_cos(theta2, &s2, &c2);
+  const double M33 = k.M33, M34 = -k.mL_r_b * cy, M44 = k.M44;
+  const double inv_den = 1.0 / (M33 + 2 * M34 + M44);
   const double sp = model.sin_phi(), cp = model.cos_phi();
-  const double c12 = c1 * c2 + s1 * s2;  // cos(θ1 - θ2)
-  const double s12 = s1 * c2 - c1 * s2;  // sin(θ1 - θ2)
+  Rows r;
+  r.s1 = s1;
+  r.c1 = c1;
+  r.s2 = s1 * cy - c1 * sy;  // sin(θ1 - y)
+  r.c2 = c1 * cy + s1 * sy;  // cos(θ1 - y)
   const double w1 = dtheta1 * dtheta1, w2 = dtheta2 * dtheta2;
-  const double M33 = k.M33, M34 = -k.mL_r_b * c12, M44 = k.M44;
-  const double h3 = -k.m2_g * (s1 * cp + c1 * sp) - k.mL_r_b * w2 * s12;
-  const double h4 = k.mL_b_g * (s2 * cp + c2 * sp) + k.mL_r_b * w1 * s12;
-  const double ddtheta1 = ((M34 + M44) * d.ddy - h3 - h4) / (M33 + 2 * M34 + M44);
-  const double ddtheta2 = ddtheta1 - d.ddy;
-  return {ddtheta1, M33 * ddtheta1 + M34 * ddtheta2 + h3};
+  const double h3 = -k.m2_g * (s1 * cp + c1 * sp) - k.mL_r_b * w2 * sy;
+  const double h4 = k.mL_b_g * (r.s2 * cp + r.c2 * sp) + k.mL_r_b * w1 * sy;
+  r.ddtheta1 = ((M34 + M44) * d.ddy - h3 - h4) * inv_den;
+  r.ddtheta2 = r.ddtheta1 - d.ddy;
+  r.u = M33 * r.ddtheta1 + M34 * r.ddtheta2 + h3;  // first θ row of Eq. (1)
+  return r;
+}
+}  // namespace zero_detail
+
+/// Inline: the integrator's stages call it.
+[[gnu::always_inline]] inline ZeroDynamicsRate zero_dynamics_rate(
+    const Model& model, const DesiredTrajectory::Point& d, double theta1, double dtheta1) {
+  const zero_detail::Rows r = zero_detail::rows(model, d, theta1, dtheta1);
+  return {r.ddtheta1, r.u};
 }
 
 }  // namespace wheelgait
