@@ -252,6 +252,7 @@ void Walker::begin_stride(const State& post, double T_set, double alpha, double 
   Parameters p = model_.parameters();
   p.alpha = alpha;
   d_ = Data{};
+  ahead_point_.valid = false;
   Steppers& st = d_.steppers;
   st = fresh_steppers(options_);
   d_.trajectory = DesiredTrajectory::plan(output(post), output_rate(post), p.y_set(), T_set);
@@ -327,6 +328,7 @@ void Walker::set_data(const Data& d) {
       if (!std::isfinite(v)) fail("non-finite step-ahead end");
   }
   d_ = d;
+  ahead_point_.valid = false;
 }
 
 double Walker::phase_time() const {
@@ -339,9 +341,20 @@ double Walker::phase_time() const {
 Walker::Vec5 Walker::current() const {
   const Steppers& st = d_.steppers;
   if (st.ahead) {  // inside the last step, on its dense output (formed when the step was taken)
-    if (st.on_zero)
-      return ZeroLift{&d_.trajectory}(st.t_ahead, (*st.zero.formed_dense())(st.t_ahead));
-    return ErrorLift{&model_, &d_.trajectory}(st.t_ahead, (*st.full.formed_dense())(st.t_ahead));
+    // Keyed by the active stepper's evaluation count, which every step and formed dense output
+    // moves on (begin_stride and set_data clear it).
+    const long evals = st.on_zero ? st.zero.evaluations() : st.full.evaluations();
+    auto& c = ahead_point_;
+    if (c.valid && c.on_zero == st.on_zero && c.evals == evals && c.t == st.t_ahead) return c.x;
+    c.x = st.on_zero
+              ? ZeroLift{&d_.trajectory}(st.t_ahead, (*st.zero.formed_dense())(st.t_ahead))
+              : ErrorLift{&model_, &d_.trajectory}(st.t_ahead,
+                                                   (*st.full.formed_dense())(st.t_ahead));
+    c.valid = true;
+    c.on_zero = st.on_zero;
+    c.evals = evals;
+    c.t = st.t_ahead;
+    return c.x;
   }
   if (st.on_zero) return ZeroLift{&d_.trajectory}(st.zero.t(), st.zero.y());
   if (options_.stepper == StepperKind::kDop853)
@@ -388,7 +401,12 @@ Walker::Vec5 Walker::state_at(double t) {
 }
 
 ClosedLoopEval Walker::evaluate(double u_residual) const {
-  return ClosedLoop(model_, d_.trajectory, u_residual).evaluate(phase_time(), state());
+  const double t = phase_time();
+  if (d_.steppers.on_zero && u_residual == 0) {  // the same quantities, at half the cost
+    const Vec5 x = current();
+    return zero_dynamics_evaluate(model_, d_.trajectory(t), x[0], x[2]);
+  }
+  return ClosedLoop(model_, d_.trajectory, u_residual).evaluate(t, state());
 }
 
 bool Walker::advance(double duration, double u_residual, bool exact) {

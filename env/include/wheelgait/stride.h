@@ -242,6 +242,14 @@ class Walker {
   SimulationOptions options_;
   Data d_;
   std::vector<TraceSample> trace_;
+  /// current() inside a step taken ahead (a dense-output evaluation), with the stepper and time
+  /// it was read at: a tick reads the state, the hip work and u several times.
+  mutable struct {
+    bool valid = false;
+    long on_zero = 0, evals = 0;
+    double t = 0;
+    Vec5 x = Vec5::Zero();
+  } ahead_point_;
 };
 
 /// Runs one whole stride from the post-impact state `post` (model's T_set and α).
