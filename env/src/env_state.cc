@@ -3,11 +3,13 @@
 // Layout (host byte order, IEEE-754 doubles):
 //   magic "WGENVST\0" (8) | version u32 | mode u32 | config hash u64 | payload size u64 |
 //   payload | FNV-1a of everything before it u64.
-// The payload writes every mutable field, one by one, in the order of serialize below. The
-// walker's steppers (4,008 bytes) are written only while a stride is under way: a finished
-// walker's steppers are never read again (begin_stride starts from fresh ones), so a finished
-// walker is restored with fresh steppers, and a stride-mode blob, taken between strides, takes
-// about 950 bytes (4,096 of them fit a 16 MiB message).
+// The payload writes every mutable field, one by one, in the order of serialize below. Of the
+// walker's steppers only the active one is written (Walker::Steppers: a stride reads no other;
+// 1,320 bytes on the zero dynamics, 2,088 for the full model's DOP853), with its flags, and only
+// while a stride is under way: a finished walker's steppers are never read again (begin_stride
+// starts from fresh ones). The others are restored fresh. A stride-mode blob, taken between
+// strides, takes about 950 bytes; a tick-mode one mid-stride about 2.3 KB on the zero dynamics
+// (4,096 of either fit a 16 MiB message).
 #include <algorithm>
 #include <cmath>
 #include <cstring>
@@ -24,12 +26,17 @@ constexpr char kMagic[8] = {'W', 'G', 'E', 'N', 'V', 'S', 'T', '\0'};
 // 2: the generator's seeded flag, the episode statistics and the 1.1 info fields.
 // 3: the walker's steppers (DOP853, DOPRI5, zero dynamics) and the residual of its last step.
 // 4: the steppers only while a stride is under way (a flag byte says whether they follow).
-constexpr std::uint32_t kVersion = 4;
+// 5: of the steppers only the active one, after the flags that say which.
+constexpr std::uint32_t kVersion = 5;
 
 // The steppers are plain data (doubles, Eigen fixed-size vectors of doubles, longs) with private
 // members: they are copied as bytes (Walker::set_data checks them).
 using Steppers = Walker::Steppers;
-static_assert(sizeof(Steppers) % sizeof(double) == 0, "Walker::Steppers has tail padding");
+static_assert(sizeof(Walker::StepperFlags) % sizeof(double) == 0 &&
+                  sizeof(Dop853<3>) % sizeof(double) == 0 &&
+                  sizeof(Dop853<5>) % sizeof(double) == 0 &&
+                  sizeof(DormandPrince5<5>) % sizeof(double) == 0,
+              "a stepper has tail padding");
 static_assert(sizeof(long) == sizeof(double), "the blob assumes a 64-bit long");
 
 class Writer {
@@ -232,7 +239,11 @@ std::string serialize(const EnvData& d) {
   const Walker::Data& wd = d.walker.data();
   const bool steppers = !wd.finished;
   out(steppers);
-  if (steppers) w.raw(&wd.steppers, sizeof(Steppers));
+  if (steppers) {
+    w.raw(static_cast<const Walker::StepperFlags*>(&wd.steppers), sizeof(Walker::StepperFlags));
+    const auto a = Walker::active_stepper(wd.steppers, d.config.sim.stepper);
+    w.raw(a.first, a.second);
+  }
   const auto& a = wd.trajectory.coefficients();
   for (double c : a) out(c);
   out(wd.trajectory.y_set()), out(wd.trajectory.T_set());
@@ -281,10 +292,13 @@ void deserialize(std::string_view blob, EnvData* d) {
   Walker::Data wd;
   bool steppers = false;
   in(steppers);
+  wd.steppers = Walker(Model(p), d->config.sim).data().steppers;  // fresh, with these options
   if (steppers) {
-    r.raw(&wd.steppers, sizeof(Steppers));
-  } else {
-    wd.steppers = Walker(Model(p), d->config.sim).data().steppers;  // fresh, with these options
+    r.raw(static_cast<Walker::StepperFlags*>(&wd.steppers), sizeof(Walker::StepperFlags));
+    if (wd.steppers.on_zero != 0 && wd.steppers.on_zero != 1)
+      throw std::invalid_argument("invalid environment state: bad path flag");
+    const auto a = Walker::active_stepper(wd.steppers, d->config.sim.stepper);
+    r.raw(a.first, a.second);
   }
   std::array<double, 6> a;
   double y_set, T_set;

@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <random>
 #include <sstream>
@@ -386,7 +387,13 @@ void Environment::set_state(std::string_view blob) {
 void Environment::save(EnvSnapshot* s) const {
   const Impl& d = *impl_;
   s->params = d.params;
-  s->walker = d.walker.data();
+  const Walker::Data& w = d.walker.data();
+  s->walker = w;          // the Core part
+  s->flags = w.steppers;  // the StepperFlags part
+  if (!w.finished) {
+    const auto a = Walker::active_stepper(w.steppers, d.config.sim.stepper);
+    std::memcpy(s->stepper, a.first, a.second);
+  }
   s->rng = d.rng.s;
   s->seeded = d.seeded;
   s->has_episode = d.has_episode;
@@ -409,7 +416,16 @@ void Environment::restore(const EnvSnapshot& s) {
   if (!(p.phi == d.params.phi && p.m_H == d.params.m_H && p.m_L == d.params.m_L &&
         p.a == d.params.a && p.b == d.params.b))
     d.walker = Walker(Model(p), d.config.sim);  // a reset since save() drew another model
-  d.walker.set_data(s.walker);
+  // The walker's data: the inactive steppers fresh (as the state blob restores them).
+  Walker::Data w;
+  static_cast<Walker::Core&>(w) = s.walker;
+  w.steppers = Walker(d.walker.model(), d.config.sim).data().steppers;
+  static_cast<Walker::StepperFlags&>(w.steppers) = s.flags;
+  if (!w.finished) {
+    const auto a = Walker::active_stepper(w.steppers, d.config.sim.stepper);
+    std::memcpy(a.first, s.stepper, a.second);
+  }
+  d.walker.set_data(w);
   d.params = p;
   d.rng.s = s.rng;
   d.seeded = s.seeded;

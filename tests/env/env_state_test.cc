@@ -214,7 +214,8 @@ TEST(EnvironmentTest, EpisodeStatisticsSurviveSaveRestore) {
 // Issue 17, finding 8: a stride-mode blob (taken between strides) leaves out the steppers, so a
 // full default batch of 4,096 blobs, each with its 32-byte MAC and 3 bytes of protobuf framing,
 // fits the default 16 MiB message (4,930 bytes a blob before: 20.2 MB). A tick-mode blob taken
-// mid-stride keeps them, and still restores bit for bit (SaveRestoreContinuesBitForBit).
+// mid-stride keeps only the active stepper (format 5; format 4 kept all three, 4,008 bytes), so a
+// full batch of those fits too, and still restores bit for bit (SaveRestoreContinuesBitForBit).
 TEST(EnvironmentTest, StrideModeBlobsFitAFullBatchInOneMessage) {
   EnvConfig c;
   Environment env(c);
@@ -226,10 +227,16 @@ TEST(EnvironmentTest, StrideModeBlobsFitAFullBatchInOneMessage) {
   }
   EXPECT_LE(largest, 1024u);
   EXPECT_LT(4096 * (largest + 32 + 3), std::size_t{16} << 20);
+  // Mid-stride on the zero dynamics (zero residual), then on the full model (a residual).
   Environment tick(tick_config());
   tick.reset(7);
-  for (int k = 0; k < 20; ++k) tick.step({0.2});
-  EXPECT_GT(tick.get_state().size(), largest + 4000);  // the steppers: 4,008 bytes
+  for (int k = 0; k < 20; ++k) tick.step({0.0});
+  const std::size_t zero = tick.get_state().size();
+  EXPECT_EQ(zero, largest + sizeof(Walker::StepperFlags) + sizeof(Dop853<3>));
+  for (int k = 0; k < 3; ++k) tick.step({0.2});
+  const std::size_t full = tick.get_state().size();
+  EXPECT_EQ(full, largest + sizeof(Walker::StepperFlags) + sizeof(Dop853<5>));
+  EXPECT_LT(4096 * (full + 32 + 4), std::size_t{16} << 20);
 }
 
 }  // namespace

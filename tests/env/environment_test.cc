@@ -439,5 +439,34 @@ TEST(EnvironmentSnapshot, RestoreUndoesStepsAndResetsBitForBit) {
   }
 }
 
+// The snapshot keeps only the active stepper: a step that leaves the zero dynamics (a residual)
+// and is undone puts back the zero dynamics' stepper and a fresh full-model one, so that the
+// walker goes on exactly as one that never took the step (also held ticks, with a step ahead).
+TEST(EnvironmentSnapshot, UndoingAStepThatLeftTheZeroDynamicsContinuesBitForBit) {
+  Environment env(tick_config()), twin(tick_config());
+  env.reset(11);
+  twin.reset(11);
+  EnvSnapshot saved;
+  int undone = 0;
+  for (int k = 0; k < 600; ++k) {
+    if (!env.running()) {
+      ASSERT_EQ(env.reset(), twin.reset()) << k;
+      continue;
+    }
+    env.save(&saved);
+    const std::string before = env.get_state();
+    env.step({0.4});  // onto the full model for the rest of this stride
+    if (env.running()) env.step({-0.1});
+    env.restore(saved);
+    ++undone;
+    ASSERT_EQ(env.get_state(), before) << k;
+    const StepResult a = env.step({0.0}), b = twin.step({0.0});
+    ASSERT_EQ(a.observation, b.observation) << k;
+    ASSERT_EQ(a.reward, b.reward) << k;
+    ASSERT_EQ(env.get_state(), twin.get_state()) << k;
+  }
+  EXPECT_GT(undone, 500);
+}
+
 }  // namespace
 }  // namespace wheelgait

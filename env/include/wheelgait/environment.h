@@ -196,12 +196,16 @@ struct StepResult {
 /// undo steps and resets in place: Environment::save fills it without allocating and
 /// Environment::restore puts the state back bit for bit (VectorEnvironment's deadline rollback).
 /// Unlike get_state it is not serialized, versioned or authenticated: restore it only into the
-/// environment that saved it.
+/// environment that saved it. Of the walker's steppers it keeps only the one in use, and only
+/// while a stride is under way (Walker::Steppers says why that is enough): about 2.2 KB on the
+/// zero dynamics, 3 KB on the full model, 0.9 KB between strides.
 class EnvSnapshot {
  private:
   friend class Environment;
   Parameters params;
-  Walker::Data walker;
+  Walker::Core walker;
+  Walker::StepperFlags flags;
+  alignas(16) unsigned char stepper[Walker::kMaxStepperBytes];  ///< the active one's bytes
   std::array<std::uint64_t, 4> rng{};
   bool seeded = false, has_episode = false, running = false;
   State post = State::Zero();

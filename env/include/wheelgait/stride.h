@@ -2,9 +2,12 @@
 // every outcome of SPEC.md, the impact, and diagnostics.
 #pragma once
 
+#include <algorithm>
+#include <cstddef>
 #include <limits>
 #include <string>
 #include <string_view>
+#include <utility>
 #include <vector>
 
 #include "wheelgait/controller.h"
@@ -176,12 +179,8 @@ class Walker {
     double t[2] = {0, 0}, f[2] = {0, 0};  ///< the last two samples
     int n = 0;                            ///< samples seen (capped at 2)
   };
-  /// The steppers, plain data (copied as bytes by a state blob): the full model's (one of the
-  /// two is used, by SimulationOptions::stepper) and the zero dynamics' on [θ1, θ̇1, W].
-  struct Steppers {
-    Dop853<5> full;
-    DormandPrince5<5> dopri5;
-    Dop853<3> zero;
+  /// Which stepper is in use, and its step ahead (plain data).
+  struct StepperFlags {
     long on_zero = 0;  ///< the stride is on the zero dynamics
     /// The active stepper's last step ends after the walker's phase time `t_ahead`: taken with
     /// the torque in force and not yet folded into the stride (guards, samples); its dense
@@ -190,8 +189,32 @@ class Walker {
     double t_ahead = 0;
     double end[7] = {0, 0, 0, 0, 0, 0, 0};
   };
-  struct Data {
-    Steppers steppers;
+  /// The steppers, plain data (copied as bytes by a state blob): the full model's (one of the
+  /// two is used, by SimulationOptions::stepper) and the zero dynamics' on [θ1, θ̇1, W]. A stride
+  /// reads only the active one (active_stepper): the zero dynamics' while on them, else the
+  /// full model's. The others are as begin_stride made them (fresh, for these options), but for
+  /// the zero dynamics' once a residual torque has left them, which is never read again; so a
+  /// snapshot or a state blob keeps only the active one, and restores the others fresh.
+  struct Steppers : StepperFlags {
+    Dop853<5> full;
+    DormandPrince5<5> dopri5;
+    Dop853<3> zero;
+  };
+  /// The active stepper's bytes in `st` (see Steppers), for the options' stepper kind.
+  static std::pair<const void*, std::size_t> active_stepper(const Steppers& st, StepperKind k) {
+    if (st.on_zero) return {&st.zero, sizeof st.zero};
+    if (k == StepperKind::kDop853) return {&st.full, sizeof st.full};
+    return {&st.dopri5, sizeof st.dopri5};
+  }
+  static std::pair<void*, std::size_t> active_stepper(Steppers& st, StepperKind k) {
+    const auto c = active_stepper(static_cast<const Steppers&>(st), k);
+    return {const_cast<void*>(c.first), c.second};
+  }
+  /// The most bytes active_stepper gives.
+  static constexpr std::size_t kMaxStepperBytes =
+      std::max({sizeof(Dop853<5>), sizeof(DormandPrince5<5>), sizeof(Dop853<3>)});
+  /// Everything but the steppers (a snapshot copies this whole and only the stepper in use).
+  struct Core {
     DesiredTrajectory trajectory;
     double stance_x = 0;
     double residual = 0;       ///< residual torque of the steps to come
@@ -203,6 +226,9 @@ class Walker {
     double next_record = 0;
     Extremum fz, u, ratio;
     StrideResult result;
+  };
+  struct Data : Core {
+    Steppers steppers;
   };
   const Data& data() const { return d_; }
   /// An event located within a step (defined in the library's stride_events.h).
