@@ -281,48 +281,67 @@ void encode(const EnvConfig& c, v1::EnvConfig* out) {
   if (dr.b) set_range(*dr.b, r->mutable_b());
 }
 
+namespace {
+
+/// Appends n values to the repeated field `f` and returns where they go (written in place: a
+/// step reply of a full batch has some twenty fields of N values, filled in one pass).
+template <class T>
+T* append(google::protobuf::RepeatedField<T>* f, int n) {
+  f->Reserve(f->size() + n);
+  return f->AddNAlreadyReserved(n);
+}
+
+}  // namespace
+
 void encode(const std::vector<StepInfo>& infos, bool full, v1::Info* out,
             const VectorEnvironment* episodes) {
   const int n = static_cast<int>(infos.size());
-  for (auto* f : {out->mutable_flags(), out->mutable_episode_length()}) f->Reserve(n);
-  out->mutable_outcome()->Reserve(n);
-  out->mutable_strides()->Reserve(n);
-  out->mutable_episode_return()->Reserve(n);
-  out->mutable_episode_time()->Reserve(n);
-  for (const StepInfo& i : infos) {
-    out->add_outcome(i.stride_ended ? encode(i.outcome) : v1::OUTCOME_NONE);
-    out->add_flags((i.stride_ended ? 1u : 0u) | (i.early_contact ? 2u : 0u) |
-                   (i.out_of_bounds ? 4u : 0u) | (i.reset ? 8u : 0u));
-    out->add_strides(i.strides);
-    out->add_episode_return(i.episode_return);
-    out->add_episode_length(static_cast<std::uint32_t>(i.episode_length));
-    out->add_episode_time(i.episode_time);
+  int* outcome = append(out->mutable_outcome(), n);
+  std::uint32_t* flags = append(out->mutable_flags(), n);
+  auto* strides = append(out->mutable_strides(), n);
+  double* episode_return = append(out->mutable_episode_return(), n);
+  std::uint32_t* episode_length = append(out->mutable_episode_length(), n);
+  double* episode_time = append(out->mutable_episode_time(), n);
+  for (int k = 0; k < n; ++k) {
+    const StepInfo& i = infos[static_cast<std::size_t>(k)];
+    outcome[k] = i.stride_ended ? encode(i.outcome) : v1::OUTCOME_NONE;
+    flags[k] = (i.stride_ended ? 1u : 0u) | (i.early_contact ? 2u : 0u) |
+               (i.out_of_bounds ? 4u : 0u) | (i.reset ? 8u : 0u);
+    strides[k] = i.strides;
+    episode_return[k] = i.episode_return;
+    episode_length[k] = static_cast<std::uint32_t>(i.episode_length);
+    episode_time[k] = i.episode_time;
   }
   if (episodes) {
-    out->mutable_episode_parameters()->Reserve(5 * n);
+    double* v = append(out->mutable_episode_parameters(), 5 * n);
     for (int k = 0; k < n; ++k) {
       const Parameters& p = episodes->env(static_cast<std::size_t>(k)).episode_parameters();
-      for (double v : {p.phi, p.m_H, p.m_L, p.a, p.b}) out->add_episode_parameters(v);
+      for (double x : {p.phi, p.m_H, p.m_L, p.a, p.b}) *v++ = x;
     }
   }
   if (!full) return;
-  for (auto* f : {out->mutable_stride_time(), out->mutable_fz_min(), out->mutable_hip_work(),
-                  out->mutable_distance(), out->mutable_time(), out->mutable_u(), out->mutable_fx(),
-                  out->mutable_fz(), out->mutable_stride_end_time()}) {
-    f->Reserve(n);
-  }
-  out->mutable_post_impact()->Reserve(4 * n);
-  for (const StepInfo& i : infos) {
-    out->add_stride_time(i.stride_time);
-    out->add_fz_min(i.fz_min);
-    out->add_hip_work(i.hip_work);
-    out->add_distance(i.distance);
-    out->add_time(i.time);
-    out->add_u(i.u);
-    out->add_fx(i.fx);
-    out->add_fz(i.fz);
-    out->mutable_post_impact()->Add(i.post_impact.begin(), i.post_impact.end());
-    out->add_stride_end_time(i.stride_end_time);
+  double* stride_time = append(out->mutable_stride_time(), n);
+  double* fz_min = append(out->mutable_fz_min(), n);
+  double* hip_work = append(out->mutable_hip_work(), n);
+  double* distance = append(out->mutable_distance(), n);
+  double* time = append(out->mutable_time(), n);
+  double* u = append(out->mutable_u(), n);
+  double* fx = append(out->mutable_fx(), n);
+  double* fz = append(out->mutable_fz(), n);
+  double* post_impact = append(out->mutable_post_impact(), 4 * n);
+  double* stride_end_time = append(out->mutable_stride_end_time(), n);
+  for (int k = 0; k < n; ++k) {
+    const StepInfo& i = infos[static_cast<std::size_t>(k)];
+    stride_time[k] = i.stride_time;
+    fz_min[k] = i.fz_min;
+    hip_work[k] = i.hip_work;
+    distance[k] = i.distance;
+    time[k] = i.time;
+    u[k] = i.u;
+    fx[k] = i.fx;
+    fz[k] = i.fz;
+    for (int j = 0; j < 4; ++j) post_impact[4 * k + j] = i.post_impact[static_cast<std::size_t>(j)];
+    stride_end_time[k] = i.stride_end_time;
   }
 }
 
@@ -392,19 +411,19 @@ void encode_step(const VectorStepResult& r, bool same_step, bool full_info, v1::
                  const VectorEnvironment* env) {
   out->mutable_observation()->Add(r.observations.begin(), r.observations.end());
   out->mutable_reward()->Add(r.rewards.begin(), r.rewards.end());
-  const std::size_t n = r.rewards.size();
-  out->mutable_terminated()->Reserve(static_cast<int>(n));
-  out->mutable_truncated()->Reserve(static_cast<int>(n));
-  out->mutable_autoreset()->Reserve(static_cast<int>(n));
-  for (std::size_t i = 0; i < n; ++i) {
-    out->add_terminated(r.terminated[i] != 0);
-    out->add_truncated(r.truncated[i] != 0);
-    out->add_autoreset(r.autoreset[i] != 0);
-  }
-  out->mutable_ticks()->Reserve(static_cast<int>(n));
-  for (std::size_t i = 0; i < n; ++i) {  // same-step: the stepped episode's, in final_infos
-    const StepInfo& info = same_step && r.autoreset[i] ? r.final_infos[i] : r.infos[i];
-    out->add_ticks(static_cast<std::uint32_t>(info.ticks));
+  const int n = static_cast<int>(r.rewards.size());
+  bool* terminated = append(out->mutable_terminated(), n);
+  bool* truncated = append(out->mutable_truncated(), n);
+  bool* autoreset = append(out->mutable_autoreset(), n);
+  std::uint32_t* ticks = append(out->mutable_ticks(), n);
+  for (int k = 0; k < n; ++k) {
+    const std::size_t i = static_cast<std::size_t>(k);
+    terminated[k] = r.terminated[i] != 0;
+    truncated[k] = r.truncated[i] != 0;
+    autoreset[k] = r.autoreset[i] != 0;
+    // Same-step: the stepped episode's, in final_infos.
+    ticks[k] = static_cast<std::uint32_t>(
+        (same_step && r.autoreset[i] ? r.final_infos[i] : r.infos[i]).ticks);
   }
   const bool any_reset =
       std::any_of(r.autoreset.begin(), r.autoreset.end(), [](std::uint8_t b) { return b != 0; });
