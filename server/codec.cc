@@ -283,27 +283,43 @@ void encode(const EnvConfig& c, v1::EnvConfig* out) {
 
 namespace {
 
-/// Appends n values to the repeated field `f` and returns where they go (written in place: a
-/// step reply of a full batch has some twenty fields of N values, filled in one pass).
+/// Sizes the repeated field `f` to n values (unset values are 0).
 template <class T>
-T* append(google::protobuf::RepeatedField<T>* f, int n) {
-  f->Reserve(f->size() + n);
-  return f->AddNAlreadyReserved(n);
+void size_to(google::protobuf::RepeatedField<T>* f, int n) {
+  f->Reserve(n);
+  f->Clear();
+  f->AddNAlreadyReserved(n);
 }
 
-}  // namespace
+/// Sizes the info columns for n sub-environments (episode parameters too when `params`).
+void size_info(int n, bool full, bool params, v1::Info* out) {
+  size_to(out->mutable_outcome(), n);
+  size_to(out->mutable_flags(), n);
+  size_to(out->mutable_strides(), n);
+  size_to(out->mutable_episode_return(), n);
+  size_to(out->mutable_episode_length(), n);
+  size_to(out->mutable_episode_time(), n);
+  if (params) size_to(out->mutable_episode_parameters(), 5 * n);
+  if (!full) return;
+  for (auto* f : {out->mutable_stride_time(), out->mutable_fz_min(), out->mutable_hip_work(),
+                  out->mutable_distance(), out->mutable_time(), out->mutable_u(), out->mutable_fx(),
+                  out->mutable_fz(), out->mutable_stride_end_time()})
+    size_to(f, n);
+  size_to(out->mutable_post_impact(), 4 * n);
+}
 
-void encode(const std::vector<StepInfo>& infos, bool full, v1::Info* out,
-            const VectorEnvironment* episodes) {
-  const int n = static_cast<int>(infos.size());
-  int* outcome = append(out->mutable_outcome(), n);
-  std::uint32_t* flags = append(out->mutable_flags(), n);
-  auto* strides = append(out->mutable_strides(), n);
-  double* episode_return = append(out->mutable_episode_return(), n);
-  std::uint32_t* episode_length = append(out->mutable_episode_length(), n);
-  double* episode_time = append(out->mutable_episode_time(), n);
-  for (int k = 0; k < n; ++k) {
-    const StepInfo& i = infos[static_cast<std::size_t>(k)];
+/// Writes the info columns of sub-environments [b, e) into a sized Info (size_info); the
+/// episode parameters from `episodes` when given. Disjoint ranges may be written concurrently.
+void fill_info(const StepInfo* infos, int b, int e, bool full, const VectorEnvironment* episodes,
+               v1::Info* out) {
+  int* outcome = out->mutable_outcome()->mutable_data();
+  std::uint32_t* flags = out->mutable_flags()->mutable_data();
+  auto* strides = out->mutable_strides()->mutable_data();
+  double* episode_return = out->mutable_episode_return()->mutable_data();
+  std::uint32_t* episode_length = out->mutable_episode_length()->mutable_data();
+  double* episode_time = out->mutable_episode_time()->mutable_data();
+  for (int k = b; k < e; ++k) {
+    const StepInfo& i = infos[k];
     outcome[k] = i.stride_ended ? encode(i.outcome) : v1::OUTCOME_NONE;
     flags[k] = (i.stride_ended ? 1u : 0u) | (i.early_contact ? 2u : 0u) |
                (i.out_of_bounds ? 4u : 0u) | (i.reset ? 8u : 0u);
@@ -313,25 +329,25 @@ void encode(const std::vector<StepInfo>& infos, bool full, v1::Info* out,
     episode_time[k] = i.episode_time;
   }
   if (episodes) {
-    double* v = append(out->mutable_episode_parameters(), 5 * n);
-    for (int k = 0; k < n; ++k) {
+    double* v = out->mutable_episode_parameters()->mutable_data() + 5 * b;
+    for (int k = b; k < e; ++k) {
       const Parameters& p = episodes->env(static_cast<std::size_t>(k)).episode_parameters();
       for (double x : {p.phi, p.m_H, p.m_L, p.a, p.b}) *v++ = x;
     }
   }
   if (!full) return;
-  double* stride_time = append(out->mutable_stride_time(), n);
-  double* fz_min = append(out->mutable_fz_min(), n);
-  double* hip_work = append(out->mutable_hip_work(), n);
-  double* distance = append(out->mutable_distance(), n);
-  double* time = append(out->mutable_time(), n);
-  double* u = append(out->mutable_u(), n);
-  double* fx = append(out->mutable_fx(), n);
-  double* fz = append(out->mutable_fz(), n);
-  double* post_impact = append(out->mutable_post_impact(), 4 * n);
-  double* stride_end_time = append(out->mutable_stride_end_time(), n);
-  for (int k = 0; k < n; ++k) {
-    const StepInfo& i = infos[static_cast<std::size_t>(k)];
+  double* stride_time = out->mutable_stride_time()->mutable_data();
+  double* fz_min = out->mutable_fz_min()->mutable_data();
+  double* hip_work = out->mutable_hip_work()->mutable_data();
+  double* distance = out->mutable_distance()->mutable_data();
+  double* time = out->mutable_time()->mutable_data();
+  double* u = out->mutable_u()->mutable_data();
+  double* fx = out->mutable_fx()->mutable_data();
+  double* fz = out->mutable_fz()->mutable_data();
+  double* post_impact = out->mutable_post_impact()->mutable_data();
+  double* stride_end_time = out->mutable_stride_end_time()->mutable_data();
+  for (int k = b; k < e; ++k) {
+    const StepInfo& i = infos[k];
     stride_time[k] = i.stride_time;
     fz_min[k] = i.fz_min;
     hip_work[k] = i.hip_work;
@@ -343,6 +359,15 @@ void encode(const std::vector<StepInfo>& infos, bool full, v1::Info* out,
     for (int j = 0; j < 4; ++j) post_impact[4 * k + j] = i.post_impact[static_cast<std::size_t>(j)];
     stride_end_time[k] = i.stride_end_time;
   }
+}
+
+}  // namespace
+
+void encode(const std::vector<StepInfo>& infos, bool full, v1::Info* out,
+            const VectorEnvironment* episodes) {
+  const int n = static_cast<int>(infos.size());
+  size_info(n, full, episodes != nullptr, out);
+  fill_info(infos.data(), 0, n, full, episodes, out);
 }
 
 std::vector<std::optional<std::uint64_t>> decode_seeds(const v1::ResetRequest& m, std::size_t n) {
@@ -407,17 +432,38 @@ void encode_reset(const VectorStepResult& r, bool full_info, v1::ResetResponse* 
   for (std::uint8_t b : r.truncated) out->add_truncated(b != 0);
 }
 
-void encode_step(const VectorStepResult& r, bool same_step, bool full_info, v1::StepResponse* out,
-                 const VectorEnvironment* env) {
-  out->mutable_observation()->Add(r.observations.begin(), r.observations.end());
-  out->mutable_reward()->Add(r.rewards.begin(), r.rewards.end());
-  const int n = static_cast<int>(r.rewards.size());
-  bool* terminated = append(out->mutable_terminated(), n);
-  bool* truncated = append(out->mutable_truncated(), n);
-  bool* autoreset = append(out->mutable_autoreset(), n);
-  std::uint32_t* ticks = append(out->mutable_ticks(), n);
-  for (int k = 0; k < n; ++k) {
+void begin_step_reply(std::size_t n, std::size_t observation_size, bool same_step, bool full_info,
+                      bool params, v1::StepResponse* out) {
+  const int k = static_cast<int>(n);
+  size_to(out->mutable_observation(), k * static_cast<int>(observation_size));
+  size_to(out->mutable_reward(), k);
+  size_to(out->mutable_terminated(), k);
+  size_to(out->mutable_truncated(), k);
+  size_to(out->mutable_autoreset(), k);
+  size_to(out->mutable_ticks(), k);
+  size_info(k, full_info, params, out->mutable_info());
+  if (same_step) {
+    size_to(out->mutable_final_observation(), k * static_cast<int>(observation_size));
+    size_info(k, full_info, /*params=*/false, out->mutable_final_info());
+  }
+}
+
+void encode_step_range(const VectorStepResult& r, std::size_t begin, std::size_t end,
+                       bool same_step, bool full_info, const VectorEnvironment* env,
+                       v1::StepResponse* out) {
+  const int b = static_cast<int>(begin), e = static_cast<int>(end);
+  const std::size_t o = r.observations.size() / std::max<std::size_t>(r.rewards.size(), 1);
+  std::copy(r.observations.begin() + static_cast<std::ptrdiff_t>(begin * o),
+            r.observations.begin() + static_cast<std::ptrdiff_t>(end * o),
+            out->mutable_observation()->mutable_data() + begin * o);
+  double* reward = out->mutable_reward()->mutable_data();
+  bool* terminated = out->mutable_terminated()->mutable_data();
+  bool* truncated = out->mutable_truncated()->mutable_data();
+  bool* autoreset = out->mutable_autoreset()->mutable_data();
+  std::uint32_t* ticks = out->mutable_ticks()->mutable_data();
+  for (int k = b; k < e; ++k) {
     const std::size_t i = static_cast<std::size_t>(k);
+    reward[k] = r.rewards[i];
     terminated[k] = r.terminated[i] != 0;
     truncated[k] = r.truncated[i] != 0;
     autoreset[k] = r.autoreset[i] != 0;
@@ -425,13 +471,27 @@ void encode_step(const VectorStepResult& r, bool same_step, bool full_info, v1::
     ticks[k] = static_cast<std::uint32_t>(
         (same_step && r.autoreset[i] ? r.final_infos[i] : r.infos[i]).ticks);
   }
-  const bool any_reset =
-      std::any_of(r.autoreset.begin(), r.autoreset.end(), [](std::uint8_t b) { return b != 0; });
-  encode(r.infos, full_info, out->mutable_info(), any_reset ? env : nullptr);
+  fill_info(r.infos.data(), b, e, full_info, env, out->mutable_info());
   if (same_step) {
-    out->mutable_final_observation()->Add(r.final_observations.begin(), r.final_observations.end());
-    encode(r.final_infos, full_info, out->mutable_final_info());
+    std::copy(r.final_observations.begin() + static_cast<std::ptrdiff_t>(begin * o),
+              r.final_observations.begin() + static_cast<std::ptrdiff_t>(end * o),
+              out->mutable_final_observation()->mutable_data() + begin * o);
+    fill_info(r.final_infos.data(), b, e, full_info, nullptr, out->mutable_final_info());
   }
+}
+
+void end_step_reply(const VectorStepResult& r, v1::StepResponse* out) {
+  // The episode parameters go only in a reply in which a sub-environment was reset.
+  if (std::none_of(r.autoreset.begin(), r.autoreset.end(), [](std::uint8_t b) { return b != 0; }))
+    out->mutable_info()->clear_episode_parameters();
+}
+
+void encode_step(const VectorStepResult& r, bool same_step, bool full_info, v1::StepResponse* out,
+                 const VectorEnvironment* env) {
+  const std::size_t n = r.rewards.size();
+  begin_step_reply(n, n ? r.observations.size() / n : 0, same_step, full_info, env != nullptr, out);
+  encode_step_range(r, 0, n, same_step, full_info, env, out);
+  end_step_reply(r, out);
 }
 
 NewtonOptions decode(const v1::NewtonOptions& m) {

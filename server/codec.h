@@ -60,6 +60,20 @@ void encode_reset(const VectorStepResult& r, bool full_info, v1::ResetResponse* 
                   const VectorEnvironment* env = nullptr);
 void encode_step(const VectorStepResult& r, bool same_step, bool full_info, v1::StepResponse* out,
                  const VectorEnvironment* env = nullptr);
+/// encode_step in pieces, for a step cut into slices: begin_step_reply sizes every field of the
+/// reply for n sub-environments of `observation_size` values each (the episode parameters when
+/// `params`: `env` is then given to encode_step_range); encode_step_range writes sub-environments
+/// [begin, end), whose results are final (disjoint ranges may be written concurrently);
+/// end_step_reply, once all are written, drops the episode parameters if no sub-environment was
+/// reset. The message is encode_step's. Concurrent ranges are safe because begin_step_reply creates
+/// every submessage and sizes every array: encode_step_range only reads the message's structure
+/// (proto3 submessages have no presence bits to set) and writes its own elements.
+void begin_step_reply(std::size_t n, std::size_t observation_size, bool same_step, bool full_info,
+                      bool params, v1::StepResponse* out);
+void encode_step_range(const VectorStepResult& r, std::size_t begin, std::size_t end,
+                       bool same_step, bool full_info, const VectorEnvironment* env,
+                       v1::StepResponse* out);
+void end_step_reply(const VectorStepResult& r, v1::StepResponse* out);
 
 /// Analysis.
 NewtonOptions decode(const v1::NewtonOptions& m);

@@ -317,14 +317,21 @@ void Dispatcher::RequestTask::step(const v1::StepRequest& m) {
   e.env->begin_step(m.actions().data(), static_cast<std::size_t>(m.actions_size()), &e.buffer,
                     codec::decode_ticks(m), /*undoable=*/true);
   stepping_ = true;
+  // Each slice encodes the sub-environments it stepped into the sized reply, so that the encoding
+  // is shared by the workers and done while the results are in cache; finish() only serializes.
+  const bool same_step = e.env->autoreset_mode() == AutoresetMode::kSameStep;
+  v1::StepResponse* reply = r_.mutable_step();
+  codec::begin_step_reply(e.env->num_envs(), e.env->observation_size(), same_step, e.full_info,
+                          /*params=*/true, reply);
   phase([&e] { return e.env->num_envs(); },
-        [this, &e](std::size_t b, std::size_t end) {
-          if (!e.env->step_range(b, end, [this] { return why() != Stop::kNone; })) mark_stopped();
+        [this, &e, same_step, reply](std::size_t b, std::size_t end) {
+          if (!e.env->step_range(b, end, [this] { return why() != Stop::kNone; })) {
+            mark_stopped();
+            return;
+          }
+          codec::encode_step_range(e.buffer, b, end, same_step, e.full_info, e.env.get(), reply);
         });
-  encode_ = [this, &e] {
-    codec::encode_step(e.buffer, e.env->autoreset_mode() == AutoresetMode::kSameStep, e.full_info,
-                       r_.mutable_step(), e.env.get());
-  };
+  encode_ = [&e, reply] { codec::end_step_reply(e.buffer, reply); };
 }
 
 void Dispatcher::RequestTask::get_state(const v1::GetStateRequest& m) {
