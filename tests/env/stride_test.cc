@@ -439,6 +439,39 @@ TEST(Stride, ForgedSnapshotsAreRejectedAndChangeNothing) {
   EXPECT_EQ(walker.result().outcome, Outcome::kImpact);
 }
 
+TEST(Stride, ARestoredSnapshotIsReadAfreshInsideAStepTakenAhead) {
+  // The state inside a step taken ahead is read from the dense output once and kept (a tick
+  // reads it several times). Two strides from starts 1e-6 apart take the same steps, so at the
+  // same tick their steppers have made the same number of evaluations: the state after
+  // set_data is the snapshot's, bit for bit, not the one read before.
+  const Parameters p = table_ii();
+  const Model model(p);
+  SimulationOptions o;
+  o.rtol = o.atol = 1e-8;
+  Walker a(model, o), b(model, o);
+  State other = eq20_post(p, 1.5);
+  other[2] += 1e-6;
+  a.begin_stride(eq20_post(p, 1.5));
+  b.begin_stride(other);
+  for (int k = 0; k < 23; ++k) {
+    a.advance(0.01);
+    b.advance(0.01);
+  }
+  ASSERT_EQ(a.data().steppers.ahead, 1);
+  ASSERT_EQ(a.data().steppers.zero.evaluations(), b.data().steppers.zero.evaluations());
+  ASSERT_EQ(a.phase_time(), b.phase_time());
+  const State before = a.state();
+  ASSERT_NE(before, b.state());
+  a.set_data(b.data());
+  EXPECT_EQ(a.state(), b.state());
+  EXPECT_EQ(a.hip_work(), b.hip_work());
+  EXPECT_EQ(a.evaluate().u, b.evaluate().u);
+  // And the kept state is the dense output's, read again on a copy.
+  Walker c(model, o);
+  c.set_data(a.data());
+  EXPECT_EQ(c.state(), a.state());
+}
+
 TEST(Stride, BadInputThrows) {
   const Model model(table_ii());
   Walker walker(model, SimulationOptions{});
