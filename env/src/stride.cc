@@ -95,13 +95,24 @@ struct ZeroRhs {
   const Model* model;
   const DesiredTrajectory* trajectory;
   ClosedLoopEval last{};  // unused: the full model's restarts read FullRhs::last
+  // The last stage's point and rows: a step's last stage is f(t1, y1), whose λ end_eval needs.
+  double t_last = std::numeric_limits<double>::quiet_NaN();
+  Vec3 z_last = Vec3::Zero();
+  DesiredTrajectory::Point d_last{};
+  zero_detail::Rows rows_last{};
+  bool end_evaluated = false;  // end_eval had to evaluate (not the last stage's point)
 
   Vec3 operator()(double t, const Vec3& z) {
     const DesiredTrajectory::Point d = (*trajectory)(t);
-    const ZeroDynamicsRate r = zero_dynamics_rate(*model, d, z[0], z[1]);
-    return Vec3(z[1], r.ddtheta1, r.u * d.dy);
+    rows_last = zero_detail::rows(*model, d, z[0], z[1]);
+    t_last = t;
+    z_last = z;
+    d_last = d;
+    return Vec3(z[1], rows_last.ddtheta1, rows_last.u * d.dy);
   }
-  ClosedLoopEval end_eval(double t, const Vec3& z) const {
+  ClosedLoopEval end_eval(double t, const Vec3& z) {
+    end_evaluated = !(t == t_last && z == z_last);
+    if (!end_evaluated) return zero_dynamics_evaluate(*model, d_last, z[0], z[1], rows_last);
     return zero_dynamics_evaluate(*model, (*trajectory)(t), z[0], z[1]);
   }
 };
@@ -527,7 +538,7 @@ bool Walker::integrate(Stepper& stepper, Rhs& rhs, const Lift& lift, double dura
     ++g.steps;
     // f(t1, y1), with u and λ (before forming the dense output, which overwrites FullRhs::last).
     const ClosedLoopEval e1 = end_eval_of(rhs, stepper.t(), stepper.y());
-    if constexpr (std::is_same_v<Rhs, ZeroRhs>) ++g.rhs_evaluations;
+    if constexpr (std::is_same_v<Rhs, ZeroRhs>) g.rhs_evaluations += rhs.end_evaluated;
     if constexpr (!std::is_same_v<Stepper, DormandPrince5<5>>) {
       if (stepper.t() > t_stop) {
         // Past the end of this advance with the torque held: keep the step for the next

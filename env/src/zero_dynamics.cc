@@ -4,7 +4,12 @@ namespace wheelgait {
 
 ClosedLoopEval zero_dynamics_evaluate(const Model& model, const DesiredTrajectory::Point& d,
                                       double theta1, double dtheta1) {
-  const zero_detail::Rows r = zero_detail::rows(model, d, theta1, dtheta1);
+  return zero_dynamics_evaluate(model, d, theta1, dtheta1,
+                                zero_detail::rows(model, d, theta1, dtheta1));
+}
+
+ClosedLoopEval zero_dynamics_evaluate(const Model& model, const DesiredTrajectory::Point& d,
+                                      double /*theta1*/, double dtheta1, const zero_detail::Rows& r) {
   const Model::Constants& k = model.constants();
   const double m2 = model.m2(), dtheta2 = dtheta1 - d.dy;
   const double w1 = dtheta1 * dtheta1, w2 = dtheta2 * dtheta2;

@@ -68,6 +68,11 @@ struct Rows {
 }
 }  // namespace zero_detail
 
+/// zero_dynamics_evaluate from the rows already evaluated there (`r` = zero_detail::rows(model,
+/// d, θ1, θ̇1)): bit for bit the same.
+ClosedLoopEval zero_dynamics_evaluate(const Model& model, const DesiredTrajectory::Point& d,
+                                      double theta1, double dtheta1, const zero_detail::Rows& r);
+
 /// Inline: the integrator's stages call it.
 [[gnu::always_inline]] inline ZeroDynamicsRate zero_dynamics_rate(
     const Model& model, const DesiredTrajectory::Point& d, double theta1, double dtheta1) {
