@@ -153,8 +153,9 @@ bool dense_at(Stepper& st, const MakeRhs& make_rhs, double last_residual, double
 Walker::Steppers fresh_steppers(const SimulationOptions& o) {
   auto scaled = [](double tol, double factor) { return std::max(1e-14, tol * factor); };
   const double kz = stepper_tolerance_factor(IntegrationPath::kZeroDynamics, StepperKind::kDop853);
-  const double k8 = stepper_tolerance_factor(IntegrationPath::kFull, StepperKind::kDop853);
-  const double k5 = stepper_tolerance_factor(IntegrationPath::kFull, StepperKind::kDopri5);
+  const IntegrationPath full = o.path == IntegrationPath::kAuto ? o.path : IntegrationPath::kFull;
+  const double k8 = stepper_tolerance_factor(full, StepperKind::kDop853);
+  const double k5 = stepper_tolerance_factor(full, StepperKind::kDopri5);
   Walker::Steppers st;
   st.full = Dop853<5>(scaled(o.rtol, k8), scaled(o.atol, k8), o.h_max);
   st.dopri5 = DormandPrince5<5>(scaled(o.rtol, k5), scaled(o.atol, k5), o.h_max);
@@ -169,8 +170,12 @@ double stepper_tolerance_factor(IntegrationPath path, StepperKind stepper) {
   // holds it). A Fig. 7 stride-20 error is 100-1100x the DOP853 stepper's tolerance, erratically
   // (a stride's error, 0.02-0.2x, amplified x5000), on the zero dynamics and, in output-error
   // coordinates (ErrorRhs), on the full model alike: 1/300 keeps it within 4x the tolerance.
-  if (path == IntegrationPath::kZeroDynamics || stepper == StepperKind::kDop853) return 1.0 / 300;
-  return 1.0 / 100;
+  if (path == IntegrationPath::kZeroDynamics) return 1.0 / 300;
+  if (stepper == StepperKind::kDopri5) return 1.0 / 100;
+  // Under kAuto the full model runs only under a residual torque, in ticks (stride.h; stride_test,
+  // TicksUnderAResidualFollowTheTolerance holds it): a 20-stride amplification like
+  // Fig. 7's has no residual torque.
+  return path == IntegrationPath::kAuto ? 1.0 / 40 : 1.0 / 300;
 }
 
 EarlyContactPolicy parse_early_contact_policy(std::string_view name) {
@@ -357,10 +362,9 @@ Walker::Vec5 Walker::current() const {
     const long evals = st.on_zero ? st.zero.evaluations() : st.full.evaluations();
     auto& c = ahead_point_;
     if (c.valid && c.on_zero == st.on_zero && c.evals == evals && c.t == st.t_ahead) return c.x;
-    c.x = st.on_zero
-              ? ZeroLift{&d_.trajectory}(st.t_ahead, (*st.zero.formed_dense())(st.t_ahead))
-              : ErrorLift{&model_, &d_.trajectory}(st.t_ahead,
-                                                   (*st.full.formed_dense())(st.t_ahead));
+    c.x = st.on_zero ? ZeroLift{&d_.trajectory}(st.t_ahead, (*st.zero.formed_dense())(st.t_ahead))
+                     : ErrorLift{&model_, &d_.trajectory}(st.t_ahead,
+                                                          (*st.full.formed_dense())(st.t_ahead));
     c.valid = true;
     c.on_zero = st.on_zero;
     c.evals = evals;
@@ -455,8 +459,7 @@ bool Walker::advance(double duration, double u_residual, bool exact) {
   }
   if (options_.stepper == StepperKind::kDop853) {
     ErrorRhs rhs{&model_, &d_.trajectory, u_residual};
-    return integrate(st.full, rhs, ErrorLift{&model_, &d_.trajectory}, duration, u_residual,
-                     exact);
+    return integrate(st.full, rhs, ErrorLift{&model_, &d_.trajectory}, duration, u_residual, exact);
   }
   FullRhs rhs{&model_, &d_.trajectory, u_residual};
   return integrate(st.dopri5, rhs, FullLift{}, duration, u_residual, true);

@@ -9,7 +9,8 @@ ClosedLoopEval zero_dynamics_evaluate(const Model& model, const DesiredTrajector
 }
 
 ClosedLoopEval zero_dynamics_evaluate(const Model& model, const DesiredTrajectory::Point& d,
-                                      double /*theta1*/, double dtheta1, const zero_detail::Rows& r) {
+                                      double /*theta1*/, double dtheta1,
+                                      const zero_detail::Rows& r) {
   const Model::Constants& k = model.constants();
   const double m2 = model.m2(), dtheta2 = dtheta1 - d.dy;
   const double w1 = dtheta1 * dtheta1, w2 = dtheta2 * dtheta2;

@@ -9,6 +9,7 @@
 #include <boost/numeric/odeint.hpp>
 #include <cmath>
 #include <functional>
+#include <random>
 
 namespace wheelgait {
 namespace {
@@ -692,6 +693,39 @@ TEST_P(StridePaths, ErrorFollowsTheTolerance) {
     const double e20 = (f7.back().post - f7_ref.back().post).cwiseAbs().maxCoeff();
     EXPECT_LE(e1, 10 * tol) << "tol " << tol;
     EXPECT_LE(e20, std::max(10 * tol, 4e-10)) << "tol " << tol;
+  }
+}
+
+TEST(Stride, TicksUnderAResidualFollowTheTolerance) {
+  // Tick mode under a residual torque, on the auto path (the environment's): one Table II stride
+  // in ticks of 0.01 s, with 0.3 N·m held from 0.2 s on and with a new seeded residual in
+  // ±0.2 N·m every tick. The post-impact error against the full model at 1e-14 stepped to every
+  // tick end is within the tolerance for 1e-4 ... 1e-12 (measured: at most 0.01x; the full
+  // model's DOP853 runs at 1/40 of it under kAuto, stepper_tolerance_factor).
+  const Parameters p = table_ii(1.1284205476);
+  const Model model(p);
+  auto stride = [&](const SimulationOptions& o, bool random, bool exact) {
+    Walker w(model, o);
+    w.begin_stride(eq20_post(p, 1.5));
+    std::mt19937_64 gen(7);
+    std::uniform_real_distribution<double> noise(-0.2, 0.2);
+    int k = 0;
+    while (!w.advance(0.01, random ? noise(gen) : (k >= 20 ? 0.3 : 0.0), exact)) ++k;
+    EXPECT_EQ(w.result().outcome, Outcome::kImpact);
+    return w.result().post;
+  };
+  for (const bool random : {false, true}) {
+    SimulationOptions ref;
+    ref.rtol = ref.atol = 1e-14;
+    ref.path = IntegrationPath::kFull;
+    const State r = stride(ref, random, true);
+    for (int k = 4; k <= 12; ++k) {
+      SimulationOptions o;
+      o.rtol = o.atol = std::pow(10.0, -k);
+      o.h_max = 0.05;  // the environment's
+      const State s = stride(o, random, false);
+      EXPECT_LE((s - r).cwiseAbs().maxCoeff(), o.rtol) << "random " << random << " tol " << o.rtol;
+    }
   }
 }
 

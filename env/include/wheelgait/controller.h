@@ -50,7 +50,7 @@ inline double output_rate(const State& s) { return s[2] - s[3]; }
 
 /// Eq. (15): v = ÿ_d + k_d (ẏ_d - ẏ) + k_p (y_d - y).
 inline double desired_acceleration(const Parameters& p, const DesiredTrajectory::Point& d, double y,
-                            double dy) {
+                                   double dy) {
   return d.ddy + p.k_d * (d.dy - dy) + p.k_p * (d.y - y);
 }
 
@@ -80,8 +80,7 @@ class ClosedLoop {
   double u_residual_;
 };
 
-[[gnu::always_inline]] inline ClosedLoopEval ClosedLoop::evaluate(double t,
-                                                                  const State& s) const {
+[[gnu::always_inline]] inline ClosedLoopEval ClosedLoop::evaluate(double t, const State& s) const {
   const StanceTerms terms = stance_terms(*model_, s);
   const Parameters& p = model_->parameters();
   // One inverse of the θ block serves Eq. (14) and Eq. (5): w = M_θθ⁻¹ S_θ, θ̈ = w u - M_θθ⁻¹ h_θ.

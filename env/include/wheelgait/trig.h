@@ -28,15 +28,15 @@ namespace wheelgait {
   // Estrin split of their polynomials): both within an ulp, and half the dependent operations of
   // the Taylor series they replaced (the right-hand side's latency is these chains).
   const double z = r * r, w = z * z;
-  const double ps = (8.33333333332248946124e-03 + z * (-1.98412698298579493134e-04 +
-                                                       z * 2.75573137070700676789e-06)) +
+  const double ps = (8.33333333332248946124e-03 +
+                     z * (-1.98412698298579493134e-04 + z * 2.75573137070700676789e-06)) +
                     z * w * (-2.50507602534068634195e-08 + z * 1.58969099521155010221e-10);
   const double sin_r = r + z * r * (-1.66666666666666324348e-01 + z * ps);
-  const double pc =
-      z * (4.16666666666666019037e-02 +
-           z * (-1.38888888888741095749e-03 + z * 2.48015872894767294178e-05)) +
-      w * w * (-2.75573143513906633035e-07 + z * (2.08757232129817482790e-09 +
-                                                  z * -1.13596475577881948265e-11));
+  const double pc = z * (4.16666666666666019037e-02 +
+                         z * (-1.38888888888741095749e-03 + z * 2.48015872894767294178e-05)) +
+                    w * w *
+                        (-2.75573143513906633035e-07 +
+                         z * (2.08757232129817482790e-09 + z * -1.13596475577881948265e-11));
   const double hz = 0.5 * z, one_hz = 1.0 - hz;
   const double cos_r = one_hz + (((1.0 - one_hz) - hz) + z * pc);
   const int quadrant = static_cast<int>(static_cast<std::int64_t>(k) & 3);

@@ -74,8 +74,9 @@ ClosedLoopEval zero_dynamics_evaluate(const Model& model, const DesiredTrajector
                                       double theta1, double dtheta1, const zero_detail::Rows& r);
 
 /// Inline: the integrator's stages call it.
-[[gnu::always_inline]] inline ZeroDynamicsRate zero_dynamics_rate(
-    const Model& model, const DesiredTrajectory::Point& d, double theta1, double dtheta1) {
+[[gnu::always_inline]] inline ZeroDynamicsRate zero_dynamics_rate(const Model& model,
+                                                                  const DesiredTrajectory::Point& d,
+                                                                  double theta1, double dtheta1) {
   const zero_detail::Rows r = zero_detail::rows(model, d, theta1, dtheta1);
   return {r.ddtheta1, r.u};
 }
