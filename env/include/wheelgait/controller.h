@@ -34,7 +34,8 @@ class DesiredTrajectory {
   double y_set_ = 0, T_set_ = 1;
 };
 
-inline DesiredTrajectory::Point DesiredTrajectory::operator()(double t) const {
+[[gnu::always_inline]] inline DesiredTrajectory::Point DesiredTrajectory::operator()(
+    double t) const {
   if (t >= T_set_) return {y_set_, 0, 0};  // Eq. (16), second case
   const auto& a = a_;
   // Horner's scheme on Eq. (16) and its derivatives.
