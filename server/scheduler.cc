@@ -72,6 +72,7 @@ bool Scheduler::advance(Task* t) {
 }
 
 void Scheduler::submit(std::uint64_t session, std::unique_ptr<Task> task) {
+  bool wake_express = false;
   {
     std::lock_guard<std::mutex> lock(mutex_);
     if (shutdown_) task->cancelled_ = true;
@@ -82,8 +83,10 @@ void Scheduler::submit(std::uint64_t session, std::unique_ptr<Task> task) {
     if (a.tasks.size() == 1) begin_task(a.tasks.front().get());
     if (!a.in_ring) join_ring(&a);
     ++generation_;
+    wake_express = busy_ >= threads_ && a.vtime < vclock_;
   }
   work_.notify_one();
+  if (wake_express) express_.notify_one();
 }
 
 void Scheduler::end_session(std::uint64_t session, std::unique_ptr<Task> last) {
@@ -109,6 +112,7 @@ void Scheduler::end_session(std::uint64_t session, std::unique_ptr<Task> last) {
     ++generation_;
   }
   work_.notify_all();
+  express_.notify_all();
 }
 
 void Scheduler::shutdown() {
@@ -121,6 +125,7 @@ void Scheduler::shutdown() {
     ++generation_;
   }
   work_.notify_all();
+  express_.notify_all();
 }
 
 void Scheduler::stop() {
@@ -130,6 +135,7 @@ void Scheduler::stop() {
     ++generation_;
   }
   work_.notify_all();
+  express_.notify_all();
 }
 
 std::size_t Scheduler::pending() const {
@@ -145,29 +151,17 @@ std::size_t Scheduler::pending(std::uint64_t session) const {
 
 void Scheduler::join_ring(Account* a) {
   a->in_ring = true;
-  if (a->deficit >= 0) {
-    // A session without debt (new, or its requests so far took less than their quanta) joins
-    // at the head with one quantum, as a new flow in fq_codel: a short request of an ordinary
-    // client is served at the next free worker, not after a round of backlogged sessions.
-    a->deficit = quantum_ns_;
-    ring_.insert(ring_.begin() + static_cast<std::ptrdiff_t>(head_), a);
-    return;
-  }
-  // In debt: at the tail of the round, just before the head.
-  ring_.insert(ring_.begin() + static_cast<std::ptrdiff_t>(head_), a);
-  if (ring_.size() > 1) ++head_;
-  head_ %= ring_.size();
+  // Placed at most `quantum` behind the least served session with work (its lag is bounded:
+  // idle time earns no credit), and never ahead of its own worker time (its debt is kept).
+  a->vtime = std::max(a->vtime, vclock_ - quantum_ns_);
+  ring_.push_back(a);
 }
 
 void Scheduler::leave_ring(Account* a) {
   const auto it = std::find(ring_.begin(), ring_.end(), a);
   assert(it != ring_.end());
-  const std::size_t i = static_cast<std::size_t>(it - ring_.begin());
   ring_.erase(it);
-  if (i < head_) --head_;
-  if (ring_.empty() || head_ >= ring_.size()) head_ = 0;
   a->in_ring = false;
-  a->deficit = std::min(a->deficit, 0LL);  // debt is kept, credit is not saved up
 }
 
 bool Scheduler::claimable(const Account& a) const {
@@ -191,56 +185,65 @@ void Scheduler::claim(Account* a, Slice* s) {
   s->begin = t->next_;
   s->end = t->items_ == 0 ? 0 : t->next_ + k;
   t->next_ = t->items_ == 0 ? 1 : s->end;  // an empty task is claimed once
-  s->predicted = static_cast<long long>(t->ns_per_item_ * static_cast<double>(s->end - s->begin));
-  a->deficit -= s->predicted;
+  // Charged as predicted now (a slice of unknown cost as a whole slice), corrected at its end:
+  // a second worker looking meanwhile sees the session's running work.
+  s->predicted = t->ns_per_item_ > 0
+                     ? static_cast<long long>(t->ns_per_item_ * static_cast<double>(s->end - s->begin))
+                     : slice_ns_;
+  a->vtime += s->predicted;
   ++t->running_;
 }
 
 bool Scheduler::pick(Slice* s) {
-  const std::size_t n = ring_.size();
-  if (n == 0) return false;
-  for (int round = 0; round < 2; ++round) {
-    bool any = false;
-    long long least_rounds = -1;
-    for (std::size_t j = 0; j < n; ++j) {
-      const std::size_t i = (head_ + j) % n;
-      Account* a = ring_[i];
-      if (!claimable(*a)) continue;
-      any = true;
-      if (a->deficit > 0) {
-        head_ = i;
-        claim(a, s);
-        return true;
-      }
-      a->deficit += quantum_ns_;
-      const long long rounds = (quantum_ns_ - a->deficit) / quantum_ns_;  // more to get > 0
-      if (least_rounds < 0 || rounds < least_rounds) least_rounds = rounds;
-    }
-    if (!any) return false;
-    // The rounds in which no session would get above zero, at once.
-    if (least_rounds > 0) {
-      for (Account* a : ring_) {
-        if (claimable(*a)) a->deficit += least_rounds * quantum_ns_;
-      }
-    }
+  // The claimable session with the least worker time (the first of equals in ring order).
+  Account* best = nullptr;
+  for (Account* a : ring_) {
+    if (claimable(*a) && (!best || a->vtime < best->vtime)) best = a;
   }
-  // Not reached: after the catch-up every claimable session's turn comes with a positive deficit.
-  for (std::size_t j = 0; j < n; ++j) {
-    Account* a = ring_[(head_ + j) % n];
-    if (claimable(*a)) {
-      claim(a, s);
-      return true;
-    }
+  if (!best) return false;
+  vclock_ = std::max(vclock_, best->vtime);
+  claim(best, s);
+  return true;
+}
+
+bool Scheduler::pick_express(Slice* s) {
+  // Only a session behind every backlogged one (it joined with a lag it has not used up): an
+  // ordinary client's short request, never a backlogged session's slice.
+  Account* best = nullptr;
+  for (Account* a : ring_) {
+    if (a->vtime < vclock_ && claimable(*a) && (!best || a->vtime < best->vtime)) best = a;
   }
-  return false;
+  if (!best) return false;
+  claim(best, s);
+  return true;
+}
+
+bool Scheduler::express_thread() {
+  // The first threads() callers are the pool's workers, the next ones its express lane.
+  thread_local const Scheduler* owner = nullptr;
+  thread_local bool express = false;
+  if (owner != this) {
+    owner = this;
+    express = callers_++ >= threads_;
+  }
+  return express;
 }
 
 std::unique_ptr<Task> Scheduler::serve() {
+  const bool express = express_thread();
   std::unique_lock<std::mutex> lock(mutex_);
   for (;;) {
     if (stop_) return nullptr;
     Slice s;
-    if (!pick(&s)) {
+    if (express) {
+      if (!pick_express(&s)) {
+        // Woken by submit() when every worker is busy; no spinning (it would take a core the
+        // busy workers need).
+        const long seen = generation_.load(std::memory_order_relaxed);
+        express_.wait(lock, [&] { return stop_ || generation_.load() != seen; });
+        continue;
+      }
+    } else if (!pick(&s)) {
       // Nothing to claim: spin briefly for the next slice (a phase of the task running on
       // another worker may end in microseconds), then sleep.
       const long seen = generation_.load(std::memory_order_relaxed);
@@ -268,6 +271,7 @@ std::unique_ptr<Task> Scheduler::serve() {
     }
     const int phase = t->phase_;
     if (more) ++generation_;
+    if (!express) ++busy_;
     lock.unlock();
     if (more) work_.notify_one();
     const auto t0 = SteadyClock::now();
@@ -284,9 +288,11 @@ std::unique_ptr<Task> Scheduler::serve() {
     }
     const long long elapsed = ns_since(t0);
     lock.lock();
+    if (!express) --busy_;
     ++stats_.slices;
+    if (express) ++stats_.express_slices;
     Account* a = s.account;
-    a->deficit -= elapsed - s.predicted;
+    a->vtime += elapsed - s.predicted;
     t->worker_ns_.fetch_add(elapsed, std::memory_order_relaxed);
     if (!skip && s.end > s.begin) {
       t->ns_per_item_ = static_cast<double>(elapsed) / static_cast<double>(s.end - s.begin);

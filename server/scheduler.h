@@ -3,6 +3,7 @@
 #pragma once
 
 #include <atomic>
+#include <climits>
 #include <chrono>
 #include <condition_variable>
 #include <cstddef>
@@ -81,21 +82,31 @@ class Task {
 struct SchedulerStats {
   std::atomic<long> slices{0};  ///< slices run (or skipped)
   std::atomic<long> tasks{0};   ///< tasks finished
+  std::atomic<long> express_slices{0};  ///< slices run by the express lane
 };
 
 /// The queues of the shared pool. Workers call serve() in a loop; the router thread calls
 /// submit(), end_session() and shutdown(). Thread-safe.
 ///
-/// Fairness: each session with work is on a ring and has a deficit in nanoseconds of worker
-/// time (Shreedhar and Varghese's deficit round robin, the cost of a slice being its worker
-/// time, charged as predicted when the slice is claimed and corrected when it ends). A worker
-/// takes the next slice from the session at the ring's head while its deficit is positive; a
-/// session passed over with a deficit ≤ 0 gets `quantum` more and the turn moves on. A session
-/// that runs out of work leaves the ring keeping only its debt (no credit is saved up). When it
-/// has work again it joins at the tail if it is in debt, and otherwise at the head with one
-/// quantum (fq_codel's new flows: an ordinary client's short request does not wait for a round
-/// of backlogged sessions; a session that keeps the workers busy is always in debt). Within a
+/// Fairness: fair queuing of sessions by worker time (start-time fair queuing, as Linux's CFS
+/// does with virtual run time; deficit round robin is its O(1) approximation). Each session
+/// counts the worker time of its slices (`vtime`: charged as predicted when a slice is claimed,
+/// corrected when it ends), and a free worker takes the next slice of the session with work
+/// that has the least. A session that has work again is placed at no less than its own count
+/// (its debt is kept) and no more than `quantum` behind the least served session with work
+/// (idle time earns no credit beyond that). So an ordinary client's short request, or a new
+/// session's, goes before every backlogged session and waits only for a running slice, while a
+/// session that keeps the workers busy gets no more than its share: over any time in which it
+/// has work, at most `quantum` plus one slice per worker more than any other. Within a
 /// session, tasks run one at a time, in the order submitted.
+///
+/// The express lane: `express()` more threads call serve() (the first threads() callers are
+/// the workers, the next ones the lane). The lane runs only slices of sessions that are behind
+/// every backlogged session (placed with a lag they have not used up), and is woken only when
+/// every worker is busy: so an ordinary client's short request is served within about its own
+/// time even while every worker runs a long slice (one stride or sweep point of up to 50 ms,
+/// which cannot be cut). A backlogged session never runs on the lane, and a session on it
+/// leaves it once it has used its lag (at most `quantum` and one slice).
 ///
 /// Slices: a phase's items are claimed in contiguous ranges sized to take about `slice` of
 /// worker time by the phase's measured time per item (the first slice of a phase is one item),
@@ -103,7 +114,7 @@ struct SchedulerStats {
 /// one large phase.
 class Scheduler {
  public:
-  Scheduler(int threads, std::chrono::nanoseconds quantum = std::chrono::microseconds(500),
+  Scheduler(int threads, std::chrono::nanoseconds quantum = std::chrono::milliseconds(2),
             std::chrono::nanoseconds slice = std::chrono::milliseconds(2));
   ~Scheduler();
   Scheduler(const Scheduler&) = delete;
@@ -126,13 +137,16 @@ class Scheduler {
   std::size_t pending(std::uint64_t session) const;
 
   /// Runs slices until a task finishes (returns it, after its finish()) or stop() (nullptr).
-  /// Called by each worker thread in a loop.
+  /// Called in a loop by each of threads() workers and express() express-lane threads (the
+  /// first threads() threads to call it are the workers).
   std::unique_ptr<Task> serve();
   /// Runs a task on the calling thread, unsliced: each phase whole, in order, with the same
   /// checks between phases, then finish(). The reference for the sliced path.
   static void run_inline(Task* task);
 
   int threads() const { return threads_; }
+  /// Threads of the express lane to start besides the workers.
+  static constexpr int express() { return 1; }
   std::chrono::nanoseconds quantum() const { return std::chrono::nanoseconds(quantum_ns_); }
   std::chrono::nanoseconds slice() const { return std::chrono::nanoseconds(slice_ns_); }
   const SchedulerStats& stats() const { return stats_; }
@@ -141,7 +155,7 @@ class Scheduler {
   struct Account {
     std::uint64_t session = 0;
     std::deque<std::unique_ptr<Task>> tasks;  // front: the current one
-    long long deficit = 0;                    // ns
+    long long vtime = LLONG_MIN;  // worker time charged [ns]; MIN: new (placed on joining)
     bool in_ring = false;
     bool ended = false;  // forgotten when its queue is empty
   };
@@ -153,6 +167,8 @@ class Scheduler {
   };
   bool claimable(const Account& a) const;
   bool pick(Slice* slice);
+  bool pick_express(Slice* slice);
+  bool express_thread();  // whether the calling thread is the express lane's
   void claim(Account* a, Slice* slice);
   void join_ring(Account* a);
   void leave_ring(Account* a);
@@ -163,9 +179,12 @@ class Scheduler {
   const long long quantum_ns_, slice_ns_;
   mutable std::mutex mutex_;
   std::condition_variable work_;
+  std::condition_variable express_;  // the express lane waits here
+  std::atomic<int> callers_{0};      // threads that called serve()
+  int busy_ = 0;                     // workers (not the lane) running a slice
   std::unordered_map<std::uint64_t, Account> accounts_;
-  std::vector<Account*> ring_;
-  std::size_t head_ = 0;
+  std::vector<Account*> ring_;  // the sessions with work, in the order they joined
+  long long vclock_ = 0;        // the least vtime of the sessions served so far (monotonic)
   std::size_t pending_ = 0;
   bool stop_ = false;
   bool shutdown_ = false;

@@ -155,7 +155,8 @@ void Server::start() {
   prefix << "wheelgait-worker-" << static_cast<const void*>(this) << "-";
   dispatcher_ = std::make_unique<Dispatcher>(options_, &stop_, &stats_.started);
   scheduler_ = std::make_unique<Scheduler>(options_.threads);
-  for (int i = 0; i < options_.threads; ++i) {
+  // The workers, then the express lane (scheduler.h).
+  for (int i = 0; i < options_.threads + Scheduler::express(); ++i) {
     workers_.push_back(
         std::make_unique<Worker>(context_, *scheduler_, prefix.str() + std::to_string(i)));
   }

@@ -10,6 +10,8 @@
 #include <algorithm>
 #include <atomic>
 #include <chrono>
+#include <cstdio>
+#include <cstdlib>
 #include <memory>
 #include <thread>
 #include <vector>
@@ -422,9 +424,23 @@ void BM_FreshClientUnderAttack(benchmark::State& state) {
     c.step(env.handle(), std::vector<double>{1.12842});
     lap(3);
   }
+  // The attack was still running when the last try ended (a hostile reply would mean that
+  // its request failed or ended, and the measurement would not be under attack).
+  for (auto& p : peers) {
+    zmq::message_t frame;
+    if (p->recv(frame, zmq::recv_flags::dontwait)) {
+      state.SkipWithError("a hostile request ended during the measurement");
+      return;
+    }
+  }
   const char* names[] = {"handshake", "create", "reset", "step"};
   for (int i = 0; i < 4; ++i) {
     std::sort(ms[i].begin(), ms[i].end());
+    if (std::getenv("WHEELGAIT_BENCH_VERBOSE")) {
+      std::fprintf(stderr, "%s:", names[i]);
+      for (double x : ms[i]) std::fprintf(stderr, " %.1f", x);
+      std::fprintf(stderr, "\n");
+    }
     state.counters[std::string(names[i]) + "_p50_ms"] = ms[i][ms[i].size() / 2];
     state.counters[std::string(names[i]) + "_p99_ms"] =
         ms[i][std::min(ms[i].size() - 1, (ms[i].size() * 99 + 99) / 100 - 1)];
