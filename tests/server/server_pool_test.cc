@@ -58,17 +58,15 @@ struct RawSession {
   std::uint64_t sequence = 0;
 };
 
-/// The slowest valid sweep at the test's scale: tight tolerances, lift-off ignored, the full
-/// model on DOPRI5 and 100,000 points, each running to the integration step cap. h_max is
-/// 4e-4 instead of 1e-6 (a stride takes ~1.3 ms instead of ~49 ms: the slice a fresh client may
-/// wait for, stretched by the load of a shared machine): the request still keeps a worker busy
-/// for minutes, far longer than the test. server_bench's BM_FreshClientUnderAttack measures the
-/// full-size attack.
+/// The slowest valid sweep (issue 16's finding 1): tight tolerances, lift-off ignored, the full
+/// model on DOPRI5, h_max 1e-6 and 100,000 points, each running to the integration step cap
+/// (~49 ms a point on an idle machine: a slice that cannot be cut; the request would keep a
+/// worker busy for over an hour).
 v1::Request hostile_sweep(RawSession& s) {
   v1::Request q = s.next();
   v1::SweepRequest* m = q.mutable_sweep();
   v1::SimulationOptions* o = m->mutable_simulation();
-  o->set_rtol(1e-14), o->set_atol(1e-14), o->set_h_max(4e-4), o->set_t_max(1000);
+  o->set_rtol(1e-14), o->set_atol(1e-14), o->set_h_max(1e-6), o->set_t_max(1000);
   o->set_lift_off(v1::LIFT_OFF_POLICY_IGNORE);
   o->set_path(v1::INTEGRATION_PATH_FULL);
   o->set_stepper(v1::STEPPER_DOPRI5);
@@ -80,13 +78,12 @@ v1::Request hostile_sweep(RawSession& s) {
 }
 
 /// The slowest valid stride configuration of an environment (the tightest tolerance it accepts,
-/// the full model on DOPRI5; h_max 4e-4 instead of 1e-4, as for the sweep), at the largest
-/// batch: created, reset, and a step sent.
+/// the full model on DOPRI5, h_max 1e-4), at the largest batch: created, reset, and a step sent.
 void start_hostile_step(RawSession& s, std::uint32_t batch) {
   v1::Request c = s.next();
   c.mutable_create()->set_num_envs(batch);
   v1::SimulationOptions* o = c.mutable_create()->mutable_config()->mutable_simulation();
-  o->set_rtol(1e-12), o->set_atol(1e-12), o->set_h_max(4e-4);
+  o->set_rtol(1e-12), o->set_atol(1e-12), o->set_h_max(1e-4);
   o->set_path(v1::INTEGRATION_PATH_FULL);
   o->set_stepper(v1::STEPPER_DOPRI5);
   const auto created = s.peer.call(c);
@@ -109,7 +106,9 @@ double p(std::vector<double> v, double q) {
 }
 
 // Finding 1: two 89-byte sweeps made a fresh client's create wait 59 s (the whole deadline):
-// sessions were pinned to a worker that served its queue in order, a request whole.
+// sessions were pinned to a worker that served its queue in order, a request whole. On the pool
+// without its express lane a fresh request still waited for the running slice, one or two
+// 49 ms strides (p99 85-170 ms at load 4-6); now it runs on the lane at once.
 void fresh_client_under_attack(int threads) {
   ServerOptions o = test_options(threads);
   auto server = start_server(o);
@@ -220,8 +219,9 @@ TEST(ServerPool, ThreadsDoNotGrowWithSessionsAndHandles) {
     const int serving = threads_of_this_process() - before;
     std::cout << "--threads " << threads << ": " << started << " server threads at start, "
               << serving << " with 32 x 8 handles x 64 sub-environments\n";
-    // The workers, the router, ZeroMQ's I/O thread and reaper: threads + 3, whatever is open.
-    EXPECT_LE(serving, threads + 3);
+    // The workers, the express lane, the router, ZeroMQ's I/O thread and reaper: threads + 4,
+    // whatever is open.
+    EXPECT_LE(serving, threads + 4);
     EXPECT_EQ(serving, started);
     server->stop();
   }
