@@ -70,31 +70,6 @@ std::size_t Dispatcher::size() const {
   return envs_.size();
 }
 
-namespace {
-
-Orbit solve(const v1::FixedPointRequest& m, const std::function<void()>& interrupt) {
-  const Parameters p = codec::decode(m.parameters());
-  const SimulationOptions sim = codec::decode(m.simulation(), SimulationOptions{});
-  const NewtonOptions newton = codec::decode(m.newton());
-  p.validate();
-  ReturnMap map(Model(p), sim);
-  map.set_interrupt(interrupt);
-  const int period = m.period() == 0 ? 1 : static_cast<int>(m.period());
-  if (period > 16) throw std::invalid_argument("period = " + std::to_string(period) + ": max 16");
-  if (m.solve_t_set()) {
-    return find_orbit_tset(map, m.dtheta_minus(), m.t_set() > 0 ? m.t_set() : p.T_set, period,
-                           newton);
-  }
-  if (m.guess_size() != 3) {
-    throw std::invalid_argument("guess has " + std::to_string(m.guess_size()) +
-                                " values; expected 3 (theta1, dtheta1, dtheta2)");
-  }
-  const SectionState guess(m.guess(0), m.guess(1), m.guess(2));
-  return find_orbit(map, guess, m.t_set() > 0 ? m.t_set() : p.T_set, period, newton);
-}
-
-}  // namespace
-
 /// One request as phases of items (see Dispatcher::plan). Phase 0 is always one item that
 /// checks the request and finds its handle; the last step of every request is finish().
 class Dispatcher::RequestTask : public Task {
@@ -163,6 +138,7 @@ class Dispatcher::RequestTask : public Task {
   void step(const v1::StepRequest& m);
   void get_state(const v1::GetStateRequest& m);
   void set_state(const v1::SetStateRequest& m);
+  void solve(const v1::FixedPointRequest& m);  // the phases of a Newton solve into orbit_
   void fixed_point(const v1::FixedPointRequest& m);
   void multipliers(const v1::MultipliersRequest& m);
   void sweep(const v1::SweepRequest& m);
@@ -182,6 +158,8 @@ class Dispatcher::RequestTask : public Task {
   std::vector<std::string_view> views_;
   std::vector<std::uint64_t> sums_;
   std::unique_ptr<ReturnMap> map_;
+  std::unique_ptr<OrbitSolve> solve_;
+  Orbit orbit_;
   SweepGrid grid_;
   std::vector<SweepPoint> points_;
 };
@@ -396,30 +374,62 @@ void Dispatcher::RequestTask::set_state(const v1::SetStateRequest& m) {
   };
 }
 
+void Dispatcher::RequestTask::solve(const v1::FixedPointRequest& m) {
+  const Parameters p = codec::decode(m.parameters());
+  const SimulationOptions sim = codec::decode(m.simulation(), SimulationOptions{});
+  const NewtonOptions newton = codec::decode(m.newton());
+  p.validate();
+  map_ = std::make_unique<ReturnMap>(Model(p), sim);
+  map_->set_interrupt(interrupt());  // every stride checks the deadline and cancellation
+  const int period = m.period() == 0 ? 1 : static_cast<int>(m.period());
+  if (period > 16) throw std::invalid_argument("period = " + std::to_string(period) + ": max 16");
+  if (m.solve_t_set()) {
+    solve_ = std::make_unique<OrbitSolve>(OrbitSolve::tset(
+        *map_, m.dtheta_minus(), m.t_set() > 0 ? m.t_set() : p.T_set, period, newton));
+  } else {
+    if (m.guess_size() != 3) {
+      throw std::invalid_argument("guess has " + std::to_string(m.guess_size()) +
+                                  " values; expected 3 (theta1, dtheta1, dtheta2)");
+    }
+    const SectionState guess(m.guess(0), m.guess(1), m.guess(2));
+    solve_ = std::make_unique<OrbitSolve>(
+        OrbitSolve::state(*map_, guess, m.t_set() > 0 ? m.t_set() : p.T_set, period, newton));
+  }
+  // One slice per unit of the solve: the start, then each Newton iteration (at most
+  // max_iterations); the phases after the solve has stopped are empty and skipped.
+  for (int k = 0; k <= newton.max_iterations; ++k) {
+    phase([this] { return solve_->done() ? std::size_t{0} : std::size_t{1}; },
+          [this](std::size_t, std::size_t) { solve_->iterate(); });
+  }
+  phase([] { return std::size_t{1}; },
+        [this](std::size_t, std::size_t) { orbit_ = solve_->take(); });
+}
+
 void Dispatcher::RequestTask::fixed_point(const v1::FixedPointRequest& m) {
-  codec::encode(solve(m, interrupt()), r_.mutable_fixed_point());
+  solve(m);
+  encode_ = [this] { codec::encode(orbit_, r_.mutable_fixed_point()); };
 }
 
 void Dispatcher::RequestTask::multipliers(const v1::MultipliersRequest& m) {
-  const auto stop = interrupt();
-  const Orbit orbit = solve(m.orbit(), stop);
-  v1::MultipliersResponse* out = r_.mutable_multipliers();
-  codec::encode(orbit, out->mutable_orbit());
-  if (!orbit.converged()) {
-    throw StatusError(v1::STATUS_CODE_FAILED_PRECONDITION,
-                      "the orbit did not converge: " + orbit.report.message);
-  }
-  const Parameters p = codec::decode(m.orbit().parameters());
-  const SimulationOptions sim = codec::decode(m.orbit().simulation(), SimulationOptions{});
-  ReturnMap map(Model(p), sim);
-  map.set_interrupt(stop);
-  try {
-    codec::encode(orbit_multipliers(map, orbit, m.fd_step() > 0 ? m.fd_step() : 1e-6), out);
-  } catch (const StatusError&) {
-    throw;  // the deadline or shutdown
-  } catch (const std::runtime_error& e) {
-    throw StatusError(v1::STATUS_CODE_FAILED_PRECONDITION, e.what());
-  }
+  solve(m.orbit());
+  const double fd_step = m.fd_step() > 0 ? m.fd_step() : 1e-6;
+  auto* out = r_.mutable_multipliers();
+  // The multipliers of the converged orbit on the solve's map: one slice.
+  phase([] { return std::size_t{1}; },
+        [this, out, fd_step](std::size_t, std::size_t) {
+          codec::encode(orbit_, out->mutable_orbit());
+          if (!orbit_.converged()) {
+            throw StatusError(v1::STATUS_CODE_FAILED_PRECONDITION,
+                              "the orbit did not converge: " + orbit_.report.message);
+          }
+          try {
+            codec::encode(orbit_multipliers(*map_, orbit_, fd_step), out);
+          } catch (const StatusError&) {
+            throw;  // the deadline or shutdown
+          } catch (const std::runtime_error& e) {
+            throw StatusError(v1::STATUS_CODE_FAILED_PRECONDITION, e.what());
+          }
+        });
 }
 
 void Dispatcher::RequestTask::sweep(const v1::SweepRequest& m) {

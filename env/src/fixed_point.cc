@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <optional>
 #include <sstream>
 #include <stdexcept>
 
@@ -122,159 +123,213 @@ std::string_view to_string(NewtonStatus status) {
   return "unknown";
 }
 
-Orbit find_orbit(const ReturnMap& map, const SectionState& guess, double T_set, int period,
-                 const NewtonOptions& options) {
+OrbitSolve OrbitSolve::state(const ReturnMap& map, const SectionState& guess, double T_set,
+                             int period, const NewtonOptions& options) {
   check_period(period);
   check_T_set(T_set);
   options.validate();
   if (!guess.allFinite()) throw std::invalid_argument("guess must be finite");
-  Orbit orbit;
-  orbit.period = period;
-  orbit.T_set = T_set;
-  NewtonReport& rep = orbit.report;
+  OrbitSolve s(map, Mode::kState, period, options);
+  s.orbit_.period = period;
+  s.orbit_.T_set = T_set;
+  s.x_ = guess;
+  return s;
+}
 
-  SectionState x = guess;
-  if (options.settle_strides > 0) {
-    const MapResult settle = map.apply(x, T_set, options.settle_strides);
+OrbitSolve OrbitSolve::tset(const ReturnMap& map, double dtheta_minus, double T_set_guess,
+                            int period, const NewtonOptions& options) {
+  check_period(period);
+  check_T_set(T_set_guess);
+  options.validate();
+  OrbitSolve s(map, Mode::kTset, period, options);
+  s.orbit_.period = period;
+  s.orbit_.dtheta_minus = dtheta_minus;
+  s.dtheta_minus_ = dtheta_minus;
+  s.x_ = to_section(paper_start_post_impact(map.model(), dtheta_minus));
+  s.T_ = T_set_guess;
+  return s;
+}
+
+void OrbitSolve::iterate() {
+  if (stage_ == Stage::kDone) return;
+  ++units_;
+  const bool start = stage_ == Stage::kStart;
+  if (mode_ == Mode::kState) {
+    start ? start_state() : iterate_state();
+  } else {
+    start ? start_tset() : iterate_tset();
+  }
+}
+
+void OrbitSolve::check_done() {
+  if (done_before_iteration(norm_, options_, &orbit_.report)) finish();
+}
+
+void OrbitSolve::start_state() {
+  const ReturnMap& map = *map_;
+  NewtonReport& rep = orbit_.report;
+  const double T_set = orbit_.T_set;
+  if (options_.settle_strides > 0) {
+    const MapResult settle = map.apply(x_, T_set, options_.settle_strides);
     if (!settle.ok) {
       rep.status = NewtonStatus::kMapFailed;
       rep.residual = kInf;
       rep.message = describe_failure(settle, "of the settling strides");
-      orbit.states = {from_section(x)};
-      return orbit;
+      orbit_.states = {from_section(x_)};
+      stage_ = Stage::kDone;
+      return;
     }
-    x = settle.x;
+    x_ = settle.x;
   }
-  MapResult r = map.apply(x, T_set, period);
-  if (!r.ok) {
+  r_ = map.apply(x_, T_set, period_);
+  if (!r_.ok) {
     rep.status = NewtonStatus::kMapFailed;
     rep.residual = kInf;
-    rep.message = describe_failure(r, "from the guess");
-    orbit.states = {from_section(x)};
-    return orbit;
+    rep.message = describe_failure(r_, "from the guess");
+    orbit_.states = {from_section(x_)};
+    stage_ = Stage::kDone;
+    return;
   }
-  SectionState F = r.x - x;
-  double norm = F.lpNorm<Eigen::Infinity>();
-  rep.residual_history.push_back(norm);
-  for (;;) {
-    if (done_before_iteration(norm, options, &rep)) break;
-    Eigen::Matrix3d J;
-    std::string why;
-    if (!map_jacobian(map, x, T_set, period, options.fd_step, &J, &why)) {
-      rep.status = NewtonStatus::kJacobianFailed;
-      rep.message = why;
-      break;
-    }
-    const Eigen::Matrix3d A = J - Eigen::Matrix3d::Identity();  // D(P^n - id)
-    const Eigen::FullPivLU<Eigen::Matrix3d> lu(A);
-    if (lu.rank() < 3 || lu.rcond() < 1e-13) {
-      rep.status = NewtonStatus::kSingularJacobian;
-      rep.message = "DP^n - I is singular (a multiplier at 1)";
-      break;
-    }
-    SectionState dx = lu.solve(-F);
-    const double dx_norm = dx.lpNorm<Eigen::Infinity>();
-    if (dx_norm > options.max_step) dx *= options.max_step / dx_norm;
-    // Damping: halve the step until the residual decreases.
-    bool accepted = false;
-    double lambda = 1;
-    for (int k = 0; k <= options.max_halvings; ++k, lambda /= 2) {
-      const SectionState xt = x + lambda * dx;
-      MapResult rt = map.apply(xt, T_set, period);
-      if (!rt.ok) continue;
-      const SectionState Ft = rt.x - xt;
-      const double nt = Ft.lpNorm<Eigen::Infinity>();
-      if (nt < norm) {
-        x = xt;
-        r = std::move(rt);
-        F = Ft;
-        norm = nt;
-        accepted = true;
-        break;
-      }
-    }
-    if (!end_iteration(accepted, norm, &rep)) break;
-  }
-  rep.residual = norm;
-  record_orbit(x, r, &orbit);
-  return orbit;
+  F_ = r_.x - x_;
+  norm_ = F_.lpNorm<Eigen::Infinity>();
+  rep.residual_history.push_back(norm_);
+  stage_ = Stage::kIterating;
+  check_done();
 }
 
-Orbit find_orbit_tset(const ReturnMap& map, double dtheta_minus, double T_set_guess, int period,
-                      const NewtonOptions& options) {
-  check_period(period);
-  check_T_set(T_set_guess);
-  options.validate();
-  Orbit orbit;
-  orbit.period = period;
-  orbit.dtheta_minus = dtheta_minus;
-  NewtonReport& rep = orbit.report;
-  const SectionState x0 = to_section(paper_start_post_impact(map.model(), dtheta_minus));
+void OrbitSolve::iterate_state() {
+  const ReturnMap& map = *map_;
+  NewtonReport& rep = orbit_.report;
+  const double T_set = orbit_.T_set;
+  Eigen::Matrix3d J;
+  std::string why;
+  if (!map_jacobian(map, x_, T_set, period_, options_.fd_step, &J, &why)) {
+    rep.status = NewtonStatus::kJacobianFailed;
+    rep.message = why;
+    return finish();
+  }
+  const Eigen::Matrix3d A = J - Eigen::Matrix3d::Identity();  // D(P^n - id)
+  const Eigen::FullPivLU<Eigen::Matrix3d> lu(A);
+  if (lu.rank() < 3 || lu.rcond() < 1e-13) {
+    rep.status = NewtonStatus::kSingularJacobian;
+    rep.message = "DP^n - I is singular (a multiplier at 1)";
+    return finish();
+  }
+  SectionState dx = lu.solve(-F_);
+  const double dx_norm = dx.lpNorm<Eigen::Infinity>();
+  if (dx_norm > options_.max_step) dx *= options_.max_step / dx_norm;
+  // Damping: halve the step until the residual decreases.
+  bool accepted = false;
+  double lambda = 1;
+  for (int k = 0; k <= options_.max_halvings; ++k, lambda /= 2) {
+    const SectionState xt = x_ + lambda * dx;
+    MapResult rt = map.apply(xt, T_set, period_);
+    if (!rt.ok) continue;
+    const SectionState Ft = rt.x - xt;
+    const double nt = Ft.lpNorm<Eigen::Infinity>();
+    if (nt < norm_) {
+      x_ = xt;
+      r_ = std::move(rt);
+      F_ = Ft;
+      norm_ = nt;
+      accepted = true;
+      break;
+    }
+  }
+  if (!end_iteration(accepted, norm_, &rep)) return finish();
+  check_done();
+}
 
-  // g(T_set) = θ̇⁻_n(T_set) - θ̇⁻, the residual of the 1-D map of Eq. (19).
-  auto g = [&](double T, MapResult* out) -> std::optional<double> {
-    MapResult r = map.apply(x0, T, period);
-    const bool ok = r.ok;
-    const double value = ok ? r.strides.back().end[2] - dtheta_minus : kNaN;
-    if (out) *out = std::move(r);
-    if (!ok) return std::nullopt;
-    return value;
-  };
-  double T = T_set_guess;
-  MapResult r;
-  std::optional<double> gT = g(T, &r);
-  orbit.T_set = T;
+namespace {
+
+// g(T_set) = θ̇⁻_n(T_set) - θ̇⁻, the residual of the 1-D map of Eq. (19), from x0.
+std::optional<double> tset_residual(const ReturnMap& map, const SectionState& x0,
+                                    double dtheta_minus, double T, int period, MapResult* out) {
+  MapResult r = map.apply(x0, T, period);
+  const bool ok = r.ok;
+  const double value = ok ? r.strides.back().end[2] - dtheta_minus : kNaN;
+  if (out) *out = std::move(r);
+  if (!ok) return std::nullopt;
+  return value;
+}
+
+}  // namespace
+
+void OrbitSolve::start_tset() {
+  NewtonReport& rep = orbit_.report;
+  const std::optional<double> gT =
+      tset_residual(*map_, x_, dtheta_minus_, T_, period_, &r_);
+  orbit_.T_set = T_;
   if (!gT) {
     rep.status = NewtonStatus::kMapFailed;
     rep.residual = kInf;
-    rep.message = describe_failure(r, "at the T_set guess");
-    orbit.states = {from_section(x0)};
-    return orbit;
+    rep.message = describe_failure(r_, "at the T_set guess");
+    orbit_.states = {from_section(x_)};
+    stage_ = Stage::kDone;
+    return;
   }
-  double norm = std::abs(*gT);
-  rep.residual_history.push_back(norm);
-  for (;;) {
-    if (done_before_iteration(norm, options, &rep)) break;
-    const double h = options.fd_step;
-    MapResult rp, rm;
-    const std::optional<double> gp = T - h > 0 ? g(T + h, &rp) : std::nullopt;
-    const std::optional<double> gm = T - h > 0 ? g(T - h, &rm) : std::nullopt;
-    if (!gp || !gm) {
-      rep.status = NewtonStatus::kJacobianFailed;
-      rep.message = describe_failure(gp ? rm : rp, "at a perturbed T_set");
+  gT_ = *gT;
+  norm_ = std::abs(gT_);
+  rep.residual_history.push_back(norm_);
+  stage_ = Stage::kIterating;
+  check_done();
+}
+
+void OrbitSolve::iterate_tset() {
+  const ReturnMap& map = *map_;
+  NewtonReport& rep = orbit_.report;
+  auto g = [&](double T, MapResult* out) {
+    return tset_residual(map, x_, dtheta_minus_, T, period_, out);
+  };
+  const double h = options_.fd_step;
+  MapResult rp, rm;
+  const std::optional<double> gp = T_ - h > 0 ? g(T_ + h, &rp) : std::nullopt;
+  const std::optional<double> gm = T_ - h > 0 ? g(T_ - h, &rm) : std::nullopt;
+  if (!gp || !gm) {
+    rep.status = NewtonStatus::kJacobianFailed;
+    rep.message = describe_failure(gp ? rm : rp, "at a perturbed T_set");
+    return finish();
+  }
+  const double dg = (*gp - *gm) / (2 * h);
+  if (!(std::abs(dg) > 1e-14)) {
+    rep.status = NewtonStatus::kSingularJacobian;
+    rep.message = "dg/dT_set vanishes";
+    return finish();
+  }
+  double dT = std::clamp(-gT_ / dg, -options_.max_step, options_.max_step);
+  bool accepted = false;
+  for (int k = 0; k <= options_.max_halvings; ++k, dT /= 2) {
+    if (!(T_ + dT > 0)) continue;
+    MapResult rt;
+    const std::optional<double> gt = g(T_ + dT, &rt);
+    if (gt && std::abs(*gt) < norm_) {
+      T_ += dT;
+      gT_ = *gt;
+      r_ = std::move(rt);
+      norm_ = std::abs(*gt);
+      accepted = true;
       break;
     }
-    const double dg = (*gp - *gm) / (2 * h);
-    if (!(std::abs(dg) > 1e-14)) {
-      rep.status = NewtonStatus::kSingularJacobian;
-      rep.message = "dg/dT_set vanishes";
-      break;
-    }
-    double dT = std::clamp(-*gT / dg, -options.max_step, options.max_step);
-    bool accepted = false;
-    for (int k = 0; k <= options.max_halvings; ++k, dT /= 2) {
-      if (!(T + dT > 0)) continue;
-      MapResult rt;
-      const std::optional<double> gt = g(T + dT, &rt);
-      if (gt && std::abs(*gt) < norm) {
-        T += dT;
-        gT = gt;
-        r = std::move(rt);
-        norm = std::abs(*gt);
-        accepted = true;
-        break;
-      }
-    }
-    if (!end_iteration(accepted, norm, &rep)) break;
   }
-  rep.residual = norm;
-  orbit.T_set = T;
-  record_orbit(x0, r, &orbit);
-  orbit.dtheta_minus = dtheta_minus;
+  if (!end_iteration(accepted, norm_, &rep)) return finish();
+  check_done();
+}
+
+void OrbitSolve::finish() {
+  stage_ = Stage::kDone;
+  NewtonReport& rep = orbit_.report;
+  rep.residual = norm_;
+  if (mode_ == Mode::kState) {
+    record_orbit(x_, r_, &orbit_);
+    return;
+  }
+  orbit_.T_set = T_;
+  record_orbit(x_, r_, &orbit_);
+  orbit_.dtheta_minus = dtheta_minus_;
   if (rep.converged()) {
     // θ̇⁻ returns; the orbit is periodic only if the whole post-impact state does too.
-    const double section_residual = (r.x - x0).lpNorm<Eigen::Infinity>();
-    if (section_residual > options.periodic_tolerance) {
+    const double section_residual = (r_.x - x_).lpNorm<Eigen::Infinity>();
+    if (section_residual > options_.periodic_tolerance) {
       rep.status = NewtonStatus::kNotPeriodic;
       std::ostringstream msg;
       msg << "theta-dot-minus returns but the post-impact state misses by " << section_residual
@@ -282,7 +337,20 @@ Orbit find_orbit_tset(const ReturnMap& map, double dtheta_minus, double T_set_gu
       rep.message = msg.str();
     }
   }
-  return orbit;
+}
+
+Orbit find_orbit(const ReturnMap& map, const SectionState& guess, double T_set, int period,
+                 const NewtonOptions& options) {
+  OrbitSolve solve = OrbitSolve::state(map, guess, T_set, period, options);
+  while (!solve.done()) solve.iterate();
+  return solve.take();
+}
+
+Orbit find_orbit_tset(const ReturnMap& map, double dtheta_minus, double T_set_guess, int period,
+                      const NewtonOptions& options) {
+  OrbitSolve solve = OrbitSolve::tset(map, dtheta_minus, T_set_guess, period, options);
+  while (!solve.done()) solve.iterate();
+  return solve.take();
 }
 
 // On the paper's J_θ̇1 = 1.43484 (Sec. V-B) for the Table II gait (SPEC.md, vector 4). We get

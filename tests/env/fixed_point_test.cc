@@ -169,5 +169,51 @@ TEST(FindOrbit, RejectsBadArguments) {
   EXPECT_EQ(to_string(NewtonStatus::kNoDecrease), "no_decrease");
 }
 
+void expect_same_orbit(const Orbit& a, const Orbit& b) {
+  EXPECT_EQ(a.report.status, b.report.status);
+  EXPECT_EQ(a.report.iterations, b.report.iterations);
+  EXPECT_EQ(a.report.residual_history, b.report.residual_history);  // exact: bit for bit
+  EXPECT_EQ(a.report.residual, b.report.residual);
+  EXPECT_EQ(a.report.message, b.report.message);
+  EXPECT_EQ(a.T_set, b.T_set);
+  EXPECT_EQ(a.dtheta_minus, b.dtheta_minus);
+  EXPECT_EQ(a.states, b.states);
+  EXPECT_EQ(a.periods, b.periods);
+  EXPECT_EQ(a.early_contact, b.early_contact);
+}
+
+// Issue 16: a solve runs one Newton iteration per unit (a server's slice), and two solves run
+// unit by unit, interleaved on one map, give the whole solves' results bit for bit.
+TEST(OrbitSolve, RunsOneNewtonIterationPerUnitWithTheWholeSolvesResult) {
+  const ReturnMap map = make_map(0.5);
+  const SectionState guess(-0.25, 1.2, 0.5);
+  OrbitSolve a = OrbitSolve::tset(map, 1.5, 1.1);
+  OrbitSolve b = OrbitSolve::state(map, guess, 1.12842);
+  int a_units = 0;
+  while (!a.done() || !b.done()) {
+    if (!a.done()) {
+      a.iterate();
+      ++a_units;
+    }
+    b.iterate();
+  }
+  EXPECT_EQ(a.units(), a_units);
+  const Orbit oa = a.take(), ob = b.take();
+  ASSERT_TRUE(oa.converged()) << oa.report.message;
+  ASSERT_TRUE(ob.converged()) << ob.report.message;
+  // The start, then one unit per Newton iteration: several slices, not one.
+  EXPECT_EQ(a_units, 1 + oa.report.iterations);
+  EXPECT_GE(oa.report.iterations, 3);
+  EXPECT_EQ(b.units(), 1 + ob.report.iterations);
+  expect_same_orbit(oa, find_orbit_tset(map, 1.5, 1.1));
+  expect_same_orbit(ob, find_orbit(map, guess, 1.12842));
+  // A failing start is one unit too.
+  OrbitSolve low = OrbitSolve::tset(map, 1.5, 0.2);
+  low.iterate();
+  EXPECT_TRUE(low.done());
+  expect_same_orbit(low.take(), find_orbit_tset(map, 1.5, 0.2));
+  EXPECT_THROW(OrbitSolve::state(map, guess, -1.0), std::invalid_argument);
+}
+
 }  // namespace
 }  // namespace wheelgait

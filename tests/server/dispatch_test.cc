@@ -6,11 +6,15 @@
 
 #include <atomic>
 #include <chrono>
+#include <iostream>
+#include <mutex>
 #include <thread>
 #include <vector>
 
+#include "codec.h"
 #include "scheduler.h"
 #include "state_mac.h"
+#include "wheelgait/analysis.h"
 #include "wheelgait/vector_env.h"
 
 namespace wheelgait::server {
@@ -409,6 +413,72 @@ TEST(DispatchSlicing, ASlicedStepPastTheDeadlineChangesNothing) {
     EXPECT_EQ(step.error().code(), v1::STATUS_CODE_DEADLINE_EXCEEDED) << step.ShortDebugString();
     EXPECT_EQ(before.get_state().SerializeAsString(), after.get_state().SerializeAsString());
   }
+}
+
+// Issue 16: a fixed-point solve is cut into one slice per Newton iteration (it was one slice:
+// a long solve held a worker from start to end), with the whole solve's reply bytes.
+TEST(DispatchSlicing, AFixedPointSolveIsSlicedPerNewtonIterationWithTheWholeSolvesReply) {
+  v1::Request fp;
+  fp.set_request_id(4);
+  auto* m = fp.mutable_fixed_point();
+  m->set_solve_t_set(true);
+  m->set_dtheta_minus(1.5);
+  m->set_t_set(1.1);
+  m->mutable_simulation()->set_h_max(2e-4);  // small steps: a solve of ~80 ms
+  v1::Request mp;
+  *mp.mutable_multipliers()->mutable_orbit() = *m;
+  // The whole solve, as the analysis library runs it.
+  const Parameters p = codec::decode(m->parameters());
+  const ReturnMap map(Model(p), codec::decode(m->simulation(), SimulationOptions{}));
+  const Orbit orbit = find_orbit_tset(map, 1.5, 1.1, 1, codec::decode(m->newton()));
+  ASSERT_TRUE(orbit.converged()) << orbit.report.message;
+  ASSERT_GE(orbit.report.iterations, 3);
+  v1::Response whole;
+  whole.set_request_id(4);
+  codec::encode(orbit, whole.mutable_fixed_point());
+  v1::Response whole_m;
+  codec::encode(orbit, whole_m.mutable_multipliers()->mutable_orbit());
+  codec::encode(orbit_multipliers(map, orbit, 1e-6), whole_m.mutable_multipliers());
+
+  std::atomic<long> started{0};
+  Dispatcher d(keyed_options(), nullptr, &started);
+  Scheduler s(1);  // the server's slice and quantum
+  std::vector<Job*> order;  // as the tasks finish
+  std::mutex mutex;
+  std::thread worker([&] {
+    while (std::unique_ptr<Task> t = s.serve()) {
+      std::lock_guard<std::mutex> lock(mutex);
+      order.push_back(t->job);
+    }
+  });
+  Job solve, multipliers, create;
+  solve.request = fp;
+  multipliers.request = mp;
+  create.request.mutable_create()->set_num_envs(1);
+  create.new_handle = 1;
+  s.submit(1, d.plan(&solve));
+  s.submit(1, d.plan(&multipliers));
+  while (started.load() < 1) std::this_thread::yield();
+  s.submit(2, d.plan(&create));  // another session's short request, once the solve has begun
+  for (;;) {
+    {
+      std::lock_guard<std::mutex> lock(mutex);
+      if (order.size() == 3) break;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  }
+  s.stop();
+  worker.join();
+  EXPECT_EQ(solve.reply, whole.SerializeAsString());
+  EXPECT_EQ(multipliers.reply, whole_m.SerializeAsString());
+  // The start and each iteration is a slice (and the phase 0, the end, the multipliers).
+  EXPECT_GE(s.stats().slices.load(), 2 * (2 + orbit.report.iterations));
+  // The create ran between the solve's slices: it did not wait for the whole solve.
+  EXPECT_EQ(order[0], &create) << "the create waited for the solve (" << solve.busy_ns / 1000
+                               << " us of worker time)";
+  std::cout << "solve: " << orbit.report.iterations << " iterations, "
+            << solve.busy_ns / 1000 << " us; multipliers " << multipliers.busy_ns / 1000
+            << " us; create " << create.busy_ns / 1000 << " us\n";
 }
 
 }  // namespace

@@ -142,6 +142,56 @@ Orbit find_orbit(const ReturnMap& map, const SectionState& guess, double T_set, 
 Orbit find_orbit_tset(const ReturnMap& map, double dtheta_minus, double T_set_guess, int period = 1,
                       const NewtonOptions& options = {});
 
+/// One Newton solve of find_orbit or find_orbit_tset, run an iteration at a time for a scheduler
+/// of its own (a server's slices: a long solve need not hold a thread from start to end). Each
+/// iterate() runs one unit: first the start (the settling strides and P^n at the guess), then
+/// one Newton iteration each (the finite-difference Jacobian and the damped steps). Once done(),
+/// take() is find_orbit's or find_orbit_tset's result, bit for bit (those run this loop). The
+/// map must outlive the solve; an exception from the map's interrupt leaves it unusable.
+class OrbitSolve {
+ public:
+  /// find_orbit's solve (throws std::invalid_argument as it does).
+  static OrbitSolve state(const ReturnMap& map, const SectionState& guess, double T_set,
+                          int period = 1, const NewtonOptions& options = {});
+  /// find_orbit_tset's solve (throws std::invalid_argument as it does).
+  static OrbitSolve tset(const ReturnMap& map, double dtheta_minus, double T_set_guess,
+                         int period = 1, const NewtonOptions& options = {});
+
+  /// Whether the solve has stopped (converged or failed): take() is ready.
+  bool done() const { return stage_ == Stage::kDone; }
+  /// Runs the next unit (the start or one Newton iteration); no-op once done().
+  void iterate();
+  /// Units run so far (the start counts as one).
+  int units() const { return units_; }
+  /// The orbit, once done() (moved out).
+  Orbit take() { return std::move(orbit_); }
+
+ private:
+  enum class Mode { kState, kTset };
+  enum class Stage { kStart, kIterating, kDone };
+  OrbitSolve(const ReturnMap& map, Mode mode, int period, const NewtonOptions& options)
+      : map_(&map), mode_(mode), period_(period), options_(options) {}
+  void start_state();
+  void start_tset();
+  void iterate_state();
+  void iterate_tset();
+  void check_done();  // after the start and each iteration: converged or out of iterations
+  void finish();
+
+  const ReturnMap* map_;
+  Mode mode_;
+  int period_;
+  NewtonOptions options_;
+  Stage stage_ = Stage::kStart;
+  int units_ = 0;
+  Orbit orbit_;
+  SectionState x_ = SectionState::Zero();  // the iterate (kState) or the start x0 (kTset)
+  SectionState F_ = SectionState::Zero();  // kState: P^n(x) - x
+  double T_ = 0, gT_ = 0, dtheta_minus_ = 0;  // kTset
+  MapResult r_;                               // P^n at the iterate
+  double norm_ = 0;                           // of the residual
+};
+
 /// The multipliers of an orbit.
 struct Multipliers {
   Eigen::Matrix3d jacobian = Eigen::Matrix3d::Zero();  ///< J = DP^n at x* (Eq. 18), by central
