@@ -187,9 +187,10 @@ void Scheduler::claim(Account* a, Slice* s) {
   t->next_ = t->items_ == 0 ? 1 : s->end;  // an empty task is claimed once
   // Charged as predicted now (a slice of unknown cost as a whole slice), corrected at its end:
   // a second worker looking meanwhile sees the session's running work.
-  s->predicted = t->ns_per_item_ > 0
-                     ? static_cast<long long>(t->ns_per_item_ * static_cast<double>(s->end - s->begin))
-                     : slice_ns_;
+  s->predicted =
+      t->ns_per_item_ > 0
+          ? static_cast<long long>(t->ns_per_item_ * static_cast<double>(s->end - s->begin))
+          : slice_ns_;
   a->vtime += s->predicted;
   ++t->running_;
 }

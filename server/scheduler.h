@@ -3,8 +3,8 @@
 #pragma once
 
 #include <atomic>
-#include <climits>
 #include <chrono>
+#include <climits>
 #include <condition_variable>
 #include <cstddef>
 #include <cstdint>
@@ -80,8 +80,8 @@ class Task {
 
 /// Counters of the scheduler (for logs, tests and benchmarks).
 struct SchedulerStats {
-  std::atomic<long> slices{0};  ///< slices run (or skipped)
-  std::atomic<long> tasks{0};   ///< tasks finished
+  std::atomic<long> slices{0};          ///< slices run (or skipped)
+  std::atomic<long> tasks{0};           ///< tasks finished
   std::atomic<long> express_slices{0};  ///< slices run by the express lane
 };
 

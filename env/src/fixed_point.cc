@@ -257,8 +257,7 @@ std::optional<double> tset_residual(const ReturnMap& map, const SectionState& x0
 
 void OrbitSolve::start_tset() {
   NewtonReport& rep = orbit_.report;
-  const std::optional<double> gT =
-      tset_residual(*map_, x_, dtheta_minus_, T_, period_, &r_);
+  const std::optional<double> gT = tset_residual(*map_, x_, dtheta_minus_, T_, period_, &r_);
   orbit_.T_set = T_;
   if (!gT) {
     rep.status = NewtonStatus::kMapFailed;

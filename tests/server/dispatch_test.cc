@@ -442,7 +442,7 @@ TEST(DispatchSlicing, AFixedPointSolveIsSlicedPerNewtonIterationWithTheWholeSolv
 
   std::atomic<long> started{0};
   Dispatcher d(keyed_options(), nullptr, &started);
-  Scheduler s(1);  // the server's slice and quantum
+  Scheduler s(1);           // the server's slice and quantum
   std::vector<Job*> order;  // as the tasks finish
   std::mutex mutex;
   std::thread worker([&] {
@@ -476,9 +476,9 @@ TEST(DispatchSlicing, AFixedPointSolveIsSlicedPerNewtonIterationWithTheWholeSolv
   // The create ran between the solve's slices: it did not wait for the whole solve.
   EXPECT_EQ(order[0], &create) << "the create waited for the solve (" << solve.busy_ns / 1000
                                << " us of worker time)";
-  std::cout << "solve: " << orbit.report.iterations << " iterations, "
-            << solve.busy_ns / 1000 << " us; multipliers " << multipliers.busy_ns / 1000
-            << " us; create " << create.busy_ns / 1000 << " us\n";
+  std::cout << "solve: " << orbit.report.iterations << " iterations, " << solve.busy_ns / 1000
+            << " us; multipliers " << multipliers.busy_ns / 1000 << " us; create "
+            << create.busy_ns / 1000 << " us\n";
 }
 
 }  // namespace

@@ -185,8 +185,8 @@ class OrbitSolve {
   Stage stage_ = Stage::kStart;
   int units_ = 0;
   Orbit orbit_;
-  SectionState x_ = SectionState::Zero();  // the iterate (kState) or the start x0 (kTset)
-  SectionState F_ = SectionState::Zero();  // kState: P^n(x) - x
+  SectionState x_ = SectionState::Zero();     // the iterate (kState) or the start x0 (kTset)
+  SectionState F_ = SectionState::Zero();     // kState: P^n(x) - x
   double T_ = 0, gT_ = 0, dtheta_minus_ = 0;  // kTset
   MapResult r_;                               // P^n at the iterate
   double norm_ = 0;                           // of the residual
