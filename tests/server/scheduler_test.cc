@@ -1,4 +1,5 @@
-// Tests of scheduler.cc: deficit round robin over sessions, slicing, order, cancellation.
+// Tests of scheduler.cc: fair queuing of sessions by worker time, the express lane, slicing,
+// order, cancellation.
 #include "scheduler.h"
 
 #include <gtest/gtest.h>
@@ -130,6 +131,40 @@ TEST(Scheduler, AShortRequestOvertakesALongOneOfAnotherSession) {
   EXPECT_LT(long_done.load(), 20u + 40u) << "items of the long request run before the short one";
   s.end_session(1, nullptr);
   ASSERT_TRUE(pool.wait(2));
+}
+
+TEST(Scheduler, TheExpressLaneServesAShortRequestWhileTheWorkerRunsALongSlice) {
+  // Issue 16: a fresh client's request waited for the running slice, one 49 ms stride (or two).
+  Scheduler s(1, 2ms, 2ms);
+  std::atomic<std::size_t> long_done{0};
+  Pool pool(s, 1 + Scheduler::express());  // the worker and the express lane
+  s.submit(1, std::make_unique<BusyTask>(1000, 200000us, &long_done));  // 200 ms items
+  while (long_done < 1) std::this_thread::sleep_for(100us);
+  // Just after an item began: the worker is busy with it for ~200 ms of its CPU time.
+  const std::size_t at_submit = long_done.load();
+  s.submit(2, std::make_unique<BusyTask>(3, 100us));
+  ASSERT_TRUE(pool.wait(1));
+  EXPECT_EQ(long_done.load(), at_submit) << "the short request waited for the long item";
+  EXPECT_GE(s.stats().express_slices.load(), 1);
+  s.end_session(1, nullptr);
+  ASSERT_TRUE(pool.wait(2));
+}
+
+TEST(Scheduler, BackloggedSessionsStayOffTheExpressLane) {
+  Scheduler s(1, 2ms, 2ms);
+  std::atomic<std::size_t> done{0};
+  Pool pool(s, 1 + Scheduler::express());
+  for (std::uint64_t i = 1; i <= 3; ++i)
+    s.submit(i, std::make_unique<BusyTask>(100000, 5000us, &done));
+  // A new session may take the lane for its first slice (it starts behind the busy ones), and
+  // then stays off it: it is never behind every backlogged session again.
+  while (done < 20) std::this_thread::sleep_for(1ms);
+  const long first = s.stats().express_slices.load();
+  EXPECT_LE(first, 3);
+  while (done < 60) std::this_thread::sleep_for(1ms);
+  EXPECT_EQ(s.stats().express_slices.load(), first);
+  for (std::uint64_t i = 1; i <= 3; ++i) s.end_session(i, nullptr);
+  ASSERT_TRUE(pool.wait(3));
 }
 
 TEST(Scheduler, SessionsShareTheWorkersEvenly) {
