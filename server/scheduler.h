@@ -97,7 +97,7 @@ struct SchedulerStats {
 /// (idle time earns no credit beyond that). So an ordinary client's short request, or a new
 /// session's, goes before every backlogged session and waits only for a running slice, while a
 /// session that keeps the workers busy gets no more than its share: over any time in which it
-/// has work, at most `quantum` plus one slice per worker more than any other. Within a
+/// has work, at most `quantum` plus a running slice per thread more than any other. Within a
 /// session, tasks run one at a time, in the order submitted.
 ///
 /// The express lane: `express()` more threads call serve() (the first threads() callers are
@@ -105,8 +105,8 @@ struct SchedulerStats {
 /// every backlogged session (placed with a lag they have not used up), and is woken only when
 /// every worker is busy: so an ordinary client's short request is served within about its own
 /// time even while every worker runs a long slice (one stride or sweep point of up to 50 ms,
-/// which cannot be cut). A backlogged session never runs on the lane, and a session on it
-/// leaves it once it has used its lag (at most `quantum` and one slice).
+/// which cannot be cut). A session leaves the lane once it has used its lag (at most `quantum`
+/// and one slice), so a backlogged one runs there at most while it is new.
 ///
 /// Slices: a phase's items are claimed in contiguous ranges sized to take about `slice` of
 /// worker time by the phase's measured time per item (the first slice of a phase is one item),
