@@ -431,9 +431,13 @@ void Server::on_request(const Route& route, const std::string& user, zmq::messag
       s->in_flight_route = route;  // the reply goes to the latest retry
       return;
     case SequenceDecision::kBusy:
-      reply_error(route, id, q.session(), seq, v1::STATUS_CODE_ABORTED,
+      // The session's queue on the pool is full: its work is bounded, and this request is not
+      // taken (its sequence stays unused; the client sends it again once the reply has come).
+      reply_error(route, id, q.session(), seq, v1::STATUS_CODE_RESOURCE_EXHAUSTED,
                   "sequence " + std::to_string(s->in_flight_sequence) +
-                      " is still in flight; one request per session at a time");
+                      " is still in flight: a session has at most 1 request on the pool "
+                      "(ServerLimits.max_queued_per_session); send this one again after its "
+                      "reply");
       return;
     case SequenceDecision::kStale:
       reply_error(route, id, q.session(), seq, v1::STATUS_CODE_ABORTED,

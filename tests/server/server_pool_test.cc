@@ -262,5 +262,42 @@ TEST(ServerPool, AnEndedSessionsEnvironmentsAreFreedWhileOthersWork) {
   server->stop();
 }
 
+// The work one session can queue is bounded: one request on the pool (the handshake announces
+// max_queued_per_session = 1). A request with a new sequence while it runs is refused
+// RESOURCE_EXHAUSTED, naming the limit, and not taken: the same request sent again after the
+// reply is served (before: ABORTED, so the bound never showed as RESOURCE_EXHAUSTED).
+TEST(ServerPool, ASessionQueuesOneRequestAndIsRefusedResourceExhaustedBeyond) {
+  auto server = start_server(test_options(1));
+  RawPeer peer(server->endpoint());
+  const auto opened = peer.call(handshake());
+  ASSERT_TRUE(opened && opened->has_handshake());
+  EXPECT_EQ(opened->handshake().limits().max_queued_per_session(), 1u);
+  RawSession s(*server);
+  v1::Request sweep = hostile_sweep(s);  // 3 x 3 points of ~49 ms: about 0.45 s of work
+  sweep.mutable_sweep()->mutable_dtheta1_first()->set_n(3);
+  sweep.mutable_sweep()->mutable_t_set()->set_n(3);
+  s.peer.send(sweep);
+  v1::Request create = s.next();
+  create.mutable_create()->set_num_envs(1);
+  s.peer.send(create);
+  v1::Response first, second;
+  const auto a = s.peer.receive(10000ms), b = s.peer.receive(60000ms);
+  ASSERT_TRUE(a && b);
+  ASSERT_TRUE(first.ParseFromString(*a) && second.ParseFromString(*b));
+  // The refusal comes from the router at once, before the sweep's reply.
+  EXPECT_EQ(first.request_id(), create.request_id());
+  ASSERT_TRUE(first.has_error());
+  EXPECT_EQ(first.error().code(), v1::STATUS_CODE_RESOURCE_EXHAUSTED);
+  EXPECT_NE(first.error().message().find("still in flight"), std::string::npos);
+  EXPECT_NE(first.error().message().find("max_queued_per_session"), std::string::npos);
+  EXPECT_EQ(second.request_id(), sweep.request_id());
+  EXPECT_TRUE(second.has_sweep()) << second.ShortDebugString().substr(0, 300);
+  // Not taken: its sequence is still free, and the same request is served now.
+  const auto again = s.peer.call(create);
+  ASSERT_TRUE(again.has_value());
+  EXPECT_TRUE(again->has_create()) << again->ShortDebugString();
+  server->stop();
+}
+
 }  // namespace
 }  // namespace wheelgait::server

@@ -339,8 +339,9 @@ class Client:
         if kind == "error":
             status = pb.Status.FromString(bytes(raw))
             name = _STATUS_NAMES.get(status.code, str(status.code))
-            if name.endswith("ABORTED") and "still in flight" in status.message:
-                return _BUSY
+            if (name.endswith(("RESOURCE_EXHAUSTED", "ABORTED")) and
+                    "still in flight" in status.message):
+                return _BUSY  # the session's queue is full (servers before 1.1.x: ABORTED)
             error = server_error(name, status.message, self.endpoint)
             if name.endswith("NOT_FOUND") and status.message.startswith("unknown session"):
                 error = SessionLost(name, status.message, self.endpoint)
