@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <chrono>
+#include <cstdio>
 #include <memory>
 #include <string>
 #include <thread>
@@ -293,6 +294,78 @@ TEST(ServerMemory, QueuedRequestBytesHaveABudget) {
     if (refused == 1) ++pairs_with_a_refusal;
   }
   EXPECT_EQ(pairs_with_a_refusal, 1);
+}
+
+// Finding 2: the router read up to 256 messages before it collected the workers' results, so
+// a flood of requests that are costly to parse held every reply back (a victim's 1-env step
+// waited 7.8 s). Now a burst of reads lasts at most 2 ms. The evidence is the order of the
+// replies on one connection, not wall time: behind a victim's step come 292 requests that the
+// router parses (~1 ms each: a set_state of 4,096 blobs under a made-up session, NOT_FOUND).
+// The step's reply must come before the 64th of them is answered; the old router answered a
+// whole burst of 256 first (about 247 of them).
+TEST(ServerMemory, AFloodOfCostlyRequestsDoesNotHoldTheWorkersResultsBack) {
+  ServerOptions o = test_options();
+  // A receive queue of 1,000 messages (ZeroMQ's default, the old RCVHWM), so that the flood is
+  // queued ahead of the router, and room for the flood's replies while the peer still sends.
+  o.limits.max_receive_bytes_per_connection = 1000 * o.limits.max_message_bytes;
+  o.limits.max_queued_reply_bytes_per_peer = 1000 * o.limits.max_message_bytes;
+  auto server = start_server(o);
+  client::Client victim(client_options(*server));
+  victim.handshake();
+  const auto h = victim.create(v1::EnvConfig(), 1).handle();
+  victim.reset(h, {1});
+  v1::Request flood;
+  flood.set_request_id(9);
+  flood.set_session(0x5EED);
+  flood.set_sequence(1);
+  flood.mutable_set_state()->set_handle(1);
+  for (int k = 0; k < 4096; ++k) flood.mutable_set_state()->add_states(std::string(64, 'x'));
+  const std::string body = flood.SerializeAsString();
+  ASSERT_GT(body.size(), 270000u);
+  constexpr int kBefore = 8, kAfter = 292;
+  RawPeer raw(server->endpoint());
+  raw.socket().set(zmq::sockopt::sndhwm, 2 * (kBefore + kAfter));
+  const auto send_flood = [&](int n) {
+    for (int i = 0; i < n; ++i) {  // zero-copy: every message points at `body`
+      raw.socket().send(zmq::message_t(), zmq::send_flags::sndmore);
+      zmq::message_t m(
+          const_cast<char*>(body.data()), body.size(), [](void*, void*) {}, nullptr);
+      raw.socket().send(m, zmq::send_flags::none);
+    }
+  };
+  v1::Request step;
+  step.set_request_id(1);
+  step.set_session(victim.session());
+  step.set_sequence(100);
+  step.mutable_step()->set_handle(h);
+  step.mutable_step()->add_actions(1.12842);
+  const auto t0 = std::chrono::steady_clock::now();
+  send_flood(kBefore);
+  raw.send(step);
+  send_flood(kAfter);
+  int flood_replies = 0, flood_replies_before_the_step = -1;
+  double step_ms = 0;
+  for (int i = 0; i < kBefore + 1 + kAfter; ++i) {
+    const auto reply = raw.receive(std::chrono::milliseconds(60000));
+    ASSERT_TRUE(reply.has_value()) << "reply " << i;
+    v1::Response r;
+    ASSERT_TRUE(r.ParseFromString(*reply));
+    if (r.has_step()) {
+      flood_replies_before_the_step = flood_replies;
+      step_ms =
+          std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+      EXPECT_EQ(r.step().reward_size(), 1);
+      continue;
+    }
+    ASSERT_EQ(r.error().code(), v1::STATUS_CODE_NOT_FOUND) << r.ShortDebugString();
+    ++flood_replies;
+  }
+  const double all_ms =
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  std::printf("the step's reply after %d flood replies (%d sent before it), %.0f ms; all %.0f ms\n",
+              flood_replies_before_the_step, kBefore, step_ms, all_ms);
+  ASSERT_GE(flood_replies_before_the_step, 0) << "no reply to the step";
+  EXPECT_LT(flood_replies_before_the_step - kBefore, 64);
 }
 
 }  // namespace
