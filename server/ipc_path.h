@@ -4,15 +4,24 @@
 
 #include <sys/types.h>
 
+#include <memory>
 #include <string>
 
 namespace wheelgait::server {
+
+/// The lock of an ipc path: the file `path + ".lock"`, held with flock(LOCK_EX) from before the
+/// bind until the server is done with the path. Empty for endpoints without a file.
+struct IpcLock {
+  std::string path;         ///< of the lock file
+  std::shared_ptr<int> fd;  ///< closed (the lock released) with the last copy
+};
 
 /// The socket file behind an ipc:// endpoint, as this server bound it.
 struct IpcFile {
   std::string path;  ///< "" when the endpoint has no file (not ipc, or abstract "ipc://@...")
   dev_t device = 0;
   ino_t inode = 0;
+  IpcLock lock;  ///< held while this server owns the path
 };
 
 /// The file path of an ipc:// endpoint, or "" (other transports, abstract sockets).
@@ -23,11 +32,18 @@ std::string ipc_path(const std::string& endpoint);
 /// unlink it and bind anew). A socket file that refuses connections is stale: ZeroMQ replaces it.
 void refuse_live_ipc(const std::string& endpoint);
 
-/// After binding: the file's identity (device, inode), to recognise it at exit.
-IpcFile ipc_file_of(const std::string& endpoint);
+/// Before binding: takes the lock of `endpoint`'s path, then refuse_live_ipc(). Throws
+/// std::runtime_error if another server holds the lock (it may not have bound yet: the probe
+/// alone had a race between two servers starting at once) or answers on the path. The lock file
+/// is created next to the socket file (its directory must be writable, as for the socket).
+IpcLock claim_ipc(const std::string& endpoint);
 
-/// Removes the file only if it is still the one recorded (not replaced since). Returns whether
-/// it removed it.
+/// After binding: the file's identity (device, inode), to recognise it at exit, and its lock.
+IpcFile ipc_file_of(const std::string& endpoint, IpcLock lock = {});
+
+/// Removes the file only if it is still the one recorded (not replaced since), and then the lock
+/// file (still held, so no other server can be between locking and checking it). Returns whether
+/// it removed the socket file.
 bool unlink_if_ours(const IpcFile& file);
 
 }  // namespace wheelgait::server

@@ -140,14 +140,14 @@ void Server::start() {
   endpoints_.clear();
   ipc_files_.clear();
   for (const std::string& b : binds) {
-    refuse_live_ipc(b);  // never take over the socket file of a live server
+    IpcLock lock = claim_ipc(b);  // never take over the socket file of a live server
     try {
       router->bind(b);
     } catch (const zmq::error_t& e) {
       throw std::runtime_error("cannot bind " + b + ": " + e.what());
     }
     endpoints_.push_back(router->get(zmq::sockopt::last_endpoint));
-    ipc_files_.push_back(ipc_file_of(endpoints_.back()));
+    ipc_files_.push_back(ipc_file_of(endpoints_.back(), std::move(lock)));
   }
   router_ = std::move(router);
   connections_ = std::move(tracker);

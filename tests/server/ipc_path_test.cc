@@ -8,12 +8,14 @@
 #include <sys/un.h>
 #include <unistd.h>
 
+#include <atomic>
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <stdexcept>
 #include <string>
+#include <thread>
 
 #include "server_test_util.h"
 
@@ -83,7 +85,7 @@ TEST(IpcPath, ASecondServerCannotTakeOverALivePath) {
     second.start();
     ADD_FAILURE() << "the second server bound a live path";
   } catch (const std::runtime_error& e) {
-    EXPECT_NE(std::string(e.what()).find("another server is live"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("another server"), std::string::npos) << e.what();
   }
   client::Client c(client_options(*first));
   EXPECT_NO_THROW(c.handshake());  // the first one still answers on it
@@ -113,6 +115,60 @@ TEST(IpcPath, AtExitOnlyItsOwnSocketFileIsRemoved) {
   s.stop();
   EXPECT_TRUE(exists(path));  // not this server's any more: left alone
   ::close(theirs);
+  std::filesystem::remove_all(dir);
+}
+
+// The probe alone had a race: two servers starting at once on a free path both found no live
+// socket, and the second bind took the path over. Now a server holds the path's lock file from
+// before its bind: a second claim is refused even before the first has bound.
+TEST(IpcPath, APathClaimedButNotYetBoundIsRefused) {
+  const std::string dir = temp_dir();
+  const std::string endpoint = "ipc://" + dir + "/wg.sock";
+  {
+    const IpcLock first = claim_ipc(endpoint);
+    EXPECT_TRUE(first.fd);
+    EXPECT_EQ(first.path, dir + "/wg.sock.lock");
+    EXPECT_FALSE(exists(dir + "/wg.sock"));  // not bound yet
+    try {
+      (void)claim_ipc(endpoint);
+      ADD_FAILURE() << "a second claim of a claimed path succeeded";
+    } catch (const std::runtime_error& e) {
+      EXPECT_NE(std::string(e.what()).find("another server holds"), std::string::npos) << e.what();
+    }
+  }  // released
+  EXPECT_TRUE(claim_ipc(endpoint).fd);
+  EXPECT_FALSE(claim_ipc("ipc://@abstract").fd);  // no file, no lock
+  EXPECT_FALSE(claim_ipc("tcp://127.0.0.1:*").fd);
+  std::filesystem::remove_all(dir);
+}
+
+TEST(IpcPath, TwoServersStartingAtOnceGetThePathOnceAndTheLockGoesAtExit) {
+  const std::string dir = temp_dir();
+  const std::string path = dir + "/wg.sock";
+  ServerOptions o = test_options(1);
+  o.bind = "ipc://" + path;
+  for (int round = 0; round < 4; ++round) {
+    Server a(o), b(o);
+    std::atomic<int> started{0};
+    std::thread other([&] {
+      try {
+        b.start();
+        ++started;
+      } catch (const std::runtime_error&) {
+      }
+    });
+    try {
+      a.start();
+      ++started;
+    } catch (const std::runtime_error&) {
+    }
+    other.join();
+    EXPECT_EQ(started.load(), 1) << "round " << round;
+    a.stop();
+    b.stop();
+    EXPECT_FALSE(exists(path)) << "round " << round;
+    EXPECT_FALSE(exists(path + ".lock")) << "round " << round;
+  }
   std::filesystem::remove_all(dir);
 }
 
