@@ -1,4 +1,5 @@
 // wheelgait-server: serves wheelgait environments over ZeroMQ. See --help.
+#include <malloc.h>
 #include <pthread.h>
 #include <signal.h>
 
@@ -17,8 +18,19 @@
 #include "options.h"
 #include "server.h"
 
+namespace {
+
+// Blocks of at least this size are mmapped, and so go back to the system when freed. glibc's
+// default threshold grows to the largest block freed (up to 32 MiB), so after a flood of 16 MB
+// request bodies (allocated by ZeroMQ's I/O thread) every later body came from the heap, and
+// the freed heap stayed: 154 MB retained after issue 17's flood 2b, 10 MB with this.
+constexpr int kMmapThreshold = 1 << 20;
+
+}  // namespace
+
 int main(int argc, char** argv) {
   using namespace wheelgait::server;
+  mallopt(M_MMAP_THRESHOLD, kMmapThreshold);  // fixed: glibc no longer raises it
   // Block SIGINT and SIGTERM in every thread; the main thread waits for them with sigwait, so no
   // ZeroMQ call is ever interrupted by a handler.
   sigset_t signals;
