@@ -205,6 +205,34 @@ def test_resume_after_a_server_kill_and_restart(servers):
         assert envs.resumes == 2
 
 
+@pytest.mark.parametrize("mode", ["stride", "tick"])
+def test_resume_restores_a_full_default_batch(servers, mode):
+    """resume=True at the maximum batch (4,096, the default max_batch_size): the checkpoint of
+    all 4,096 sub-environments (in tick mode taken mid-stride) is restored in one set_state after
+    a server restart, and the continuation equals, bit for bit, the run of a server that was
+    never restarted."""
+    n = 4096
+    reference, victim = servers(), servers()
+    with wheelgait.WheelGaitVectorEnv(n, reference.endpoint, mode, config=NOISE) as ref, \
+            wheelgait.WheelGaitVectorEnv(n, victim.endpoint, mode, resume=True,
+                                         checkpoint_interval=3, config=NOISE) as envs:
+        rng = np.random.default_rng(1)
+        assert _tree_equal(ref.reset(seed=11), envs.reset(seed=11))
+        for step in range(5):
+            if step == 3:
+                checkpoint = envs._batches[0]._checkpoint  # after the reset and two steps
+                assert checkpoint is not None and len(checkpoint) == n
+                assert sum(map(len, checkpoint)) < 16 << 20  # the default max_message_bytes
+                victim.restart()
+            if mode == "stride":
+                actions = WALK + rng.uniform(-0.02, 0.02, size=n)
+            else:
+                actions = rng.uniform(-2, 2, size=(n, 1))
+            expected, got = ref.step(actions), envs.step(actions)
+            assert _tree_equal(expected, got), step
+        assert envs.resumes == 1
+
+
 def test_without_resume_a_restart_is_session_lost(servers):
     server = servers()
     with wheelgait.WheelGaitVectorEnv(2, server.endpoint) as envs:
