@@ -281,49 +281,93 @@ void encode(const EnvConfig& c, v1::EnvConfig* out) {
   if (dr.b) set_range(*dr.b, r->mutable_b());
 }
 
-void encode(const std::vector<StepInfo>& infos, bool full, v1::Info* out,
-            const VectorEnvironment* episodes) {
-  const int n = static_cast<int>(infos.size());
-  for (auto* f : {out->mutable_flags(), out->mutable_episode_length()}) f->Reserve(n);
-  out->mutable_outcome()->Reserve(n);
-  out->mutable_strides()->Reserve(n);
-  out->mutable_episode_return()->Reserve(n);
-  out->mutable_episode_time()->Reserve(n);
-  for (const StepInfo& i : infos) {
-    out->add_outcome(i.stride_ended ? encode(i.outcome) : v1::OUTCOME_NONE);
-    out->add_flags((i.stride_ended ? 1u : 0u) | (i.early_contact ? 2u : 0u) |
-                   (i.out_of_bounds ? 4u : 0u) | (i.reset ? 8u : 0u));
-    out->add_strides(i.strides);
-    out->add_episode_return(i.episode_return);
-    out->add_episode_length(static_cast<std::uint32_t>(i.episode_length));
-    out->add_episode_time(i.episode_time);
-  }
-  if (episodes) {
-    out->mutable_episode_parameters()->Reserve(5 * n);
-    for (int k = 0; k < n; ++k) {
-      const Parameters& p = episodes->env(static_cast<std::size_t>(k)).episode_parameters();
-      for (double v : {p.phi, p.m_H, p.m_L, p.a, p.b}) out->add_episode_parameters(v);
-    }
-  }
+namespace {
+
+/// Sizes the repeated field `f` to n values (unset values are 0).
+template <class T>
+void size_to(google::protobuf::RepeatedField<T>* f, int n) {
+  f->Reserve(n);
+  f->Clear();
+  f->AddNAlreadyReserved(n);
+}
+
+/// Sizes the info columns for n sub-environments (episode parameters too when `params`).
+void size_info(int n, bool full, bool params, v1::Info* out) {
+  size_to(out->mutable_outcome(), n);
+  size_to(out->mutable_flags(), n);
+  size_to(out->mutable_strides(), n);
+  size_to(out->mutable_episode_return(), n);
+  size_to(out->mutable_episode_length(), n);
+  size_to(out->mutable_episode_time(), n);
+  if (params) size_to(out->mutable_episode_parameters(), 5 * n);
   if (!full) return;
   for (auto* f : {out->mutable_stride_time(), out->mutable_fz_min(), out->mutable_hip_work(),
                   out->mutable_distance(), out->mutable_time(), out->mutable_u(), out->mutable_fx(),
-                  out->mutable_fz(), out->mutable_stride_end_time()}) {
-    f->Reserve(n);
+                  out->mutable_fz(), out->mutable_stride_end_time()})
+    size_to(f, n);
+  size_to(out->mutable_post_impact(), 4 * n);
+}
+
+/// Writes the info columns of sub-environments [b, e) into a sized Info (size_info); the
+/// episode parameters from `episodes` when given. Disjoint ranges may be written concurrently.
+void fill_info(const StepInfo* infos, int b, int e, bool full, const VectorEnvironment* episodes,
+               v1::Info* out) {
+  int* outcome = out->mutable_outcome()->mutable_data();
+  std::uint32_t* flags = out->mutable_flags()->mutable_data();
+  auto* strides = out->mutable_strides()->mutable_data();
+  double* episode_return = out->mutable_episode_return()->mutable_data();
+  std::uint32_t* episode_length = out->mutable_episode_length()->mutable_data();
+  double* episode_time = out->mutable_episode_time()->mutable_data();
+  for (int k = b; k < e; ++k) {
+    const StepInfo& i = infos[k];
+    outcome[k] = i.stride_ended ? encode(i.outcome) : v1::OUTCOME_NONE;
+    flags[k] = (i.stride_ended ? 1u : 0u) | (i.early_contact ? 2u : 0u) |
+               (i.out_of_bounds ? 4u : 0u) | (i.reset ? 8u : 0u);
+    strides[k] = i.strides;
+    episode_return[k] = i.episode_return;
+    episode_length[k] = static_cast<std::uint32_t>(i.episode_length);
+    episode_time[k] = i.episode_time;
   }
-  out->mutable_post_impact()->Reserve(4 * n);
-  for (const StepInfo& i : infos) {
-    out->add_stride_time(i.stride_time);
-    out->add_fz_min(i.fz_min);
-    out->add_hip_work(i.hip_work);
-    out->add_distance(i.distance);
-    out->add_time(i.time);
-    out->add_u(i.u);
-    out->add_fx(i.fx);
-    out->add_fz(i.fz);
-    out->mutable_post_impact()->Add(i.post_impact.begin(), i.post_impact.end());
-    out->add_stride_end_time(i.stride_end_time);
+  if (episodes) {
+    double* v = out->mutable_episode_parameters()->mutable_data() + 5 * b;
+    for (int k = b; k < e; ++k) {
+      const Parameters& p = episodes->env(static_cast<std::size_t>(k)).episode_parameters();
+      for (double x : {p.phi, p.m_H, p.m_L, p.a, p.b}) *v++ = x;
+    }
   }
+  if (!full) return;
+  double* stride_time = out->mutable_stride_time()->mutable_data();
+  double* fz_min = out->mutable_fz_min()->mutable_data();
+  double* hip_work = out->mutable_hip_work()->mutable_data();
+  double* distance = out->mutable_distance()->mutable_data();
+  double* time = out->mutable_time()->mutable_data();
+  double* u = out->mutable_u()->mutable_data();
+  double* fx = out->mutable_fx()->mutable_data();
+  double* fz = out->mutable_fz()->mutable_data();
+  double* post_impact = out->mutable_post_impact()->mutable_data();
+  double* stride_end_time = out->mutable_stride_end_time()->mutable_data();
+  for (int k = b; k < e; ++k) {
+    const StepInfo& i = infos[k];
+    stride_time[k] = i.stride_time;
+    fz_min[k] = i.fz_min;
+    hip_work[k] = i.hip_work;
+    distance[k] = i.distance;
+    time[k] = i.time;
+    u[k] = i.u;
+    fx[k] = i.fx;
+    fz[k] = i.fz;
+    for (int j = 0; j < 4; ++j) post_impact[4 * k + j] = i.post_impact[static_cast<std::size_t>(j)];
+    stride_end_time[k] = i.stride_end_time;
+  }
+}
+
+}  // namespace
+
+void encode(const std::vector<StepInfo>& infos, bool full, v1::Info* out,
+            const VectorEnvironment* episodes) {
+  const int n = static_cast<int>(infos.size());
+  size_info(n, full, episodes != nullptr, out);
+  fill_info(infos.data(), 0, n, full, episodes, out);
 }
 
 std::vector<std::optional<std::uint64_t>> decode_seeds(const v1::ResetRequest& m, std::size_t n) {
@@ -388,31 +432,66 @@ void encode_reset(const VectorStepResult& r, bool full_info, v1::ResetResponse* 
   for (std::uint8_t b : r.truncated) out->add_truncated(b != 0);
 }
 
+void begin_step_reply(std::size_t n, std::size_t observation_size, bool same_step, bool full_info,
+                      bool params, v1::StepResponse* out) {
+  const int k = static_cast<int>(n);
+  size_to(out->mutable_observation(), k * static_cast<int>(observation_size));
+  size_to(out->mutable_reward(), k);
+  size_to(out->mutable_terminated(), k);
+  size_to(out->mutable_truncated(), k);
+  size_to(out->mutable_autoreset(), k);
+  size_to(out->mutable_ticks(), k);
+  size_info(k, full_info, params, out->mutable_info());
+  if (same_step) {
+    size_to(out->mutable_final_observation(), k * static_cast<int>(observation_size));
+    size_info(k, full_info, /*params=*/false, out->mutable_final_info());
+  }
+}
+
+void encode_step_range(const VectorStepResult& r, std::size_t begin, std::size_t end,
+                       bool same_step, bool full_info, const VectorEnvironment* env,
+                       v1::StepResponse* out) {
+  const int b = static_cast<int>(begin), e = static_cast<int>(end);
+  const std::size_t o = r.observations.size() / std::max<std::size_t>(r.rewards.size(), 1);
+  std::copy(r.observations.begin() + static_cast<std::ptrdiff_t>(begin * o),
+            r.observations.begin() + static_cast<std::ptrdiff_t>(end * o),
+            out->mutable_observation()->mutable_data() + begin * o);
+  double* reward = out->mutable_reward()->mutable_data();
+  bool* terminated = out->mutable_terminated()->mutable_data();
+  bool* truncated = out->mutable_truncated()->mutable_data();
+  bool* autoreset = out->mutable_autoreset()->mutable_data();
+  std::uint32_t* ticks = out->mutable_ticks()->mutable_data();
+  for (int k = b; k < e; ++k) {
+    const std::size_t i = static_cast<std::size_t>(k);
+    reward[k] = r.rewards[i];
+    terminated[k] = r.terminated[i] != 0;
+    truncated[k] = r.truncated[i] != 0;
+    autoreset[k] = r.autoreset[i] != 0;
+    // Same-step: the stepped episode's, in final_infos.
+    ticks[k] = static_cast<std::uint32_t>(
+        (same_step && r.autoreset[i] ? r.final_infos[i] : r.infos[i]).ticks);
+  }
+  fill_info(r.infos.data(), b, e, full_info, env, out->mutable_info());
+  if (same_step) {
+    std::copy(r.final_observations.begin() + static_cast<std::ptrdiff_t>(begin * o),
+              r.final_observations.begin() + static_cast<std::ptrdiff_t>(end * o),
+              out->mutable_final_observation()->mutable_data() + begin * o);
+    fill_info(r.final_infos.data(), b, e, full_info, nullptr, out->mutable_final_info());
+  }
+}
+
+void end_step_reply(const VectorStepResult& r, v1::StepResponse* out) {
+  // The episode parameters go only in a reply in which a sub-environment was reset.
+  if (std::none_of(r.autoreset.begin(), r.autoreset.end(), [](std::uint8_t b) { return b != 0; }))
+    out->mutable_info()->clear_episode_parameters();
+}
+
 void encode_step(const VectorStepResult& r, bool same_step, bool full_info, v1::StepResponse* out,
                  const VectorEnvironment* env) {
-  out->mutable_observation()->Add(r.observations.begin(), r.observations.end());
-  out->mutable_reward()->Add(r.rewards.begin(), r.rewards.end());
   const std::size_t n = r.rewards.size();
-  out->mutable_terminated()->Reserve(static_cast<int>(n));
-  out->mutable_truncated()->Reserve(static_cast<int>(n));
-  out->mutable_autoreset()->Reserve(static_cast<int>(n));
-  for (std::size_t i = 0; i < n; ++i) {
-    out->add_terminated(r.terminated[i] != 0);
-    out->add_truncated(r.truncated[i] != 0);
-    out->add_autoreset(r.autoreset[i] != 0);
-  }
-  out->mutable_ticks()->Reserve(static_cast<int>(n));
-  for (std::size_t i = 0; i < n; ++i) {  // same-step: the stepped episode's, in final_infos
-    const StepInfo& info = same_step && r.autoreset[i] ? r.final_infos[i] : r.infos[i];
-    out->add_ticks(static_cast<std::uint32_t>(info.ticks));
-  }
-  const bool any_reset =
-      std::any_of(r.autoreset.begin(), r.autoreset.end(), [](std::uint8_t b) { return b != 0; });
-  encode(r.infos, full_info, out->mutable_info(), any_reset ? env : nullptr);
-  if (same_step) {
-    out->mutable_final_observation()->Add(r.final_observations.begin(), r.final_observations.end());
-    encode(r.final_infos, full_info, out->mutable_final_info());
-  }
+  begin_step_reply(n, n ? r.observations.size() / n : 0, same_step, full_info, env != nullptr, out);
+  encode_step_range(r, 0, n, same_step, full_info, env, out);
+  end_step_reply(r, out);
 }
 
 NewtonOptions decode(const v1::NewtonOptions& m) {
