@@ -75,7 +75,12 @@ IpcLock claim_ipc(const std::string& endpoint) {
       break;
     }
   }
-  refuse_live_ipc(endpoint);  // a server that takes no lock (an older one), or another program
+  try {
+    refuse_live_ipc(endpoint);  // a server that takes no lock (an older one), or another program
+  } catch (...) {
+    ::unlink(lock.path.c_str());  // still held: see unlink_if_ours
+    throw;
+  }
   return lock;
 }
 

@@ -137,6 +137,12 @@ TEST(IpcPath, APathClaimedButNotYetBoundIsRefused) {
     }
   }  // released
   EXPECT_TRUE(claim_ipc(endpoint).fd);
+  // Another program's live socket: refused by the probe, and the lock file is not left behind.
+  const int theirs = listen_at(dir + "/theirs.sock");
+  ASSERT_GE(theirs, 0);
+  EXPECT_THROW(claim_ipc("ipc://" + dir + "/theirs.sock"), std::runtime_error);
+  EXPECT_FALSE(exists(dir + "/theirs.sock.lock"));
+  ::close(theirs);
   EXPECT_FALSE(claim_ipc("ipc://@abstract").fd);  // no file, no lock
   EXPECT_FALSE(claim_ipc("tcp://127.0.0.1:*").fd);
   std::filesystem::remove_all(dir);
