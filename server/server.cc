@@ -140,14 +140,14 @@ void Server::start() {
   endpoints_.clear();
   ipc_files_.clear();
   for (const std::string& b : binds) {
-    refuse_live_ipc(b);  // never take over the socket file of a live server
+    IpcLock lock = claim_ipc(b);  // never take over the socket file of a live server
     try {
       router->bind(b);
     } catch (const zmq::error_t& e) {
       throw std::runtime_error("cannot bind " + b + ": " + e.what());
     }
     endpoints_.push_back(router->get(zmq::sockopt::last_endpoint));
-    ipc_files_.push_back(ipc_file_of(endpoints_.back()));
+    ipc_files_.push_back(ipc_file_of(endpoints_.back(), std::move(lock)));
   }
   router_ = std::move(router);
   connections_ = std::move(tracker);
@@ -431,9 +431,13 @@ void Server::on_request(const Route& route, const std::string& user, zmq::messag
       s->in_flight_route = route;  // the reply goes to the latest retry
       return;
     case SequenceDecision::kBusy:
-      reply_error(route, id, q.session(), seq, v1::STATUS_CODE_ABORTED,
+      // The session's queue on the pool is full: its work is bounded, and this request is not
+      // taken (its sequence stays unused; the client sends it again once the reply has come).
+      reply_error(route, id, q.session(), seq, v1::STATUS_CODE_RESOURCE_EXHAUSTED,
                   "sequence " + std::to_string(s->in_flight_sequence) +
-                      " is still in flight; one request per session at a time");
+                      " is still in flight: a session has at most 1 request on the pool "
+                      "(ServerLimits.max_queued_per_session); send this one again after its "
+                      "reply");
       return;
     case SequenceDecision::kStale:
       reply_error(route, id, q.session(), seq, v1::STATUS_CODE_ABORTED,
