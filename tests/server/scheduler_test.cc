@@ -42,6 +42,7 @@ class BusyTask : public Task {
         mark_stopped();
         return;
       }
+      if (started) ++*started;
       burn(cost_);
       ++ran_[i];
       if (counter_) ++*counter_;
@@ -53,6 +54,7 @@ class BusyTask : public Task {
   std::atomic<std::size_t>* counter_;
   std::vector<int> ran_;
   bool finished = false;
+  std::atomic<std::size_t>* started = nullptr;  ///< counts the items begun, if given
 };
 
 /// Runs `threads` workers on `s` that collect the finished tasks in order.
@@ -136,11 +138,17 @@ TEST(Scheduler, AShortRequestOvertakesALongOneOfAnotherSession) {
 TEST(Scheduler, TheExpressLaneServesAShortRequestWhileTheWorkerRunsALongSlice) {
   // Issue 16: a fresh client's request waited for the running slice, one 49 ms stride (or two).
   Scheduler s(1, 2ms, 2ms);
-  std::atomic<std::size_t> long_done{0};
+  std::atomic<std::size_t> long_done{0}, long_started{0};
   Pool pool(s, 1 + Scheduler::express());  // the worker and the express lane
-  s.submit(1, std::make_unique<BusyTask>(1000, 200000us, &long_done));  // 200 ms items
-  while (long_done < 1) std::this_thread::sleep_for(100us);
-  // Just after an item began: the worker is busy with it for ~200 ms of its CPU time.
+  auto long_task = std::make_unique<BusyTask>(1000, 200000us, &long_done);  // 200 ms items
+  long_task->started = &long_started;
+  s.submit(1, std::move(long_task));
+  // Past the long session's start (as a new session its first slice may run on the lane too)
+  // and once its next item has begun: the worker is busy with it for ~200 ms of its CPU time.
+  // (Submitted between two slices, the short request would go to the worker itself, and the
+  // lane would rightly stay asleep.)
+  while (long_done < 2) std::this_thread::sleep_for(100us);
+  while (long_started <= long_done) std::this_thread::sleep_for(100us);
   const std::size_t at_submit = long_done.load();
   s.submit(2, std::make_unique<BusyTask>(3, 100us));
   ASSERT_TRUE(pool.wait(1));
