@@ -27,7 +27,8 @@ constexpr char kMagic[8] = {'W', 'G', 'E', 'N', 'V', 'S', 'T', '\0'};
 // 3: the walker's steppers (DOP853, DOPRI5, zero dynamics) and the residual of its last step.
 // 4: the steppers only while a stride is under way (a flag byte says whether they follow).
 // 5: of the steppers only the active one, after the flags that say which.
-constexpr std::uint32_t kVersion = 5;
+// 6: the full model's DOP853 state in output-error coordinates [θ1, e, θ̇1, ė, W] (stride.cc).
+constexpr std::uint32_t kVersion = 6;
 
 // The steppers are plain data (doubles, Eigen fixed-size vectors of doubles, longs) with private
 // members: they are copied as bytes (Walker::set_data checks them).
@@ -216,6 +217,8 @@ void check_reachable(const EnvData& d, const Parameters& p, const Walker::Data& 
       check(st.zero.y()[0], 0);
       check(st.zero.y()[1], 2);
     } else {
+      // DOP853's state is [θ1, e, θ̇1, ė, W] (e = θ1 - θ2 - y_d, tiny on any reachable state):
+      // e and ė are held to θ2's and θ̇2's bounds, which no reachable state comes near.
       const bool dop853 = d.config.sim.stepper == StepperKind::kDop853;
       for (int k = 0; k < 4; ++k) check(dop853 ? st.full.y()[k] : st.dopri5.y()[k], k);
     }
