@@ -283,7 +283,7 @@ void encode(const EnvConfig& c, v1::EnvConfig* out) {
 
 namespace {
 
-/// Sizes the repeated field `f` to n values (unset values are 0).
+/// Sizes the repeated field `f` to n values, left unwritten: every one is then written.
 template <class T>
 void size_to(google::protobuf::RepeatedField<T>* f, int n) {
   f->Reserve(n);
