@@ -295,7 +295,7 @@ void deserialize(std::string_view blob, EnvData* d) {
   Walker::Data wd;
   bool steppers = false;
   in(steppers);
-  wd.steppers = Walker(Model(p), d->config.sim).data().steppers;  // fresh, with these options
+  wd.steppers = Walker::fresh_steppers(d->walker.options());
   if (steppers) {
     r.raw(static_cast<Walker::StepperFlags*>(&wd.steppers), sizeof(Walker::StepperFlags));
     if (wd.steppers.on_zero != 0 && wd.steppers.on_zero != 1)

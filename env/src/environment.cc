@@ -384,6 +384,23 @@ void Environment::set_state(std::string_view blob) {
   *impl_ = std::move(restored);
 }
 
+template <class From, class To>
+void Environment::copy_episode(const From& f, To* t) {
+  t->seeded = f.seeded;
+  t->has_episode = f.has_episode;
+  t->running = f.running;
+  t->post = f.post;
+  t->stance_x = f.stance_x;
+  t->hip_x0 = f.hip_x0;
+  t->hip_x = f.hip_x;
+  t->time = f.time;
+  t->episode_return = f.episode_return;
+  t->ticks = f.ticks;
+  t->episode_length = f.episode_length;
+  t->obs = f.obs;
+  t->info = f.info;
+}
+
 void Environment::save(EnvSnapshot* s) const {
   const Impl& d = *impl_;
   s->params = d.params;
@@ -395,19 +412,7 @@ void Environment::save(EnvSnapshot* s) const {
     std::memcpy(s->stepper, a.first, a.second);
   }
   s->rng = d.rng.s;
-  s->seeded = d.seeded;
-  s->has_episode = d.has_episode;
-  s->running = d.running;
-  s->post = d.post;
-  s->stance_x = d.stance_x;
-  s->hip_x0 = d.hip_x0;
-  s->hip_x = d.hip_x;
-  s->time = d.time;
-  s->episode_return = d.episode_return;
-  s->ticks = d.ticks;
-  s->episode_length = d.episode_length;
-  s->obs = d.obs;
-  s->info = d.info;
+  copy_episode(d, s);
 }
 
 void Environment::restore(const EnvSnapshot& s) {
@@ -419,7 +424,7 @@ void Environment::restore(const EnvSnapshot& s) {
   // The walker's data: the inactive steppers fresh (as the state blob restores them).
   Walker::Data w;
   static_cast<Walker::Core&>(w) = s.walker;
-  w.steppers = Walker(d.walker.model(), d.config.sim).data().steppers;
+  w.steppers = Walker::fresh_steppers(d.walker.options());
   static_cast<Walker::StepperFlags&>(w.steppers) = s.flags;
   if (!w.finished) {
     const auto a = Walker::active_stepper(w.steppers, d.config.sim.stepper);
@@ -428,19 +433,7 @@ void Environment::restore(const EnvSnapshot& s) {
   d.walker.set_data(w);
   d.params = p;
   d.rng.s = s.rng;
-  d.seeded = s.seeded;
-  d.has_episode = s.has_episode;
-  d.running = s.running;
-  d.post = s.post;
-  d.stance_x = s.stance_x;
-  d.hip_x0 = s.hip_x0;
-  d.hip_x = s.hip_x;
-  d.time = s.time;
-  d.episode_return = s.episode_return;
-  d.ticks = s.ticks;
-  d.episode_length = s.episode_length;
-  d.obs = s.obs;
-  d.info = s.info;
+  copy_episode(s, &d);
 }
 
 std::uint64_t Environment::state_checksum() const {

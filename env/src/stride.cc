@@ -148,9 +148,11 @@ bool dense_at(Stepper& st, const MakeRhs& make_rhs, double last_residual, double
   return false;
 }
 
+}  // namespace
+
 // The steppers' own tolerances: SimulationOptions' rtol and atol times the path's factor (see
 // stepper_tolerance_factor in stride.h), no tighter than 1e-14.
-Walker::Steppers fresh_steppers(const SimulationOptions& o) {
+Walker::Steppers Walker::fresh_steppers(const SimulationOptions& o) {
   auto scaled = [](double tol, double factor) { return std::max(1e-14, tol * factor); };
   const double kz = stepper_tolerance_factor(IntegrationPath::kZeroDynamics, StepperKind::kDop853);
   const IntegrationPath full = o.path == IntegrationPath::kAuto ? o.path : IntegrationPath::kFull;
@@ -162,8 +164,6 @@ Walker::Steppers fresh_steppers(const SimulationOptions& o) {
   st.zero = Dop853<3>(scaled(o.rtol, kz), scaled(o.atol, kz), o.h_max);
   return st;
 }
-
-}  // namespace
 
 double stepper_tolerance_factor(IntegrationPath path, StepperKind stepper) {
   // Measured by work_precision_bench over 1e-4 ... 1e-11 (stride_test's ErrorFollowsTheTolerance

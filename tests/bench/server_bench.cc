@@ -17,6 +17,7 @@
 #include <vector>
 #include <zmq.hpp>
 
+#include "../server/server_test_util.h"
 #include "codec.h"
 #include "server.h"
 #include "wheelgait/client/client.h"
@@ -359,33 +360,19 @@ void BM_FreshClientUnderAttack(benchmark::State& state) {
     zmq::socket_t& s = *peers.back();
     s.set(zmq::sockopt::linger, 0);
     s.connect(server.endpoint());
-    v1::Request h;
-    h.mutable_handshake()->set_protocol_version(1);
-    h.mutable_handshake()->set_protocol_minor(1);
-    send(s, h);
+    send(s, server::testing::handshake_request());
     const std::uint64_t id = receive(s).session();
     v1::Request q;
     q.set_session(id);
     q.set_sequence(1);
     if (i < sweeps) {
-      v1::SweepRequest* m = q.mutable_sweep();
-      v1::SimulationOptions* o = m->mutable_simulation();
-      o->set_rtol(1e-14), o->set_atol(1e-14), o->set_h_max(1e-6), o->set_t_max(1000);
-      o->set_lift_off(v1::LIFT_OFF_POLICY_IGNORE);
-      o->set_path(v1::INTEGRATION_PATH_FULL);
-      o->set_stepper(v1::STEPPER_DOPRI5);
-      m->mutable_dtheta1_first()->set_min(1.0), m->mutable_dtheta1_first()->set_max(1.5);
-      m->mutable_dtheta1_first()->set_n(1000);
-      m->mutable_t_set()->set_min(0.9), m->mutable_t_set()->set_max(1.3);
-      m->mutable_t_set()->set_n(100);
+      server::testing::slowest_valid_sweep(q.mutable_sweep());
       send(s, q);
       continue;
     }
     q.mutable_create()->set_num_envs(4096);
-    v1::SimulationOptions* o = q.mutable_create()->mutable_config()->mutable_simulation();
-    o->set_rtol(1e-12), o->set_atol(1e-12), o->set_h_max(1e-4);
-    o->set_path(v1::INTEGRATION_PATH_FULL);
-    o->set_stepper(v1::STEPPER_DOPRI5);
+    server::testing::slowest_valid_stride(
+        q.mutable_create()->mutable_config()->mutable_simulation());
     send(s, q);
     const std::uint64_t handle = receive(s).create().handle();
     v1::Request r;
@@ -488,10 +475,7 @@ void BM_ServerThreads(benchmark::State& state) {
       zmq::socket_t& s = *peers.back();
       s.set(zmq::sockopt::linger, 0);
       s.connect(server.endpoint());
-      v1::Request h;
-      h.mutable_handshake()->set_protocol_version(1);
-      h.mutable_handshake()->set_protocol_minor(1);
-      const std::uint64_t id = call(s, h).session();
+      const std::uint64_t id = call(s, server::testing::handshake_request()).session();
       std::uint64_t seq = 0;
       for (int k = 0; k < 8; ++k) {
         v1::Request c;

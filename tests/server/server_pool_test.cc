@@ -18,6 +18,7 @@ namespace {
 
 using namespace std::chrono_literals;
 using testing::client_options;
+using testing::handshake_request;
 using testing::RawPeer;
 using testing::start_server;
 using testing::test_options;
@@ -32,17 +33,10 @@ int threads_of_this_process() {
   return n;
 }
 
-v1::Request handshake() {
-  v1::Request q;
-  q.mutable_handshake()->set_protocol_version(1);
-  q.mutable_handshake()->set_protocol_minor(1);
-  return q;
-}
-
 /// A raw session: its peer and its id.
 struct RawSession {
   explicit RawSession(const Server& s) : peer(s.endpoint()) {
-    const auto r = peer.call(handshake());
+    const auto r = peer.call(handshake_request());
     EXPECT_TRUE(r && r->has_handshake());
     id = r ? r->session() : 0;
   }
@@ -58,22 +52,10 @@ struct RawSession {
   std::uint64_t sequence = 0;
 };
 
-/// The slowest valid sweep (issue 16's finding 1): tight tolerances, lift-off ignored, the full
-/// model on DOPRI5, h_max 1e-6 and 100,000 points, each running to the integration step cap
-/// (~49 ms a point on an idle machine: a slice that cannot be cut; the request would keep a
-/// worker busy for over an hour).
+/// The slowest valid sweep (server_test_util.h) as the session's next request.
 v1::Request hostile_sweep(RawSession& s) {
   v1::Request q = s.next();
-  v1::SweepRequest* m = q.mutable_sweep();
-  v1::SimulationOptions* o = m->mutable_simulation();
-  o->set_rtol(1e-14), o->set_atol(1e-14), o->set_h_max(1e-6), o->set_t_max(1000);
-  o->set_lift_off(v1::LIFT_OFF_POLICY_IGNORE);
-  o->set_path(v1::INTEGRATION_PATH_FULL);
-  o->set_stepper(v1::STEPPER_DOPRI5);
-  m->mutable_dtheta1_first()->set_min(1.0), m->mutable_dtheta1_first()->set_max(1.5);
-  m->mutable_dtheta1_first()->set_n(1000);
-  m->mutable_t_set()->set_min(0.9), m->mutable_t_set()->set_max(1.3),
-      m->mutable_t_set()->set_n(100);
+  testing::slowest_valid_sweep(q.mutable_sweep());
   return q;
 }
 
@@ -82,10 +64,7 @@ v1::Request hostile_sweep(RawSession& s) {
 void start_hostile_step(RawSession& s, std::uint32_t batch) {
   v1::Request c = s.next();
   c.mutable_create()->set_num_envs(batch);
-  v1::SimulationOptions* o = c.mutable_create()->mutable_config()->mutable_simulation();
-  o->set_rtol(1e-12), o->set_atol(1e-12), o->set_h_max(1e-4);
-  o->set_path(v1::INTEGRATION_PATH_FULL);
-  o->set_stepper(v1::STEPPER_DOPRI5);
+  testing::slowest_valid_stride(c.mutable_create()->mutable_config()->mutable_simulation());
   const auto created = s.peer.call(c);
   ASSERT_TRUE(created && created->has_create()) << (created ? created->ShortDebugString() : "");
   v1::Request r = s.next();
@@ -195,7 +174,7 @@ TEST(ServerPool, ThreadsDoNotGrowWithSessionsAndHandles) {
       zmq::socket_t& s = *peers.back();
       s.set(zmq::sockopt::linger, 0);
       s.connect(server->endpoint());
-      const std::uint64_t id = call(s, handshake()).session();
+      const std::uint64_t id = call(s, handshake_request()).session();
       std::uint64_t seq = 0;
       auto next = [&] {
         v1::Request q;
@@ -269,7 +248,7 @@ TEST(ServerPool, AnEndedSessionsEnvironmentsAreFreedWhileOthersWork) {
 TEST(ServerPool, ASessionQueuesOneRequestAndIsRefusedResourceExhaustedBeyond) {
   auto server = start_server(test_options(1));
   RawPeer peer(server->endpoint());
-  const auto opened = peer.call(handshake());
+  const auto opened = peer.call(handshake_request());
   ASSERT_TRUE(opened && opened->has_handshake());
   EXPECT_EQ(opened->handshake().limits().max_queued_per_session(), 1u);
   RawSession s(*server);

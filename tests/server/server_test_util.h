@@ -48,6 +48,38 @@ inline client::ClientOptions client_options(
   return o;
 }
 
+/// A protocol 1.1 handshake request.
+inline v1::Request handshake_request() {
+  v1::Request q;
+  q.mutable_handshake()->set_protocol_version(1);
+  q.mutable_handshake()->set_protocol_minor(1);
+  return q;
+}
+
+/// The slowest valid sweep (issue 16's finding 1): tight tolerances, lift-off ignored, the full
+/// model on DOPRI5, h_max 1e-6 and 1000 x 100 points, each running to the integration step cap
+/// (~49 ms a point on an idle machine: a slice that cannot be cut; the request would keep a
+/// worker busy for over an hour).
+inline void slowest_valid_sweep(v1::SweepRequest* m) {
+  v1::SimulationOptions* o = m->mutable_simulation();
+  o->set_rtol(1e-14), o->set_atol(1e-14), o->set_h_max(1e-6), o->set_t_max(1000);
+  o->set_lift_off(v1::LIFT_OFF_POLICY_IGNORE);
+  o->set_path(v1::INTEGRATION_PATH_FULL);
+  o->set_stepper(v1::STEPPER_DOPRI5);
+  m->mutable_dtheta1_first()->set_min(1.0), m->mutable_dtheta1_first()->set_max(1.5);
+  m->mutable_dtheta1_first()->set_n(1000);
+  m->mutable_t_set()->set_min(0.9), m->mutable_t_set()->set_max(1.3);
+  m->mutable_t_set()->set_n(100);
+}
+
+/// The slowest valid stride configuration of an environment: the tightest tolerance it accepts,
+/// the full model on DOPRI5, h_max 1e-4.
+inline void slowest_valid_stride(v1::SimulationOptions* o) {
+  o->set_rtol(1e-12), o->set_atol(1e-12), o->set_h_max(1e-4);
+  o->set_path(v1::INTEGRATION_PATH_FULL);
+  o->set_stepper(v1::STEPPER_DOPRI5);
+}
+
 /// A raw DEALER peer that sends bytes as [empty, body] and reads one reply body.
 class RawPeer {
  public:

@@ -321,6 +321,9 @@ class Environment {
 
  private:
   struct Impl;
+  /// save and restore: the episode's fields that EnvSnapshot and Impl both hold, either way.
+  template <class From, class To>
+  static void copy_episode(const From& from, To* to);
   std::unique_ptr<Impl> impl_;
 };
 

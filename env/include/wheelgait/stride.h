@@ -206,6 +206,9 @@ class Walker {
     DormandPrince5<5> dopri5;
     Dop853<3> zero;
   };
+  /// The steppers a stride begins with, for these options (what a snapshot or a state blob
+  /// restores the inactive ones to).
+  static Steppers fresh_steppers(const SimulationOptions& options);
   /// The active stepper's bytes in `st` (see Steppers), for the options' stepper kind.
   static std::pair<const void*, std::size_t> active_stepper(const Steppers& st, StepperKind k) {
     if (st.on_zero) return {&st.zero, sizeof st.zero};
