@@ -96,6 +96,21 @@ class Conn:
         r.ParseFromString(frames[-1])
         return r
 
+    def handshake(self, timeout_ms=5000, name=""):
+        """Opens the connection's session (protocol 1.1); returns the reply, None without one."""
+        q = self.pb.Request()
+        q.handshake.protocol_version = 1
+        q.handshake.protocol_minor = 1
+        if name:
+            q.handshake.client_name = name
+        self.next_id += 1
+        q.request_id = self.next_id
+        self.s.send_multipart([b"", q.SerializeToString()])
+        r = self.recv(timeout_ms)
+        if r is not None and r.HasField("handshake"):
+            self.session = r.handshake.session
+        return r
+
     def call(self, q):
         self.next_id += 1
         self.sequence += 1
@@ -135,19 +150,11 @@ def run_client(args, seed, twin, out_queue, index):
     res = {"index": index, "lost": 0, "dup": 0, "misrouted": 0, "errors": 0, "lat": [],
            "digests": [], "first_error": ""}
     try:
-        q = pb.Request()
-        q.handshake.protocol_version = 1
-        q.handshake.protocol_minor = 1
-        q.handshake.client_name = "load-%d" % index
-        conn.next_id += 1
-        q.request_id = conn.next_id
-        conn.s.send_multipart([b"", q.SerializeToString()])
-        r = conn.recv(args.timeout * 1000)
+        r = conn.handshake(args.timeout * 1000, "load-%d" % index)
         if r is None or not r.HasField("handshake"):
             res["lost"] += 1
             res["first_error"] = "handshake: %s" % r
             return
-        conn.session = r.handshake.session
         q = pb.Request()
         q.create.num_envs = 1
         q.create.action_mode = pb.ACTION_MODE_TICK
@@ -215,14 +222,8 @@ def fresh_client_ms(pb, endpoint):
     t0 = time.perf_counter()
     c = Conn(pb, endpoint, 5000)
     try:
-        q = pb.Request()
-        q.handshake.protocol_version = 1
-        q.handshake.protocol_minor = 1
-        c.s.send_multipart([b"", q.SerializeToString()])
-        r = c.recv(5000)
-        if r is None:
+        if c.handshake() is None:
             return None
-        c.session = r.handshake.session
         q = pb.Request()
         q.create.num_envs = 1
         r = c.call(q)
@@ -322,11 +323,7 @@ def abuse(args):
         server = start_server(a)
         try:
             c = Conn(pb, endpoint, 120000)
-            q = pb.Request()
-            q.handshake.protocol_version = 1
-            q.handshake.protocol_minor = 1
-            c.s.send_multipart([b"", q.SerializeToString()])
-            c.session = c.recv(5000).handshake.session
+            c.handshake()
             # Sessions go round-robin over the workers: the fresh client gets the other one.
             if special == "frames":
                 body_size = 256 * (1 << 20)
@@ -408,11 +405,7 @@ def floods(args):
 
     def slow_consumer(endpoint, requests, done):
         c = Conn(pb, endpoint, 60000)
-        q = pb.Request()
-        q.handshake.protocol_version = 1
-        q.handshake.protocol_minor = 1
-        c.s.send_multipart([b"", q.SerializeToString()])
-        c.session = c.recv(5000).handshake.session
+        c.handshake()
         q = pb.Request()
         q.create.num_envs = 4096
         h = c.call(q).create.handle
@@ -455,11 +448,7 @@ def floods(args):
         server = start_server(a)
         try:
             victim = Conn(pb, endpoint, 120000)
-            q = pb.Request()
-            q.handshake.protocol_version = 1
-            q.handshake.protocol_minor = 1
-            victim.s.send_multipart([b"", q.SerializeToString()])
-            victim.session = victim.recv(5000).handshake.session
+            victim.handshake()
             q = pb.Request()
             q.create.num_envs = 1
             handle = victim.call(q).create.handle
