@@ -13,6 +13,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <memory>
+#include <string>
 #include <thread>
 #include <vector>
 #include <zmq.hpp>
@@ -201,11 +202,64 @@ BENCHMARK(BM_ServerVsInProcess)
     ->UseRealTime()
     ->MinTime(2.0);
 
+/// A bare ZeroMQ DEALER -> ROUTER exchange on loopback TCP of fixed sizes: no protobuf, no worker
+/// hop, no work; what any server reached over this transport must pay for a request and its reply.
+class BareExchange {
+ public:
+  BareExchange(std::size_t request_bytes, std::size_t reply_bytes)
+      : router_(server_ctx_, zmq::socket_type::router),
+        dealer_(client_ctx_, zmq::socket_type::dealer),
+        request_(request_bytes, 'q'),
+        reply_(reply_bytes, 'r') {
+    router_.set(zmq::sockopt::linger, 0);
+    router_.bind("tcp://127.0.0.1:*");
+    dealer_.set(zmq::sockopt::linger, 0);
+    dealer_.connect(router_.get(zmq::sockopt::last_endpoint));
+    echo_ = std::thread([this] {
+      zmq::pollitem_t item{router_.handle(), 0, ZMQ_POLLIN, 0};
+      while (!stop_) {
+        if (zmq::poll(&item, 1, std::chrono::milliseconds(20)) == 0) continue;
+        zmq::message_t id, body;
+        (void)router_.recv(id);
+        (void)router_.recv(body);
+        router_.send(id, zmq::send_flags::sndmore);
+        router_.send(zmq::buffer(reply_), zmq::send_flags::none);
+      }
+    });
+  }
+  ~BareExchange() {
+    stop_ = true;
+    echo_.join();
+  }
+  void round_trip() {
+    dealer_.send(zmq::buffer(request_), zmq::send_flags::none);
+    zmq::message_t m;
+    (void)dealer_.recv(m);
+  }
+
+ private:
+  zmq::context_t server_ctx_{1}, client_ctx_{1};
+  zmq::socket_t router_, dealer_;
+  std::string request_, reply_;
+  std::atomic<bool> stop_{false};
+  std::thread echo_;
+};
+
 /// Protocol 1.1, tick mode: env ticks per second through the server against in-process stepping
-/// of the same VectorEnvironment, interleaved request by request, with single-tick steps
-/// (ticks = 1) or multi-tick steps held until the stride ends (ticks = 100000: a step ends at the
-/// first stride end). Args: batch, ticks.
+/// of the same VectorEnvironment, with single-tick steps (ticks = 1) or multi-tick steps held until
+/// the stride ends (ticks = 100000: a step ends at the first stride end). Args: batch, ticks.
+///
+/// The two alternate in blocks of kBlock steps, so that load from other processes hits both alike
+/// while neither runs beside the other: a server in the same process, still spinning or sending,
+/// would take the in-process pool's cores (stepped one after the other, the in-process batch-1024
+/// single tick measured 0.82 ms, against 0.50-0.55 ms alone). Two more blocks are bare transport
+/// (BareExchange): of the same bytes (the request's and the reply's sizes), whence `bound`, the
+/// ratio a server would reach whose stepping cost what in-process stepping costs and that added
+/// nothing to the transport, inproc / (inproc + bare); and of 16 bytes each way, whence
+/// `bound_streamed`, the same for a server whose transfer of the bytes overlapped its stepping
+/// entirely (only a small message's round trip left outside), inproc / (inproc + bare_small).
 void BM_TickServerVsInProcess(benchmark::State& state) {
+  constexpr int kBlock = 8;
   const auto n = static_cast<std::uint32_t>(state.range(0));
   const auto ticks = static_cast<std::uint32_t>(state.range(1));
   client::ClientOptions o;
@@ -224,27 +278,56 @@ void BM_TickServerVsInProcess(benchmark::State& state) {
   VectorStepResult out;
   local.reset(local_seeds, {}, {}, &out);
   const std::vector<double> actions(n, 0.0);
-  double server_s = 0, local_s = 0, server_ticks = 0, local_ticks = 0, strides = 0;
+  // The sizes of a step's request and reply on the wire (their protobuf bodies).
+  v1::Request probe;
+  probe.mutable_step()->set_handle(env.handle());
+  for (double a : actions) probe.mutable_step()->add_actions(a);
+  probe.mutable_step()->set_ticks(ticks);
+  const std::size_t reply_bytes = c.step(env.handle(), actions, ticks).ByteSizeLong() + 16;
+  BareExchange bare(probe.ByteSizeLong() + 16, reply_bytes), bare_small(16, 16);
+  using Clock = std::chrono::steady_clock;
+  const auto secs = [](Clock::time_point a, Clock::time_point b) {
+    return std::chrono::duration<double>(b - a).count();
+  };
+  double server_s = 0, local_s = 0, bare_s = 0, small_s = 0, server_ticks = 0, local_ticks = 0, strides = 0;
   long requests = 0;
   for (auto _ : state) {
-    auto t0 = std::chrono::steady_clock::now();
-    local.step(actions.data(), actions.size(), &out, static_cast<int>(ticks));
-    auto t1 = std::chrono::steady_clock::now();
-    const auto& r = c.step(env.handle(), actions, ticks);
-    auto t2 = std::chrono::steady_clock::now();
-    for (const StepInfo& i : out.infos) local_ticks += i.ticks;
-    for (int i = 0; i < r.ticks_size(); ++i) {
-      server_ticks += r.ticks(i);
-      strides += (r.info().flags(i) & 1u) != 0;
+    auto t0 = Clock::now();
+    for (int k = 0; k < kBlock; ++k) {
+      local.step(actions.data(), actions.size(), &out, static_cast<int>(ticks));
+      for (const StepInfo& i : out.infos) local_ticks += i.ticks;
     }
-    ++requests;
-    local_s += std::chrono::duration<double>(t1 - t0).count();
-    server_s += std::chrono::duration<double>(t2 - t1).count();
+    auto t1 = Clock::now();
+    for (int k = 0; k < kBlock; ++k) {
+      const auto& r = c.step(env.handle(), actions, ticks);
+      for (int i = 0; i < r.ticks_size(); ++i) {
+        server_ticks += r.ticks(i);
+        strides += (r.info().flags(i) & 1u) != 0;
+      }
+    }
+    auto t2 = Clock::now();
+    for (int k = 0; k < kBlock; ++k) bare.round_trip();
+    auto t3 = Clock::now();
+    for (int k = 0; k < kBlock; ++k) bare_small.round_trip();
+    auto t4 = Clock::now();
+    requests += kBlock;
+    local_s += secs(t0, t1);
+    server_s += secs(t1, t2);
+    bare_s += secs(t2, t3);
+    small_s += secs(t3, t4);
   }
   c.close(env.handle());
-  state.counters["inproc_ticks_per_s"] = local_ticks / local_s;
-  state.counters["server_ticks_per_s"] = server_ticks / server_s;
-  state.counters["server_over_inproc"] = (server_ticks / server_s) / (local_ticks / local_s);
+  const double local_rate = local_ticks / local_s, server_rate = server_ticks / server_s;
+  state.counters["inproc_ticks_per_s"] = local_rate;
+  state.counters["server_ticks_per_s"] = server_rate;
+  state.counters["server_over_inproc"] = server_rate / local_rate;
+  state.counters["inproc_us"] = 1e6 * local_s / static_cast<double>(requests);
+  state.counters["server_us"] = 1e6 * server_s / static_cast<double>(requests);
+  state.counters["bare_us"] = 1e6 * bare_s / static_cast<double>(requests);
+  state.counters["bare_small_us"] = 1e6 * small_s / static_cast<double>(requests);
+  state.counters["bound"] = local_s / (local_s + bare_s);
+  state.counters["bound_streamed"] = local_s / (local_s + small_s);
+  state.counters["reply_bytes"] = static_cast<double>(reply_bytes);
   state.counters["strides_ended"] = strides;
   state.counters["requests"] = static_cast<double>(requests);
 }
