@@ -289,7 +289,8 @@ void BM_TickServerVsInProcess(benchmark::State& state) {
   const auto secs = [](Clock::time_point a, Clock::time_point b) {
     return std::chrono::duration<double>(b - a).count();
   };
-  double server_s = 0, local_s = 0, bare_s = 0, small_s = 0, server_ticks = 0, local_ticks = 0, strides = 0;
+  double server_s = 0, local_s = 0, bare_s = 0, small_s = 0, server_ticks = 0, local_ticks = 0,
+         strides = 0;
   long requests = 0;
   for (auto _ : state) {
     auto t0 = Clock::now();
