@@ -249,7 +249,8 @@ class BareExchange {
 /// of the same VectorEnvironment, with single-tick steps (ticks = 1) or multi-tick steps held until
 /// the stride ends (ticks = 100000: a step ends at the first stride end). Args: batch, ticks.
 ///
-/// The two alternate in blocks of kBlock steps, so that load from other processes hits both alike
+/// The two alternate in blocks (32 single ticks or 4 multi-tick steps), so that load from other
+/// processes hits both alike
 /// while neither runs beside the other: a server in the same process, still spinning or sending,
 /// would take the in-process pool's cores (stepped one after the other, the in-process batch-1024
 /// single tick measured 0.82 ms, against 0.50-0.55 ms alone). Two more blocks are bare transport
@@ -259,7 +260,7 @@ class BareExchange {
 /// `bound_streamed`, the same for a server whose transfer of the bytes overlapped its stepping
 /// entirely (only a small message's round trip left outside), inproc / (inproc + bare_small).
 void BM_TickServerVsInProcess(benchmark::State& state) {
-  constexpr int kBlock = 8;
+  const int block = ticks == 1 ? 32 : 4;
   const auto n = static_cast<std::uint32_t>(state.range(0));
   const auto ticks = static_cast<std::uint32_t>(state.range(1));
   client::ClientOptions o;
@@ -294,12 +295,12 @@ void BM_TickServerVsInProcess(benchmark::State& state) {
   long requests = 0;
   for (auto _ : state) {
     auto t0 = Clock::now();
-    for (int k = 0; k < kBlock; ++k) {
+    for (int k = 0; k < block; ++k) {
       local.step(actions.data(), actions.size(), &out, static_cast<int>(ticks));
       for (const StepInfo& i : out.infos) local_ticks += i.ticks;
     }
     auto t1 = Clock::now();
-    for (int k = 0; k < kBlock; ++k) {
+    for (int k = 0; k < block; ++k) {
       const auto& r = c.step(env.handle(), actions, ticks);
       for (int i = 0; i < r.ticks_size(); ++i) {
         server_ticks += r.ticks(i);
@@ -307,11 +308,11 @@ void BM_TickServerVsInProcess(benchmark::State& state) {
       }
     }
     auto t2 = Clock::now();
-    for (int k = 0; k < kBlock; ++k) bare.round_trip();
+    for (int k = 0; k < block; ++k) bare.round_trip();
     auto t3 = Clock::now();
-    for (int k = 0; k < kBlock; ++k) bare_small.round_trip();
+    for (int k = 0; k < block; ++k) bare_small.round_trip();
     auto t4 = Clock::now();
-    requests += kBlock;
+    requests += block;
     local_s += secs(t0, t1);
     server_s += secs(t1, t2);
     bare_s += secs(t2, t3);
@@ -362,41 +363,18 @@ BENCHMARK(BM_TickServerVsInProcess)
     ->UseRealTime()
     ->MinTime(2.0);
 
-/// The transport floor: a bare ZeroMQ DEALER -> ROUTER echo on loopback TCP with a 150-byte
-/// message (the size of a batch-1 step), no protobuf, no worker hop.
+/// The transport floor: a bare ZeroMQ DEALER -> ROUTER exchange on loopback TCP of 150 bytes each
+/// way (the size of a batch-1 step), no protobuf, no worker hop (two contexts, as a client and a
+/// server in two processes have).
 void BM_ZmqEchoFloor(benchmark::State& state) {
-  zmq::context_t ctx(1);
-  zmq::socket_t router(ctx, zmq::socket_type::router);
-  router.set(zmq::sockopt::linger, 0);
-  router.bind("tcp://127.0.0.1:*");
-  const std::string ep = router.get(zmq::sockopt::last_endpoint);
-  std::atomic<bool> stop{false};
-  std::thread echo([&] {
-    zmq::pollitem_t item{router.handle(), 0, ZMQ_POLLIN, 0};
-    while (!stop) {
-      if (zmq::poll(&item, 1, std::chrono::milliseconds(20)) == 0) continue;
-      zmq::message_t id, body;
-      (void)router.recv(id);
-      (void)router.recv(body);
-      router.send(id, zmq::send_flags::sndmore);
-      router.send(body, zmq::send_flags::none);
-    }
-  });
-  zmq::socket_t dealer(ctx, zmq::socket_type::dealer);
-  dealer.set(zmq::sockopt::linger, 0);
-  dealer.connect(ep);
-  const std::string msg(150, 'x');
+  BareExchange bare(150, 150);
   std::vector<double> us;
   for (auto _ : state) {
     const auto t0 = std::chrono::steady_clock::now();
-    dealer.send(zmq::buffer(msg), zmq::send_flags::none);
-    zmq::message_t m;
-    (void)dealer.recv(m);
+    bare.round_trip();
     us.push_back(
         std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count());
   }
-  stop = true;
-  echo.join();
   set_percentiles(state, us);
 }
 BENCHMARK(BM_ZmqEchoFloor)->UseRealTime()->MinTime(1.0);
