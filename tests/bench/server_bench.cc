@@ -250,19 +250,19 @@ class BareExchange {
 /// the stride ends (ticks = 100000: a step ends at the first stride end). Args: batch, ticks.
 ///
 /// The two alternate in blocks (32 single ticks or 4 multi-tick steps), so that load from other
-/// processes hits both alike
-/// while neither runs beside the other: a server in the same process, still spinning or sending,
-/// would take the in-process pool's cores (stepped one after the other, the in-process batch-1024
-/// single tick measured 0.82 ms, against 0.50-0.55 ms alone). Two more blocks are bare transport
-/// (BareExchange): of the same bytes (the request's and the reply's sizes), whence `bound`, the
-/// ratio a server would reach whose stepping cost what in-process stepping costs and that added
-/// nothing to the transport, inproc / (inproc + bare); and of 16 bytes each way, whence
-/// `bound_streamed`, the same for a server whose transfer of the bytes overlapped its stepping
-/// entirely (only a small message's round trip left outside), inproc / (inproc + bare_small).
+/// processes hits both alike while neither runs beside the other: a server in the same process,
+/// still spinning or sending, would take the in-process pool's cores (stepped one after the other,
+/// the in-process batch-1024 single tick measured 0.82 ms, against 0.50-0.55 ms alone). Two more
+/// blocks are bare transport (BareExchange): of the same bytes (the request's and the reply's
+/// sizes), whence `bound`, the ratio a server would reach whose stepping cost what in-process
+/// stepping costs and that added nothing to the transport, inproc / (inproc + bare); and of 16
+/// bytes each way, whence `bound_streamed`, the same for a server whose transfer of the bytes
+/// overlapped its stepping entirely (only a small message's round trip left outside), inproc /
+/// (inproc + bare_small).
 void BM_TickServerVsInProcess(benchmark::State& state) {
-  const int block = ticks == 1 ? 32 : 4;
   const auto n = static_cast<std::uint32_t>(state.range(0));
   const auto ticks = static_cast<std::uint32_t>(state.range(1));
+  const int block = ticks == 1 ? 32 : 4;
   client::ClientOptions o;
   o.endpoint = shared_server().endpoint();
   o.timeout = std::chrono::milliseconds(120000);
