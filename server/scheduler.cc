@@ -219,19 +219,8 @@ bool Scheduler::pick_express(Slice* s) {
   return true;
 }
 
-bool Scheduler::express_thread() {
-  // The first threads() callers are the pool's workers, the next ones its express lane.
-  thread_local const Scheduler* owner = nullptr;
-  thread_local bool express = false;
-  if (owner != this) {
-    owner = this;
-    express = callers_++ >= threads_;
-  }
-  return express;
-}
-
-std::unique_ptr<Task> Scheduler::serve() {
-  const bool express = express_thread();
+std::unique_ptr<Task> Scheduler::serve(Lane lane) {
+  const bool express = lane == Lane::kExpress;
   std::unique_lock<std::mutex> lock(mutex_);
   for (;;) {
     if (stop_) return nullptr;

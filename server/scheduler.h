@@ -100,13 +100,12 @@ struct SchedulerStats {
 /// has work, at most `quantum` plus a running slice per thread more than any other. Within a
 /// session, tasks run one at a time, in the order submitted.
 ///
-/// The express lane: `express()` more threads call serve() (the first threads() callers are
-/// the workers, the next ones the lane). The lane runs only slices of sessions that are behind
-/// every backlogged session (placed with a lag they have not used up), and is woken only when
-/// every worker is busy: so an ordinary client's short request is served within about its own
-/// time even while every worker runs a long slice (one stride or sweep point of up to 50 ms,
-/// which cannot be cut). A session leaves the lane once it has used its lag (at most `quantum`
-/// and one slice), so a backlogged one runs there at most while it is new.
+/// The express lane: `express()` more threads call serve(Lane::kExpress). The lane runs only slices
+/// of sessions that are behind every backlogged session (placed with a lag they have not used up),
+/// and is woken only when every worker is busy: so an ordinary client's short request is served
+/// within about its own time even while every worker runs a long slice (one stride or sweep point
+/// of up to 50 ms, which cannot be cut). A session leaves the lane once it has used its lag (at
+/// most `quantum` and one slice), so a backlogged one runs there at most while it is new.
 ///
 /// Slices: a phase's items are claimed in contiguous ranges sized to take about `slice` of
 /// worker time by the phase's measured time per item (the first slice of a phase is one item),
@@ -136,10 +135,12 @@ class Scheduler {
   /// Tasks of one session queued or running.
   std::size_t pending(std::uint64_t session) const;
 
+  /// Which of the pool's threads calls serve(): one of its threads() workers, or one of the
+  /// express() threads of the express lane.
+  enum class Lane { kWorker, kExpress };
   /// Runs slices until a task finishes (returns it, after its finish()) or stop() (nullptr).
-  /// Called in a loop by each of threads() workers and express() express-lane threads (the
-  /// first threads() threads to call it are the workers).
-  std::unique_ptr<Task> serve();
+  /// Called in a loop by each of threads() workers and express() express-lane threads.
+  std::unique_ptr<Task> serve(Lane lane = Lane::kWorker);
   /// Runs a task on the calling thread, unsliced: each phase whole, in order, with the same
   /// checks between phases, then finish(). The reference for the sliced path.
   static void run_inline(Task* task);
@@ -168,7 +169,6 @@ class Scheduler {
   bool claimable(const Account& a) const;
   bool pick(Slice* slice);
   bool pick_express(Slice* slice);
-  bool express_thread();  // whether the calling thread is the express lane's
   void claim(Account* a, Slice* slice);
   void join_ring(Account* a);
   void leave_ring(Account* a);
@@ -180,7 +180,6 @@ class Scheduler {
   mutable std::mutex mutex_;
   std::condition_variable work_;
   std::condition_variable express_;  // the express lane waits here
-  std::atomic<int> callers_{0};      // threads that called serve()
   int busy_ = 0;                     // workers (not the lane) running a slice
   std::unordered_map<std::uint64_t, Account> accounts_;
   std::vector<Account*> ring_;  // the sessions with work, in the order they joined

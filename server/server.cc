@@ -157,8 +157,9 @@ void Server::start() {
   scheduler_ = std::make_unique<Scheduler>(options_.threads);
   // The workers, then the express lane (scheduler.h).
   for (int i = 0; i < options_.threads + Scheduler::express(); ++i) {
+    const auto lane = i < options_.threads ? Scheduler::Lane::kWorker : Scheduler::Lane::kExpress;
     workers_.push_back(
-        std::make_unique<Worker>(context_, *scheduler_, prefix.str() + std::to_string(i)));
+        std::make_unique<Worker>(context_, *scheduler_, prefix.str() + std::to_string(i), lane));
   }
   stop_ = false;
   running_ = true;

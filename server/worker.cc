@@ -20,8 +20,9 @@ bool send_pointer(zmq::socket_t& s, Job* job) {
 
 }  // namespace
 
-Worker::Worker(zmq::context_t& context, Scheduler& scheduler, const std::string& name)
-    : scheduler_(scheduler), router_end_(context, zmq::socket_type::pair) {
+Worker::Worker(zmq::context_t& context, Scheduler& scheduler, const std::string& name,
+               Scheduler::Lane lane)
+    : scheduler_(scheduler), lane_(lane), router_end_(context, zmq::socket_type::pair) {
   const std::string endpoint = "inproc://" + name;
   router_end_.set(zmq::sockopt::linger, 0);
   router_end_.set(zmq::sockopt::sndhwm, 0);
@@ -56,7 +57,7 @@ void Worker::run(zmq::context_t* context, std::string endpoint) {
     socket.set(zmq::sockopt::sndhwm, 0);
     socket.set(zmq::sockopt::rcvhwm, 0);
     socket.connect(endpoint);
-    while (std::unique_ptr<Task> task = scheduler_.serve()) {
+    while (std::unique_ptr<Task> task = scheduler_.serve(lane_)) {
       Job* job = task->job;
       task.reset();  // the request's own memory goes on the worker
       if (job) send_pointer(socket, job);

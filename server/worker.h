@@ -15,8 +15,9 @@ namespace wheelgait::server {
 class Worker {
  public:
   /// Binds the router's end of inproc://`name` and starts the thread, which runs
-  /// scheduler.serve() until it returns nullptr (Scheduler::stop).
-  Worker(zmq::context_t& context, Scheduler& scheduler, const std::string& name);
+  /// scheduler.serve(lane) until it returns nullptr (Scheduler::stop).
+  Worker(zmq::context_t& context, Scheduler& scheduler, const std::string& name,
+         Scheduler::Lane lane = Scheduler::Lane::kWorker);
   /// Joins the thread: call Scheduler::stop() first.
   ~Worker();
   Worker(const Worker&) = delete;
@@ -33,6 +34,7 @@ class Worker {
   void run(zmq::context_t* context, std::string endpoint);
 
   Scheduler& scheduler_;
+  Scheduler::Lane lane_;
   zmq::socket_t router_end_;
   std::thread thread_;
 };

@@ -57,12 +57,14 @@ class BusyTask : public Task {
   std::atomic<std::size_t>* started = nullptr;  ///< counts the items begun, if given
 };
 
-/// Runs `threads` workers on `s` that collect the finished tasks in order.
+/// Runs `threads` workers and `express` express-lane threads on `s` that collect the finished
+/// tasks in order.
 struct Pool {
-  Pool(Scheduler& s, int threads) : s_(s) {
-    for (int i = 0; i < threads; ++i) {
-      workers_.emplace_back([this] {
-        while (std::unique_ptr<Task> t = s_.serve()) {
+  Pool(Scheduler& s, int threads, int express = 0) : s_(s) {
+    for (int i = 0; i < threads + express; ++i) {
+      const auto lane = i < threads ? Scheduler::Lane::kWorker : Scheduler::Lane::kExpress;
+      workers_.emplace_back([this, lane] {
+        while (std::unique_ptr<Task> t = s_.serve(lane)) {
           std::lock_guard<std::mutex> lock(mutex_);
           done_.push_back(std::move(t));
         }
@@ -139,7 +141,7 @@ TEST(Scheduler, TheExpressLaneServesAShortRequestWhileTheWorkerRunsALongSlice) {
   // Issue 16: a fresh client's request waited for the running slice, one 49 ms stride (or two).
   Scheduler s(1, 2ms, 2ms);
   std::atomic<std::size_t> long_done{0}, long_started{0};
-  Pool pool(s, 1 + Scheduler::express());  // the worker and the express lane
+  Pool pool(s, 1, Scheduler::express());  // the worker and the express lane
   auto long_task = std::make_unique<BusyTask>(1000, 200000us, &long_done);  // 200 ms items
   long_task->started = &long_started;
   s.submit(1, std::move(long_task));
@@ -161,7 +163,7 @@ TEST(Scheduler, TheExpressLaneServesAShortRequestWhileTheWorkerRunsALongSlice) {
 TEST(Scheduler, BackloggedSessionsStayOffTheExpressLane) {
   Scheduler s(1, 2ms, 2ms);
   std::atomic<std::size_t> done{0};
-  Pool pool(s, 1 + Scheduler::express());
+  Pool pool(s, 1, Scheduler::express());
   for (std::uint64_t i = 1; i <= 3; ++i)
     s.submit(i, std::make_unique<BusyTask>(100000, 5000us, &done));
   // A new session may take the lane for its first slice (it starts behind the busy ones), and

@@ -370,6 +370,12 @@ TEST(ServerIntegration, OversizedFrameIsRefused) {
 TEST(ServerIntegration, RetriedRequestStepsOnce) {
   auto server = start_server(test_options(1));  // one worker: every session's jobs in one queue
   GoodClient c(*server, 2);
+  // A second handle of the session at the slowest valid stride settings: a step of it is held in
+  // flight by its own work (milliseconds), whichever thread runs it.
+  v1::EnvConfig slow_config;
+  testing::slowest_valid_stride(slow_config.mutable_simulation());
+  const auto slow = c.c.create(slow_config, 2, v1::ACTION_MODE_STRIDE);
+  c.c.reset(slow.handle(), {1, 2});
   const auto before = c.c.get_state(c.env.handle());
   // The same (session, sequence) three times, the last from a new connection (Lazy Pirate).
   v1::Request q;
@@ -398,13 +404,12 @@ TEST(ServerIntegration, RetriedRequestStepsOnce) {
   // newest connection. Two connections are not ordered with each other, so every order here is
   // made by messages: a peer sends a request, then a marker the router answers itself (a request
   // for session 0, never issued: NOT_FOUND); one connection's messages are taken in order, so
-  // the marker's reply means the router has taken the request. A sweep of another session,
-  // taken first, holds the one worker. If c2's marker is answered before the step, the retry
-  // found the step in flight (a replay would have been sent before the marker's reply); if the
-  // step's reply comes first, the sweep may have ended too soon, and it grows for another round.
-  client::Client sweeper(client_options(*server));
-  sweeper.handshake();
-  RawPeer s_peer(server->endpoint()), c1(server->endpoint()), c2(server->endpoint());
+  // the marker's reply means the router has taken the request. If c2's marker is answered before
+  // the step, the retry found the step in flight (a replay would have been sent before the
+  // marker's reply). The step is of the slow handle: before, it was of the fast one held behind
+  // another session's sweep on the one worker, which the express lane (issue 16) could pass, so
+  // that on a loaded machine about one run in ten never found it in flight.
+  RawPeer c1(server->endpoint()), c2(server->endpoint());
   std::uint64_t marker_id = 5000;
   auto send_marker = [&](RawPeer& peer) {
     v1::Request m;
@@ -428,29 +433,24 @@ TEST(ServerIntegration, RetriedRequestStepsOnce) {
     }
     return replies;
   };
-  auto expect_step_reply = [&](const v1::Response& r) {
-    EXPECT_EQ(r.request_id(), 777u);
-    EXPECT_EQ(r.sequence(), q.sequence());
+  std::uint64_t sequence = 1001;  // the session's next sequence
+  v1::Request held = q;
+  held.set_request_id(778);
+  held.mutable_step()->set_handle(slow.handle());
+  auto expect_held_reply = [&](const v1::Response& r) {
+    EXPECT_EQ(r.request_id(), 778u);
+    EXPECT_EQ(r.sequence(), held.sequence());
     EXPECT_TRUE(r.has_step()) << r.ShortDebugString();
   };
   replies_until(c2, send_marker(c2));  // c2 is connected
-  int stepped = 1;                     // sequences 1000, ... executed on the handle
+  int held_steps = 0;                  // steps of the slow handle
   bool in_flight = false;
-  for (int n = 8; n <= 8192 && !in_flight; n *= 4) {
-    v1::Request sweep;
-    sweep.set_session(sweeper.session());
-    sweep.set_sequence(100 + stepped);
-    auto* sw = sweep.mutable_sweep();
-    sw->mutable_dtheta1_first()->set_min(1.0), sw->mutable_dtheta1_first()->set_max(1.3);
-    sw->mutable_dtheta1_first()->set_n(n);
-    sw->mutable_t_set()->set_min(1.1), sw->mutable_t_set()->set_max(1.1);
-    sw->mutable_t_set()->set_n(1);
-    s_peer.send(sweep);
-    replies_until(s_peer, send_marker(s_peer));  // the sweep is on the worker (or done)
-    q.set_sequence(1000 + stepped++);
-    c1.send(q);
+  for (int round = 0; round < 4 && !in_flight; ++round) {
+    held.set_sequence(sequence++);
+    ++held_steps;
+    c1.send(held);
     replies_until(c1, send_marker(c1));  // the step is taken
-    c2.send(q);
+    c2.send(held);
     const auto replies = replies_until(c2, send_marker(c2));
     ASSERT_FALSE(replies.empty());
     in_flight = replies.size() == 1;
@@ -458,12 +458,20 @@ TEST(ServerIntegration, RetriedRequestStepsOnce) {
       const auto body = c2.receive();  // the step's reply, routed to the retry's connection
       ASSERT_TRUE(body.has_value());
       ASSERT_TRUE(resp.ParseFromString(*body));
-      expect_step_reply(resp);
+      expect_held_reply(resp);
     } else {
-      expect_step_reply(replies.front());
+      expect_held_reply(replies.front());  // it ended first (a loaded machine): again
     }
   }
-  EXPECT_TRUE(in_flight) << "every sweep ended before the retry came";
+  EXPECT_TRUE(in_flight) << "every step ended before its retry came";
+  // Each sequence of the slow handle ran once: one more step is its stride number held_steps + 1
+  // (the Table II gait walks 9 strides).
+  held.set_sequence(sequence++);
+  const auto next = a.call(held);
+  ASSERT_TRUE(next && next->has_step()) << (next ? next->ShortDebugString() : "no reply");
+  EXPECT_EQ(next->step().info().strides(0), held_steps + 1);
+  EXPECT_EQ(next->step().info().strides(1), held_steps + 1);
+  // And the fast handle's sequence 1000 ran once.
   EnvConfig config;
   VectorEnvironment twin(config, 2, AutoresetMode::kNextStep, 1);
   // The server's blobs carry its MAC after the environment's blob.
@@ -472,10 +480,10 @@ TEST(ServerIntegration, RetriedRequestStepsOnce) {
     twin.set_state(i, std::string_view(sealed).substr(0, sealed.size() - StateMac::kTagBytes));
   }
   VectorStepResult out;
-  for (int k = 0; k < stepped; ++k) twin.step({1.12842, 1.12842}, &out);  // each sequence once
+  twin.step({1.12842, 1.12842}, &out);
   v1::Request g;
   g.set_session(c.c.session());
-  g.set_sequence(1000 + stepped);
+  g.set_sequence(sequence++);
   g.mutable_get_state()->set_handle(c.env.handle());
   const auto reply = a.call(g);
   ASSERT_TRUE(reply && reply->has_get_state());
