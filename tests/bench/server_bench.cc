@@ -258,7 +258,9 @@ class BareExchange {
 /// stepping costs and that added nothing to the transport, inproc / (inproc + bare); and of 16
 /// bytes each way, whence `bound_streamed`, the same for a server whose transfer of the bytes
 /// overlapped its stepping entirely (only a small message's round trip left outside), inproc /
-/// (inproc + bare_small).
+/// (inproc + bare_small). A fifth block steps in process while the same bytes cross the transport
+/// beside it (`inproc_beside_us`): on 2 cores the transfer takes CPU from the stepping it would
+/// overlap, whence `bound_overlapped` = inproc / (inproc_beside + bare_small).
 void BM_TickServerVsInProcess(benchmark::State& state) {
   const auto n = static_cast<std::uint32_t>(state.range(0));
   const auto ticks = static_cast<std::uint32_t>(state.range(1));
@@ -290,8 +292,8 @@ void BM_TickServerVsInProcess(benchmark::State& state) {
   const auto secs = [](Clock::time_point a, Clock::time_point b) {
     return std::chrono::duration<double>(b - a).count();
   };
-  double server_s = 0, local_s = 0, bare_s = 0, small_s = 0, server_ticks = 0, local_ticks = 0,
-         strides = 0;
+  double server_s = 0, local_s = 0, bare_s = 0, small_s = 0, beside_s = 0, server_ticks = 0,
+         local_ticks = 0, strides = 0;
   long requests = 0;
   for (auto _ : state) {
     auto t0 = Clock::now();
@@ -312,11 +314,21 @@ void BM_TickServerVsInProcess(benchmark::State& state) {
     auto t3 = Clock::now();
     for (int k = 0; k < block; ++k) bare_small.round_trip();
     auto t4 = Clock::now();
+    // In-process steps while the same bytes cross the transport beside them, one exchange a step:
+    // the stepping a streamed reply would overlap its transfer with, on the same cores.
+    std::thread mover([&] {
+      for (int k = 0; k < block; ++k) bare.round_trip();
+    });
+    for (int k = 0; k < block; ++k)
+      local.step(actions.data(), actions.size(), &out, static_cast<int>(ticks));
+    auto t5 = Clock::now();
+    mover.join();
     requests += block;
     local_s += secs(t0, t1);
     server_s += secs(t1, t2);
     bare_s += secs(t2, t3);
     small_s += secs(t3, t4);
+    beside_s += secs(t4, t5);
   }
   c.close(env.handle());
   const double local_rate = local_ticks / local_s, server_rate = server_ticks / server_s;
@@ -329,6 +341,8 @@ void BM_TickServerVsInProcess(benchmark::State& state) {
   state.counters["bare_small_us"] = 1e6 * small_s / static_cast<double>(requests);
   state.counters["bound"] = local_s / (local_s + bare_s);
   state.counters["bound_streamed"] = local_s / (local_s + small_s);
+  state.counters["inproc_beside_us"] = 1e6 * beside_s / static_cast<double>(requests);
+  state.counters["bound_overlapped"] = local_s / (beside_s + small_s);
   state.counters["reply_bytes"] = static_cast<double>(reply_bytes);
   state.counters["strides_ended"] = strides;
   state.counters["requests"] = static_cast<double>(requests);
