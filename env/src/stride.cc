@@ -22,20 +22,24 @@ using stride_detail::kPi;
 using Vec3 = Eigen::Matrix<double, 3, 1>;
 using Vec5 = Walker::Vec5;
 
-// The full stance right-hand side on [θ1, θ2, θ̇1, θ̇2, W], W = ∫ u ẏ dt, keeping its last
-// evaluation.
+// The full stance right-hand side on [θ1, θ2, θ̇1, θ̇2, W], W = ∫ u ẏ dt. The stages take the
+// lean rate (no λ), keeping the last one's; last_eval() completes it with λ.
 struct FullRhs {
   const Model* model;
   const DesiredTrajectory* trajectory;
   double u_residual;
-  ClosedLoopEval last{};
+  ClosedLoopRate last{};
 
   Vec5 operator()(double t, const Vec5& x) {
     const State s = x.head<4>();
-    last = ClosedLoop(*model, *trajectory, u_residual).evaluate(t, s);
+    const ClosedLoop loop(*model, *trajectory, u_residual);
+    last = loop.rate((*trajectory)(t), s);
     Vec5 dx;
     dx << last.ds, last.u * (s[2] - s[3]);
     return dx;
+  }
+  ClosedLoopEval last_eval() const {
+    return ClosedLoop(*model, *trajectory, u_residual).complete(last);
   }
 };
 struct FullLift {
@@ -55,22 +59,29 @@ inline DesiredTrajectory::Point output_reference(const Model& model, const Desir
 // and the steps resolve the slow motion of θ1 instead of the swing leg's whole turn (y_d falls
 // by 2π - α), which cost four times the steps at equal error. Without the baseline controller
 // the reference is 0 (e = y).
+// The stages take the lean rate (y_d evaluated once, no λ), keeping the last one's; last_eval()
+// completes it with λ.
 struct ErrorRhs {
   const Model* model;
   const DesiredTrajectory* trajectory;
   double u_residual;
-  ClosedLoopEval last{};
+  ClosedLoopRate last{};
 
   Vec5 operator()(double t, const Vec5& x) {
     const DesiredTrajectory::Point d = output_reference(*model, *trajectory, t);
     const State s(x[0], x[0] - d.y - x[1], x[2], x[2] - d.dy - x[3]);
-    last = ClosedLoop(*model, *trajectory, u_residual).evaluate(t, s);
+    // ClosedLoop reads d only under the baseline controller, where it is y_d(t).
+    last = ClosedLoop(*model, *trajectory, u_residual).rate(d, s);
     Vec5 dx;
     dx << x[2], x[3], last.ds[2], (last.ds[2] - last.ds[3]) - d.ddy, last.u * (s[2] - s[3]);
     return dx;
   }
+  ClosedLoopEval last_eval() const {
+    return ClosedLoop(*model, *trajectory, u_residual).complete(last);
+  }
 };
-inline ClosedLoopEval end_eval_of(ErrorRhs& rhs, double, const Vec5&) { return rhs.last; }
+// f at a step's end with u and λ: the full model's last stage is there.
+inline ClosedLoopEval end_eval_of(ErrorRhs& rhs, double, const Vec5&) { return rhs.last_eval(); }
 // [θ1, e, θ̇1, ė, W] -> [θ1, θ2, θ̇1, θ̇2, W], and back (`drop`).
 struct ErrorLift {
   const Model* model;
@@ -94,7 +105,6 @@ struct ErrorLift {
 struct ZeroRhs {
   const Model* model;
   const DesiredTrajectory* trajectory;
-  ClosedLoopEval last{};  // unused: the full model's restarts read FullRhs::last
   // The last stage's point and rows: a step's last stage is f(t1, y1), whose λ end_eval needs.
   double t_last = std::numeric_limits<double>::quiet_NaN();
   Vec3 z_last = Vec3::Zero();
@@ -110,6 +120,11 @@ struct ZeroRhs {
     d_last = d;
     return Vec3(z[1], rows_last.ddtheta1, rows_last.u * d.dy);
   }
+  // Never read: a new torque leaves the zero dynamics (the full model's restarts read theirs).
+  ClosedLoopEval last_eval() const { return end_eval_at(t_last, z_last); }
+  ClosedLoopEval end_eval_at(double t, const Vec3& z) const {
+    return zero_dynamics_evaluate(*model, (*trajectory)(t), z[0], z[1]);
+  }
   ClosedLoopEval end_eval(double t, const Vec3& z) {
     end_evaluated = !(t == t_last && z == z_last);
     if (!end_evaluated) return zero_dynamics_evaluate(*model, d_last, z[0], z[1], rows_last);
@@ -117,7 +132,7 @@ struct ZeroRhs {
   }
 };
 // f at a step's end with u and λ: the full model's last stage has it, the zero dynamics evaluate.
-inline ClosedLoopEval end_eval_of(FullRhs& rhs, double, const Vec5&) { return rhs.last; }
+inline ClosedLoopEval end_eval_of(FullRhs& rhs, double, const Vec5&) { return rhs.last_eval(); }
 inline ClosedLoopEval end_eval_of(ZeroRhs& rhs, double t, const Vec3& z) {
   return rhs.end_eval(t, z);
 }
@@ -441,11 +456,11 @@ bool Walker::advance(double duration, double u_residual, bool exact) {
     if (options_.stepper == StepperKind::kDop853) {
       ErrorRhs rhs{&model_, &d_.trajectory, u_residual};
       st.full.reset(rhs, t, ErrorLift{&model_, &d_.trajectory}.drop(t, x));
-      e0 = rhs.last;
+      e0 = rhs.last_eval();
     } else {
       FullRhs rhs{&model_, &d_.trajectory, u_residual};
       st.dopri5.reset(rhs, t, x);
-      e0 = rhs.last;
+      e0 = rhs.last_eval();
     }
     ++d_.result.diagnostics.rhs_evaluations;
     st.on_zero = 0;
@@ -479,7 +494,7 @@ bool Walker::integrate(Stepper& stepper, Rhs& rhs, const Lift& lift, double dura
     stepper.reset(rhs, t, y, stepper.h_next());
     ++g.rhs_evaluations;
     d_.residual = u_residual;
-    restart_trackers(t, rhs.last);
+    restart_trackers(t, rhs.last_eval());
     exact = true;  // a torque that changes may change again at the end of this advance
   }
   if (!d_.sampled_start) {

@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <random>
 
 #include "wheelgait/impact.h"
 #include "wheelgait/stride.h"
@@ -90,6 +91,43 @@ TEST(Controller, PassiveControllerAppliesOnlyTheResidual) {
   const State s(-0.25, 0.25, 1.2, 0.6);
   EXPECT_EQ(ClosedLoop(model, d, 0.0).evaluate(0.1, s).u, 0.0);
   EXPECT_EQ(ClosedLoop(model, d, 0.7).evaluate(0.1, s).u, 0.7);
+}
+
+TEST(Controller, TheLeanRateAndItsCompletionAreTheWholeEvaluationBitForBit) {
+  // The integrator's stages take ClosedLoop::rate (no λ) and complete a step's last stage with λ:
+  // the same numbers as the whole evaluation, so the trajectories do not change. λ is also the
+  // (x, z) rows of the stance blocks times θ̈ (Eq. 4), and θ̈ that of the constrained dynamics
+  // (Eq. 5) under the same u (a second computation, to round-off). Seeded states, both
+  // controllers, residual torques.
+  std::mt19937_64 gen(11);
+  std::uniform_real_distribution<double> angle(-1.5, 1.5), rate(-3, 3), time(0, 1.2);
+  for (const ControllerKind kind : {ControllerKind::kBaseline, ControllerKind::kNone}) {
+    Parameters p;
+    p.controller = kind;
+    const Model model(p);
+    const DesiredTrajectory d = DesiredTrajectory::plan(-0.5, 0.6, p.y_set(), 1.1);
+    for (int i = 0; i < 200; ++i) {
+      const State s(angle(gen), angle(gen) + 3, rate(gen), rate(gen));
+      const double t = time(gen), u_residual = 0.1 * rate(gen);
+      const ClosedLoop loop(model, d, u_residual);
+      const ClosedLoopEval whole = loop.evaluate(t, s);
+      const ClosedLoopRate lean = loop.rate(d(t), s);
+      for (int k = 0; k < 4; ++k) EXPECT_EQ(lean.ds[k], whole.ds[k]) << i << " " << k;
+      EXPECT_EQ(lean.u, whole.u) << i;
+      const ClosedLoopEval completed = loop.complete(lean);
+      EXPECT_EQ(completed.lambda[0], whole.lambda[0]) << i;
+      EXPECT_EQ(completed.lambda[1], whole.lambda[1]) << i;
+      const StanceTerms terms = stance_terms(model, s);
+      const Vec2 ddtheta(whole.ds[2], whole.ds[3]);
+      const Vec2 lambda = terms.M_xt * ddtheta + terms.h_x;
+      EXPECT_EQ(lambda[0], whole.lambda[0]) << i;
+      EXPECT_EQ(lambda[1], whole.lambda[1]) << i;
+      const StanceAcceleration acc = constrained_acceleration(terms, whole.u);
+      EXPECT_NEAR(acc.ddtheta[0], ddtheta[0], 1e-12 * (1 + ddtheta.norm())) << i;
+      EXPECT_NEAR(acc.ddtheta[1], ddtheta[1], 1e-12 * (1 + ddtheta.norm())) << i;
+      EXPECT_NEAR(acc.lambda[1], whole.lambda[1], 1e-10 * (1 + whole.lambda.norm())) << i;
+    }
+  }
 }
 
 }  // namespace

@@ -65,6 +65,14 @@ struct ClosedLoopEval {
   Vec2 lambda;  ///< ground reaction [Fx, Fz] [N] (Eq. 4)
 };
 
+/// ClosedLoopEval without λ, and the angles' sines and cosines from which ClosedLoop::complete
+/// adds λ: what the integrator's stages need (λ feeds nothing back into the motion).
+struct ClosedLoopRate {
+  Vec4 ds;   ///< [θ̇1, θ̇2, θ̈1, θ̈2]
+  double u;  ///< hip torque, baseline + residual [N·m]
+  StanceAngles angles;
+};
+
 /// The stance right-hand side with the controller evaluated continuously inside it (not sampled):
 /// u = u_baseline(t, s) + u_residual, u_baseline = 0 for ControllerKind::kNone.
 class ClosedLoop {
@@ -72,8 +80,15 @@ class ClosedLoop {
   ClosedLoop(const Model& model, const DesiredTrajectory& trajectory, double u_residual)
       : model_(&model), trajectory_(&trajectory), u_residual_(u_residual) {}
 
-  ClosedLoopEval evaluate(double t, const State& s) const;  ///< inline (below)
+  ClosedLoopEval evaluate(double t, const State& s) const {
+    return complete(rate((*trajectory_)(t), s));
+  }
   Vec4 operator()(double t, const State& s) const { return evaluate(t, s).ds; }
+  /// The rate at a state s at time t, given d = y_d(t) (read only under the baseline controller):
+  /// ds and u of evaluate(t, s), bit for bit, without λ (the θ rows of Eq. 1 only). Inline.
+  ClosedLoopRate rate(const DesiredTrajectory::Point& d, const State& s) const;
+  /// evaluate(t, s) from r = rate(y_d(t), s): adds λ = M_xθ θ̈ + h_x (Eq. 4), bit for bit.
+  ClosedLoopEval complete(const ClosedLoopRate& r) const;
 
  private:
   const Model* model_;
@@ -81,29 +96,40 @@ class ClosedLoop {
   double u_residual_;
 };
 
-[[gnu::always_inline]] inline ClosedLoopEval ClosedLoop::evaluate(double t, const State& s) const {
-  const StanceTerms terms = stance_terms(*model_, s);
+[[gnu::always_inline]] inline ClosedLoopRate ClosedLoop::rate(const DesiredTrajectory::Point& d,
+                                                              const State& s) const {
+  const StanceAngles a = stance_angles(s);
+  Mat2 M;
+  Vec2 h_t;
+  stance_theta_rows(*model_, a, s, &M, &h_t);
   const Parameters& p = model_->parameters();
   // One inverse of the θ block serves Eq. (14) and Eq. (5): w = M_θθ⁻¹ S_θ, θ̈ = w u - M_θθ⁻¹ h_θ.
   // With S_θ = [1, -1], SᵀM⁻¹S = w0 - w1 = (M00 + 2 M01 + M11) / det: its reciprocal and
   // 1 / det are two independent divisions (they overlap), and u needs no 1 / det.
-  const Mat2& M = terms.M_tt;
   const double det = M(0, 0) * M(1, 1) - M(0, 1) * M(1, 0);
   const double inv_det = 1.0 / det;
   const double inv_SMS_det = 1.0 / (M(0, 0) + 2 * M(0, 1) + M(1, 1));  // 1 / (det SᵀM⁻¹S)
   const double i00 = M(1, 1) * inv_det, i01 = -M(0, 1) * inv_det, i11 = M(0, 0) * inv_det;
   const double w0 = i00 - i01, w1 = i01 - i11;
-  const double Mh0 = i00 * terms.h_t[0] + i01 * terms.h_t[1];
-  const double Mh1 = i01 * terms.h_t[0] + i11 * terms.h_t[1];
+  const double Mh0 = i00 * h_t[0] + i01 * h_t[1];
+  const double Mh1 = i01 * h_t[0] + i11 * h_t[1];
   double u = u_residual_;
   if (p.controller == ControllerKind::kBaseline) {
-    const double v = desired_acceleration(p, (*trajectory_)(t), output(s), output_rate(s));
+    const double v = desired_acceleration(p, d, output(s), output_rate(s));
     // Eq. (14): (v + w·h_θ) / (w0 - w1), with det w = [M11 + M01, -(M01 + M00)].
-    u += (v * det + (M(1, 1) + M(0, 1)) * terms.h_t[0] - (M(1, 0) + M(0, 0)) * terms.h_t[1]) *
-         inv_SMS_det;
+    u += (v * det + (M(1, 1) + M(0, 1)) * h_t[0] - (M(1, 0) + M(0, 0)) * h_t[1]) * inv_SMS_det;
   }
-  const Vec2 ddtheta(w0 * u - Mh0, w1 * u - Mh1);  // Eq. (5) on the θ block
-  return {Vec4(s[2], s[3], ddtheta[0], ddtheta[1]), u, terms.M_xt * ddtheta + terms.h_x};
+  // Eq. (5) on the θ block.
+  return {Vec4(s[2], s[3], w0 * u - Mh0, w1 * u - Mh1), u, a};
+}
+
+[[gnu::always_inline]] inline ClosedLoopEval ClosedLoop::complete(const ClosedLoopRate& r) const {
+  const State s(0, 0, r.ds[0], r.ds[1]);  // the (x, z) rows read the rates, and the angles in r
+  Mat2 M_xt;
+  Vec2 h_x;
+  stance_x_rows(*model_, r.angles, s, &M_xt, &h_x);
+  const Vec2 ddtheta(r.ds[2], r.ds[3]);
+  return {r.ds, r.u, M_xt * ddtheta + h_x};
 }
 
 }  // namespace wheelgait

@@ -15,34 +15,59 @@ struct StanceTerms {
   Vec2 h_x;   ///< (x, z) rows of h
 };
 
+/// sin and cos of θ1 and θ2 at a stance state: what the blocks of M and h need of the angles.
+struct StanceAngles {
+  double s1, c1, s2, c2;
+};
+[[gnu::always_inline]] inline StanceAngles stance_angles(const State& s) {
+  StanceAngles a;
+  sin_cos(s[0], &a.s1, &a.c1);
+  sin_cos(s[1], &a.s2, &a.c2);
+  return a;
+}
+
+/// The θ rows of the blocks (M_θθ, h_θ; Appendix A) at a stance state whose angles' sines and
+/// cosines are `a`: all that θ̈ and u need (the right-hand side's stages).
+[[gnu::always_inline]] inline void stance_theta_rows(const Model& model, const StanceAngles& a,
+                                                     const State& s, Mat2* M_tt, Vec2* h_t) {
+  const Model::Constants& k = model.constants();
+  const double dtheta1 = s[2], dtheta2 = s[3];
+  const double sp = model.sin_phi(), cp = model.cos_phi();
+  const double c12 = a.c1 * a.c2 + a.s1 * a.s2;  // cos(θ1 - θ2)
+  const double s12 = a.s1 * a.c2 - a.c1 * a.s2;  // sin(θ1 - θ2)
+  const double w1 = dtheta1 * dtheta1, w2 = dtheta2 * dtheta2;
+  // Appendix A, entry by entry (cheaper than comma initializers here).
+  const double M34 = -k.mL_r_b * c12;
+  (*M_tt)(0, 0) = k.M33;
+  (*M_tt)(0, 1) = M34;
+  (*M_tt)(1, 0) = M34;
+  (*M_tt)(1, 1) = k.M44;
+  (*h_t)[0] = -k.m2_g * (a.s1 * cp + a.c1 * sp) - k.mL_r_b * w2 * s12;   // sin(θ1 + φ)
+  (*h_t)[1] = k.mL_b_g * (a.s2 * cp + a.c2 * sp) + k.mL_r_b * w1 * s12;  // sin(θ2 + φ)
+}
+
+/// The (x, z) rows of the blocks (M_xθ, h_x; Appendix A): with θ̈, the ground reaction (Eq. 4).
+[[gnu::always_inline]] inline void stance_x_rows(const Model& model, const StanceAngles& a,
+                                                 const State& s, Mat2* M_xt, Vec2* h_x) {
+  const Model::Constants& k = model.constants();
+  const double dtheta1 = s[2], dtheta2 = s[3];
+  const double m2 = model.m2();
+  const double w1 = dtheta1 * dtheta1, w2 = dtheta2 * dtheta2;
+  (*M_xt)(0, 0) = m2 * a.c1;       // M13
+  (*M_xt)(0, 1) = -k.mL_b * a.c2;  // M14
+  (*M_xt)(1, 0) = -m2 * a.s1;      // M23
+  (*M_xt)(1, 1) = k.mL_b * a.s2;   // M24
+  (*h_x)[0] = -k.m_g_sin_phi - m2 * w1 * a.s1 + k.mL_b * w2 * a.s2;
+  (*h_x)[1] = k.m_g_cos_phi - m2 * w1 * a.c1 + k.mL_b * w2 * a.c2;
+}
+
 /// Evaluates the blocks of M and h at a stance state with the tip pinned (q̇ = [0, 0, θ̇]).
 /// Inline: the right-hand side calls it at every stage.
 [[gnu::always_inline]] inline StanceTerms stance_terms(const Model& model, const State& s) {
-  const Model::Constants& k = model.constants();
-  const double theta1 = s[0], theta2 = s[1], dtheta1 = s[2], dtheta2 = s[3];
-  const double m2 = model.m2();
-  double s1, c1, s2, c2;
-  sin_cos(theta1, &s1, &c1);
-  sin_cos(theta2, &s2, &c2);
-  const double sp = model.sin_phi(), cp = model.cos_phi();
-  const double c12 = c1 * c2 + s1 * s2;  // cos(θ1 - θ2)
-  const double s12 = s1 * c2 - c1 * s2;  // sin(θ1 - θ2)
-  const double w1 = dtheta1 * dtheta1, w2 = dtheta2 * dtheta2;
+  const StanceAngles a = stance_angles(s);
   StanceTerms t;
-  // Appendix A, the blocks of M and h (entry by entry: cheaper than comma initializers here).
-  const double M34 = -k.mL_r_b * c12;
-  t.M_tt(0, 0) = k.M33;
-  t.M_tt(0, 1) = M34;
-  t.M_tt(1, 0) = M34;
-  t.M_tt(1, 1) = k.M44;
-  t.M_xt(0, 0) = m2 * c1;       // M13
-  t.M_xt(0, 1) = -k.mL_b * c2;  // M14
-  t.M_xt(1, 0) = -m2 * s1;      // M23
-  t.M_xt(1, 1) = k.mL_b * s2;   // M24
-  t.h_x[0] = -k.m_g_sin_phi - m2 * w1 * s1 + k.mL_b * w2 * s2;
-  t.h_x[1] = k.m_g_cos_phi - m2 * w1 * c1 + k.mL_b * w2 * c2;
-  t.h_t[0] = -k.m2_g * (s1 * cp + c1 * sp) - k.mL_r_b * w2 * s12;   // sin(θ1 + φ)
-  t.h_t[1] = k.mL_b_g * (s2 * cp + c2 * sp) + k.mL_r_b * w1 * s12;  // sin(θ2 + φ)
+  stance_theta_rows(model, a, s, &t.M_tt, &t.h_t);
+  stance_x_rows(model, a, s, &t.M_xt, &t.h_x);
   return t;
 }
 
