@@ -263,6 +263,20 @@ Walker::Walker(const Model& model, const SimulationOptions& options)
     throw std::invalid_argument(
         "invalid path 'zero_dynamics': the zero dynamics need the baseline controller");
   d_.steppers = fresh_steppers(options_);
+  // Under kAuto the full model's DOP853 runs at 1/40 of the tolerance so that tick ends read from
+  // a held torque's dense output stay within it of stepping to them (stepper_tolerance_factor).
+  // A torque new at this advance ends its steps at the advance's end (a tick, where the torque
+  // may change again), and no tick end is read from their dense output: the last step, to the
+  // advance's end, needs only the tolerance itself. So a proposal within (tol / stepper tol)^(1/8)
+  // of that end (1.59) is stretched to it and accepted at the tolerance (Dop853::step): one step
+  // a tick of 0.01 s at 1e-8, where the stepper's proposal, 0.008-0.009 s, took two. The stride
+  // error stays within 0.02x the tolerance from 1e-4 to 1e-12 (stride_test,
+  // TicksUnderAResidualFollowTheTolerance).
+  if (options_.path == IntegrationPath::kAuto) {
+    const Dop853<5>& full = d_.steppers.full;
+    const double ratio = std::min(options_.rtol / full.rtol(), options_.atol / full.atol());
+    new_torque_stretch_ = std::max(1.0, std::pow(ratio, 0.125));
+  }
 }
 
 void Walker::begin_stride(const State& post, double stance_x) {
@@ -444,6 +458,7 @@ bool Walker::advance(double duration, double u_residual, bool exact) {
   if (!std::isfinite(u_residual)) throw invalid_value("u_residual", u_residual, "must be finite");
   if (!(duration >= 0)) throw invalid_value("duration", duration, "must be >= 0");
   Steppers& st = d_.steppers;
+  bool new_torque = false;
   if (st.on_zero && u_residual != 0) {
     if (options_.path == IntegrationPath::kZeroDynamics)
       throw std::invalid_argument("invalid u_residual " + std::to_string(u_residual) +
@@ -467,22 +482,24 @@ bool Walker::advance(double duration, double u_residual, bool exact) {
     d_.residual = u_residual;
     restart_trackers(t, e0);
     exact = true;  // a new torque: this advance ends a step at its end
+    new_torque = true;
   }
   if (st.on_zero) {
     ZeroRhs rhs{&model_, &d_.trajectory};
-    return integrate(st.zero, rhs, ZeroLift{&d_.trajectory}, duration, 0.0, exact);
+    return integrate(st.zero, rhs, ZeroLift{&d_.trajectory}, duration, 0.0, exact, false);
   }
   if (options_.stepper == StepperKind::kDop853) {
     ErrorRhs rhs{&model_, &d_.trajectory, u_residual};
-    return integrate(st.full, rhs, ErrorLift{&model_, &d_.trajectory}, duration, u_residual, exact);
+    return integrate(st.full, rhs, ErrorLift{&model_, &d_.trajectory}, duration, u_residual, exact,
+                     new_torque);
   }
   FullRhs rhs{&model_, &d_.trajectory, u_residual};
-  return integrate(st.dopri5, rhs, FullLift{}, duration, u_residual, true);
+  return integrate(st.dopri5, rhs, FullLift{}, duration, u_residual, true, new_torque);
 }
 
 template <class Stepper, class Rhs, class Lift>
 bool Walker::integrate(Stepper& stepper, Rhs& rhs, const Lift& lift, double duration,
-                       double u_residual, bool exact) {
+                       double u_residual, bool exact, bool new_torque) {
   StrideDiagnostics& g = d_.result.diagnostics;
   Steppers& st = d_.steppers;
   const double r = model_.r();
@@ -496,6 +513,7 @@ bool Walker::integrate(Stepper& stepper, Rhs& rhs, const Lift& lift, double dura
     d_.residual = u_residual;
     restart_trackers(t, rhs.last_eval());
     exact = true;  // a torque that changes may change again at the end of this advance
+    new_torque = true;
   }
   if (!d_.sampled_start) {
     Event unused;
@@ -545,7 +563,13 @@ bool Walker::integrate(Stepper& stepper, Rhs& rhs, const Lift& lift, double dura
     if (stepper.has_last()) d_.prev_residual = d_.last_residual;
     d_.last_residual = u_residual;
     const long evals0 = stepper.evaluations();
-    const bool ok = stepper.step(rhs, t_end);
+    bool ok;
+    if constexpr (std::is_same_v<Stepper, Dop853<5>>) {
+      // A new torque's step to the advance's end: the tolerance itself will do (Walker()).
+      ok = stepper.step(rhs, t_end, new_torque && t_end == t_stop ? new_torque_stretch_ : 1.0);
+    } else {
+      ok = stepper.step(rhs, t_end);
+    }
     g.rhs_evaluations += stepper.evaluations() - evals0;
     if (!ok) {
       Event e;

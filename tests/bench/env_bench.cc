@@ -11,6 +11,7 @@
 
 #include <chrono>
 #include <cmath>
+#include <cstdint>
 #include <functional>
 #include <random>
 #include <vector>
@@ -67,6 +68,35 @@ BENCHMARK(BM_TickSingle)
     ->Args({10000, -8, 1})
     ->Args({1000, -8, 0})
     ->Args({1000, -8, 1});
+
+// Ticks with the action held to the stride end: multi-tick steps (max_ticks large) that end at
+// each impact, one environment, items = ticks. args: tol exponent, residual (0: zero, the zero
+// dynamics; 1: a seeded one in ±0.2 N·m per step, held over its stride, the full model).
+void BM_TickHeld(benchmark::State& state) {
+  const double tol = std::pow(10.0, state.range(0));
+  Environment env(config(ActionMode::kTick, 0.01, tol));
+  env.reset(0);
+  const std::vector<double> u = residuals(1024, state.range(1) != 0);
+  double obs[5], reward;
+  StepInfo info;
+  std::size_t k = 0;
+  std::int64_t ticks = 0;
+  for (auto _ : state) {
+    env.step_unchecked(&u[k++ & 1023], obs, &reward, &info, 1 << 20);
+    ticks += info.ticks;
+    if (info.episode_over()) env.reset_into(std::nullopt, {}, obs, &info);
+    benchmark::DoNotOptimize(obs);
+  }
+  state.SetItemsProcessed(ticks);
+  state.counters["ticks_per_step"] =
+      static_cast<double>(ticks) / static_cast<double>(state.iterations());
+}
+BENCHMARK(BM_TickHeld)
+    ->ArgNames({"tol_exp", "held_u"})
+    ->Args({-8, 0})
+    ->Args({-8, 1})
+    ->Args({-11, 0})
+    ->Args({-11, 1});
 
 // args: tol exponent.
 void BM_StrideSingle(benchmark::State& state) {

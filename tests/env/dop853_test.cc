@@ -291,5 +291,35 @@ TEST(Dop853, CopiesContinueBitForBit) {
   EXPECT_EQ(a.dense(rhs)(a.t() - 0.01), b.dense(rhs)(b.t() - 0.01));
 }
 
+TEST(Dop853, AStretchedStepReachesItsEndAtTheLooserTolerance) {
+  // A proposal that falls short of t_end by less than the stretch factor (1.4 < 1.5) is
+  // stretched to end there in one step, accepted up to 1.5⁸ = 25.6 times the tolerance, where the
+  // plain stepper takes a step of its proposal first; beyond the factor (1.6) nothing changes,
+  // bit for bit; the proposal after a stretched step stays that of the stepper's tolerance.
+  auto rhs = [](double, const V2& y) { return V2(y[1], -4.0 * y[0]); };  // ω = 2
+  Dop853<2> a(1e-10, 1e-10, 1.0);
+  a.reset(rhs, 0.0, V2(1, 0));
+  ASSERT_TRUE(a.step(rhs, 5.0));
+  const double h = a.h_next(), t_end = a.t() + 1.4 * h;
+  Dop853<2> plain = a, stretched = a, beyond = a;
+  ASSERT_TRUE(plain.step(rhs, t_end));
+  EXPECT_LT(plain.t(), t_end - 0.3 * h);
+  ASSERT_TRUE(stretched.step(rhs, t_end, 1.5));
+  EXPECT_EQ(stretched.t(), t_end);
+  EXPECT_EQ(stretched.evaluations() - a.evaluations(), 12);  // one trial, accepted
+  const V2 exact(std::cos(2 * t_end), -2 * std::sin(2 * t_end));
+  const double err = (stretched.y() - exact).cwiseAbs().maxCoeff();
+  EXPECT_LT(err, 25.6 * 1e-10 * 3);
+  EXPECT_GT(err, (plain.y() - V2(std::cos(2 * plain.t()), -2 * std::sin(2 * plain.t())))
+                     .cwiseAbs()
+                     .maxCoeff());  // looser than the plain step
+  EXPECT_GT(stretched.h_next(), 0.7 * h);
+  EXPECT_LT(stretched.h_next(), 1.4 * h);
+  ASSERT_TRUE(beyond.step(rhs, a.t() + 1.6 * h, 1.5));
+  EXPECT_EQ(beyond.t(), plain.t());
+  EXPECT_EQ(beyond.y(), plain.y());
+  EXPECT_EQ(beyond.h_next(), plain.h_next());
+}
+
 }  // namespace
 }  // namespace wheelgait

@@ -700,8 +700,9 @@ TEST(Stride, TicksUnderAResidualFollowTheTolerance) {
   // Tick mode under a residual torque, on the auto path (the environment's): one Table II stride
   // in ticks of 0.01 s, with 0.3 N·m held from 0.2 s on and with a new seeded residual in
   // ±0.2 N·m every tick. The post-impact error against the full model at 1e-14 stepped to every
-  // tick end is within the tolerance for 1e-4 ... 1e-12 (measured: at most 0.01x; the full
-  // model's DOP853 runs at 1/40 of it under kAuto, stepper_tolerance_factor).
+  // tick end is within the tolerance for 1e-4 ... 1e-12 (measured: at most 0.006x; the full
+  // model's DOP853 runs at 1/40 of it under kAuto, stepper_tolerance_factor, but for the step to
+  // the end of a tick whose torque is new, accepted at the tolerance itself).
   const Parameters p = table_ii(1.1284205476);
   const Model model(p);
   auto stride = [&](const SimulationOptions& o, bool random, bool exact) {
@@ -727,6 +728,29 @@ TEST(Stride, TicksUnderAResidualFollowTheTolerance) {
       EXPECT_LE((s - r).cwiseAbs().maxCoeff(), o.rtol) << "random " << random << " tol " << o.rtol;
     }
   }
+}
+
+TEST(Stride, ANewTorqueEveryTickTakesOneStepATick) {
+  // The environment's default 1e-8 and dt = 0.01 s, a new seeded residual in ±0.2 N·m every tick
+  // (the auto path: the full model's DOP853 at 1/40 of the tolerance proposes 0.008-0.009 s):
+  // the step to each tick end is stretched to it and accepted at the tolerance, one step a tick
+  // (two before: 229 steps and 3,014 evaluations for 123 ticks), plus the steps the stride's
+  // end and T_set add. The stride's error is in TicksUnderAResidualFollowTheTolerance.
+  const Parameters p = table_ii(1.1284205476);
+  const Model model(p);
+  SimulationOptions o;
+  o.rtol = o.atol = 1e-8;
+  o.h_max = 0.05;
+  Walker w(model, o);
+  w.begin_stride(eq20_post(p, 1.5));
+  std::mt19937_64 gen(1);
+  std::uniform_real_distribution<double> noise(-0.2, 0.2);
+  int ticks = 1;
+  while (!w.advance(0.01, noise(gen))) ++ticks;
+  ASSERT_EQ(w.result().outcome, Outcome::kImpact);
+  EXPECT_EQ(ticks, static_cast<int>(std::ceil(w.result().diagnostics.period / 0.01)));
+  EXPECT_LE(w.result().diagnostics.steps, ticks + 3);
+  EXPECT_LE(w.result().diagnostics.rhs_evaluations, 14 * ticks);
 }
 
 TEST(Stride, DefaultsGiveTheFig7Stride20ErrorWithin2e9) {

@@ -129,15 +129,29 @@ class Dop853 {
   /// the buffer of the step before the last one: once one is made, that step is gone (has_prev()
   /// turns false) whether or not the step succeeds; the last accepted step stays intact, and
   /// becomes the previous one when a step is accepted.
+  ///
+  /// `stretch` ≥ 1 lets a step reach t_end from further away: a proposal that falls short of
+  /// t_end by less than a factor `stretch` is stretched to end there, and the trial is accepted
+  /// up to an error of stretch⁸ times the tolerance (what an 8th-order step's error grows by when
+  /// stretched so), instead of a step of the proposal and a short one to t_end. The proposal kept
+  /// for the next step stays in the units of the stepper's own tolerance (the controller below
+  /// is unchanged). For a t_end whose state a caller needs only to a looser tolerance.
   template <class Rhs>
-  bool step(Rhs& rhs, double t_end) {
+  bool step(Rhs& rhs, double t_end, double stretch = 1) {
     Buffer& b = buf_[1 - last_];
+    const double s2 = stretch * stretch, s8 = s2 * s2 * (s2 * s2);
+    const double reach = t_end - 1e-14 * std::max(1.0, std::abs(t_end));
     for (;;) {
       double h = std::min(h_, h_max_);
       bool last = false;
-      if (t_ + h >= t_end - 1e-14 * std::max(1.0, std::abs(t_end))) {
+      double err_max = 1;
+      if (t_ + h >= reach) {
         h = t_end - t_;
         last = true;
+      } else if (stretch > 1 && t_ + std::min(h_ * stretch, h_max_) >= reach) {
+        h = t_end - t_;
+        last = true;
+        err_max = s8;
       }
       if (!(h > 1e-14 * std::max(1.0, std::abs(t_)))) return false;
       have_prev_ = 0;  // `b` is about to hold a trial, not that step
@@ -153,7 +167,7 @@ class Dop853 {
       }
       // Hairer's controller (β = 0): h_new = h / clamp(err^(1/8) / 0.9, 1/6, 3).
       const double fac11 = rough_pow(e, 0.125);
-      if (e <= 1.0) {
+      if (e <= err_max) {
         const double fac = std::clamp(fac11 / 0.9, 1.0 / 6, 3.0);
         b.t0 = t_;
         b.h = h;

@@ -63,6 +63,9 @@ std::string_view to_string(StepperKind stepper);
 /// zero dynamics): there DOP853 takes 1/40, which keeps a stride's error within 0.01x the
 /// tolerance from 1e-4 to 1e-12 (steps end at the ticks where the torque changes) and the tick
 /// ends read from the dense output within the tolerance of stepping to them (1/10 gave 2.6x).
+/// The last step of an advance under a torque new at it (a tick whose torque changed) needs only
+/// the tolerance itself: it is stretched to the tick end and accepted at 40x the stepper's
+/// tolerance (Dop853::step's stretch), one step a tick of 0.01 s at 1e-8 where there were two.
 /// A stepper tolerance is never below 1e-14.
 double stepper_tolerance_factor(IntegrationPath path, StepperKind stepper);
 
@@ -260,7 +263,7 @@ class Walker {
   void record_until(double t_end);
   template <class Stepper, class Rhs, class Lift>
   bool integrate(Stepper& stepper, Rhs& rhs, const Lift& lift, double duration, double u_residual,
-                 bool exact);
+                 bool exact, bool new_torque);
   template <class Stepper, class Rhs, class Lift, class Geometry>
   bool fold_step(Stepper& stepper, Rhs& rhs, const Lift& lift, Geometry* g,
                  const ClosedLoopEval& e1);
@@ -273,6 +276,9 @@ class Walker {
 
   Model model_;
   SimulationOptions options_;
+  /// Dop853::step's stretch for the full model's steps under a torque new at this advance
+  /// (kAuto): their trials accept the error of SimulationOptions' own tolerance (stride.cc).
+  double new_torque_stretch_ = 1;
   Data d_;
   std::vector<TraceSample> trace_;
   /// current() inside a step taken ahead (a dense-output evaluation), with the stepper and time
