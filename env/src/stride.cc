@@ -406,6 +406,17 @@ Walker::Vec5 Walker::current() const {
   return st.dopri5.y();
 }
 
+Walker::Geometry Walker::geometry_at(const State& s) const {
+  auto& c = geometry_cache_;
+  for (int i = 0; i < 2; ++i)
+    if (c.s[i] == s) return c.g[i];
+  const int i = c.next;
+  c.s[i] = s;
+  c.g[i] = geometry(model_.r(), s);
+  c.next = 1 - i;
+  return c.g[i];
+}
+
 double Walker::last_step_t0() const {
   const Steppers& st = d_.steppers;
   constexpr double kNone = -std::numeric_limits<double>::infinity();
@@ -502,7 +513,6 @@ bool Walker::integrate(Stepper& stepper, Rhs& rhs, const Lift& lift, double dura
                        double u_residual, bool exact, bool new_torque) {
   StrideDiagnostics& g = d_.result.diagnostics;
   Steppers& st = d_.steppers;
-  const double r = model_.r();
   if (u_residual != d_.residual) {
     // f changed: FSAL is void, and a step taken ahead is given up at the walker's time.
     const double t = phase_time();
@@ -530,13 +540,13 @@ bool Walker::integrate(Stepper& stepper, Rhs& rhs, const Lift& lift, double dura
     st.ahead = 0;  // reached its end: fold it in as if just taken
     const ClosedLoopEval e1{Vec4(st.end[0], st.end[1], st.end[2], st.end[3]), st.end[4],
                             Vec2(st.end[5], st.end[6])};
-    Geometry g0 = geometry(r, lift(stepper.last_t0(), stepper.last_y0()).template head<4>());
+    Geometry g0 = geometry_at(lift(stepper.last_t0(), stepper.last_y0()).template head<4>());
     if (fold_step(stepper, rhs, lift, &g0, e1)) return true;
   }
   if constexpr (std::is_same_v<Stepper, DormandPrince5<5>>) exact = true;
   if (options_.record_interval > 0) exact = true;
   const double T_set = d_.trajectory.T_set();
-  Geometry g_prev = geometry(r, state());  // at the start of each step
+  Geometry g_prev = geometry_at(state());  // at the start of each step
   bool clamp = exact;
   while (stepper.t() < t_stop) {
     double t_end = options_.t_max;
@@ -612,12 +622,12 @@ bool Walker::integrate(Stepper& stepper, Rhs& rhs, const Lift& lift, double dura
 // Folds the last accepted step [t0, t1] into the stride: every guard over it (an event ends the
 // stride there), then the diagnostics sample at t1 (a dip of Fz below zero between the samples
 // ends it too). `*g` is the geometry at t0 on entry, at t1 on return; e1 is f(t1, y1).
-template <class Stepper, class Rhs, class Lift, class G>
-bool Walker::fold_step(Stepper& stepper, Rhs& rhs, const Lift& lift, G* g,
+template <class Stepper, class Rhs, class Lift>
+bool Walker::fold_step(Stepper& stepper, Rhs& rhs, const Lift& lift, Geometry* g,
                        const ClosedLoopEval& e1) {
   const double t0 = stepper.last_t0(), t1 = stepper.t();
   const State s1 = lift(t1, stepper.y()).template head<4>();
-  const Geometry g0 = *g, g1 = geometry(model_.r(), s1);
+  const Geometry g0 = *g, g1 = geometry_at(s1);
   *g = g1;
   // The step's dense output, formed only if a guard needs it.
   auto at = [&](double t) -> State { return lift(t, stepper.dense(rhs)(t)).template head<4>(); };
@@ -642,12 +652,12 @@ bool Walker::fold_step(Stepper& stepper, Rhs& rhs, const Lift& lift, G* g,
 // True when folding the last step in would change nothing but the samples: no guard fires in
 // it and Fz does not dip below zero between the samples. Changes nothing (but counts the
 // evaluations of a located Fz minimum).
-template <class Stepper, class Rhs, class Lift, class G>
-bool Walker::quiet_step(Stepper& stepper, Rhs& rhs, const Lift& lift, const G& g0,
+template <class Stepper, class Rhs, class Lift>
+bool Walker::quiet_step(Stepper& stepper, Rhs& rhs, const Lift& lift, const Geometry& g0,
                         const ClosedLoopEval& e1) {
   const double t0 = stepper.last_t0(), t1 = stepper.t();
   const State s1 = lift(t1, stepper.y()).template head<4>();
-  const Geometry g1 = geometry(model_.r(), s1);
+  const Geometry g1 = geometry_at(s1);
   auto at = [&](double t) -> State { return lift(t, stepper.dense(rhs)(t)).template head<4>(); };
   auto lambda_at = [&](double t) { return evaluate_at(t, at(t)).lambda; };
   bool armed = d_.armed, arm_now = false;

@@ -18,12 +18,7 @@ constexpr double kPi = 3.14159265358979323846;
 constexpr double kArmHeight = 1e-9;
 
 // The guards' geometry at one state (SPEC.md conventions), from one sin_cos per angle.
-struct Geometry {
-  double z_s;    // swing-tip height above the slope [m]
-  double x_s;    // swing-tip X ahead of the stance tip [m]
-  double cos_1;  // cos θ1: the hip height over r
-  double sin_1, sin_2;
-};
+using Geometry = Walker::Geometry;
 inline Geometry geometry(double r, const State& s) {
   Geometry g;
   double c2;

@@ -245,6 +245,12 @@ class Walker {
   const Data& data() const { return d_; }
   /// An event located within a step (defined in the library's stride_events.h).
   struct Event;
+  /// The guards' geometry at one stance state (stride_events.h): the swing tip's height above
+  /// the slope and advance ahead of the stance tip [m], cos θ1 (the hip height over r), sin θ1,
+  /// sin θ2.
+  struct Geometry {
+    double z_s, x_s, cos_1, sin_1, sin_2;
+  };
   /// Restores a snapshot after checking that it is one this walker could have made (its options,
   /// finite values, consistent flags); throws std::invalid_argument otherwise, changing nothing.
   void set_data(const Data& d);
@@ -264,12 +270,15 @@ class Walker {
   template <class Stepper, class Rhs, class Lift>
   bool integrate(Stepper& stepper, Rhs& rhs, const Lift& lift, double duration, double u_residual,
                  bool exact, bool new_torque);
-  template <class Stepper, class Rhs, class Lift, class Geometry>
+  template <class Stepper, class Rhs, class Lift>
   bool fold_step(Stepper& stepper, Rhs& rhs, const Lift& lift, Geometry* g,
                  const ClosedLoopEval& e1);
-  template <class Stepper, class Rhs, class Lift, class Geometry>
+  template <class Stepper, class Rhs, class Lift>
   bool quiet_step(Stepper& stepper, Rhs& rhs, const Lift& lift, const Geometry& g0,
                   const ClosedLoopEval& e1);
+  /// stride_detail::geometry(r, s), remembered for the last two states asked: a step's end is
+  /// asked again as the next step's start (a pure function of the state: the same numbers).
+  Geometry geometry_at(const State& s) const;
   template <class Stepper, class Rhs, class Lift>
   void finish(Stepper& stepper, Rhs& rhs, const Lift& lift, const Event& event);
   bool conclude(const Event& event, double t, const Vec5& x, Event* earlier);
@@ -289,6 +298,12 @@ class Walker {
     double t = 0;
     Vec5 x = Vec5::Zero();
   } ahead_point_;
+  mutable struct {
+    State s[2] = {State::Constant(std::numeric_limits<double>::quiet_NaN()),
+                  State::Constant(std::numeric_limits<double>::quiet_NaN())};
+    Geometry g[2] = {};
+    int next = 0;
+  } geometry_cache_;
 };
 
 /// Runs one whole stride from the post-impact state `post` (model's T_set and α).
