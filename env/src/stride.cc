@@ -297,7 +297,8 @@ void Walker::begin_stride(const State& post, double T_set, double alpha, double 
   Parameters p = model_.parameters();
   p.alpha = alpha;
   d_ = Data{};
-  ahead_point_.valid = false;
+  current_point_.valid = false;
+  end_eval_.valid = false;
   Steppers& st = d_.steppers;
   st = fresh_steppers(options_);
   d_.trajectory = DesiredTrajectory::plan(output(post), output_rate(post), p.y_set(), T_set);
@@ -373,7 +374,8 @@ void Walker::set_data(const Data& d) {
       if (!std::isfinite(v)) fail("non-finite step-ahead end");
   }
   d_ = d;
-  ahead_point_.valid = false;
+  current_point_.valid = false;
+  end_eval_.valid = false;
 }
 
 double Walker::phase_time() const {
@@ -385,25 +387,30 @@ double Walker::phase_time() const {
 
 Walker::Vec5 Walker::current() const {
   const Steppers& st = d_.steppers;
-  if (st.ahead) {  // inside the last step, on its dense output (formed when the step was taken)
-    // Keyed by the active stepper's evaluation count, which every step and formed dense output
-    // moves on (begin_stride and set_data clear it).
-    const long evals = st.on_zero ? st.zero.evaluations() : st.full.evaluations();
-    auto& c = ahead_point_;
-    if (c.valid && c.on_zero == st.on_zero && c.evals == evals && c.t == st.t_ahead) return c.x;
-    c.x = st.on_zero ? ZeroLift{&d_.trajectory}(st.t_ahead, (*st.zero.formed_dense())(st.t_ahead))
-                     : ErrorLift{&model_, &d_.trajectory}(st.t_ahead,
-                                                          (*st.full.formed_dense())(st.t_ahead));
-    c.valid = true;
-    c.on_zero = st.on_zero;
-    c.evals = evals;
-    c.t = st.t_ahead;
+  if (!st.on_zero && options_.stepper == StepperKind::kDopri5) return st.dopri5.y();
+  // On the dense output inside a step taken ahead (formed when the step was taken), else at the
+  // stepper's point; both lifted to [θ1, θ2, θ̇1, θ̇2, W]. Remembered, keyed by the active
+  // stepper's evaluation count, which every step, restart and formed dense output moves on, and
+  // the time (begin_stride and set_data clear it): a tick reads the state, the hip work and u
+  // several times.
+  const long evals = st.on_zero ? st.zero.evaluations() : st.full.evaluations();
+  const double t = st.ahead ? st.t_ahead : st.on_zero ? st.zero.t() : st.full.t();
+  auto& c = current_point_;
+  if (c.valid && c.on_zero == st.on_zero && c.ahead == st.ahead && c.evals == evals && c.t == t)
     return c.x;
+  if (st.ahead) {
+    c.x = st.on_zero ? ZeroLift{&d_.trajectory}(t, (*st.zero.formed_dense())(t))
+                     : ErrorLift{&model_, &d_.trajectory}(t, (*st.full.formed_dense())(t));
+  } else {
+    c.x = st.on_zero ? ZeroLift{&d_.trajectory}(t, st.zero.y())
+                     : ErrorLift{&model_, &d_.trajectory}(t, st.full.y());
   }
-  if (st.on_zero) return ZeroLift{&d_.trajectory}(st.zero.t(), st.zero.y());
-  if (options_.stepper == StepperKind::kDop853)
-    return ErrorLift{&model_, &d_.trajectory}(st.full.t(), st.full.y());
-  return st.dopri5.y();
+  c.valid = true;
+  c.on_zero = st.on_zero;
+  c.ahead = st.ahead;
+  c.evals = evals;
+  c.t = t;
+  return c.x;
 }
 
 Walker::Geometry Walker::geometry_at(const State& s) const {
@@ -461,7 +468,10 @@ ClosedLoopEval Walker::evaluate(double u_residual) const {
     const Vec5 x = current();
     return zero_dynamics_evaluate(model_, d_.trajectory(t), x[0], x[2]);
   }
-  return ClosedLoop(model_, d_.trajectory, u_residual).evaluate(t, state());
+  const State s = state();
+  const auto& c = end_eval_;
+  if (c.valid && c.t == t && c.u == u_residual && c.s == s) return c.e;  // the same numbers
+  return ClosedLoop(model_, d_.trajectory, u_residual).evaluate(t, s);
 }
 
 bool Walker::advance(double duration, double u_residual, bool exact) {
@@ -629,6 +639,10 @@ bool Walker::fold_step(Stepper& stepper, Rhs& rhs, const Lift& lift, Geometry* g
   const State s1 = lift(t1, stepper.y()).template head<4>();
   const Geometry g0 = *g, g1 = geometry_at(s1);
   *g = g1;
+  if constexpr (std::is_same_v<Stepper, Dop853<5>>) {
+    // e1 is the last stage's: at (t1, s1) when the step ends at its own t0 + h, as evaluate()'s.
+    if (stepper.last_t1() == t1) end_eval_ = {true, t1, d_.residual, s1, e1};
+  }
   // The step's dense output, formed only if a guard needs it.
   auto at = [&](double t) -> State { return lift(t, stepper.dense(rhs)(t)).template head<4>(); };
   auto lambda_at = [&](double t) { return evaluate_at(t, at(t)).lambda; };

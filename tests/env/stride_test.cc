@@ -753,6 +753,36 @@ TEST(Stride, ANewTorqueEveryTickTakesOneStepATick) {
   EXPECT_LE(w.result().diagnostics.rhs_evaluations, 14 * ticks);
 }
 
+TEST(Stride, EvaluateAtATickEndIsTheClosedLoopsBitForBit) {
+  // Walker::evaluate reuses the last step's end evaluation where the tick ends there: the same
+  // numbers as the closed loop evaluated afresh at the walker's time and state, for a new torque
+  // every tick, for one held, and asked with another torque than the step's.
+  const Parameters p = table_ii(1.1284205476);
+  const Model model(p);
+  SimulationOptions o;
+  o.rtol = o.atol = 1e-8;
+  o.h_max = 0.05;
+  for (const bool random : {true, false}) {
+    Walker w(model, o);
+    w.begin_stride(eq20_post(p, 1.5));
+    std::mt19937_64 gen(5);
+    std::uniform_real_distribution<double> noise(-0.2, 0.2);
+    int ticks = 0;
+    for (double u = 0.1; !w.advance(0.01, u); u = random ? noise(gen) : 0.1) {
+      ++ticks;
+      for (const double asked : {u, u + 0.05}) {
+        const ClosedLoopEval a = w.evaluate(asked);
+        const ClosedLoopEval b =
+            ClosedLoop(model, w.trajectory(), asked).evaluate(w.phase_time(), w.state());
+        EXPECT_EQ(a.ds, b.ds) << ticks;
+        EXPECT_EQ(a.u, b.u) << ticks;
+        EXPECT_EQ(a.lambda, b.lambda) << ticks;
+      }
+    }
+    EXPECT_GT(ticks, 100);
+  }
+}
+
 TEST(Stride, DefaultsGiveTheFig7Stride20ErrorWithin2e9) {
   // The analysis' and the command line's default options (auto path, 1e-10).
   Parameters fig7 = table_ii(1.08752);

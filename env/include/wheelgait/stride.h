@@ -290,14 +290,23 @@ class Walker {
   double new_torque_stretch_ = 1;
   Data d_;
   std::vector<TraceSample> trace_;
-  /// current() inside a step taken ahead (a dense-output evaluation), with the stepper and time
-  /// it was read at: a tick reads the state, the hip work and u several times.
+  /// current() (a dense-output evaluation inside a step taken ahead, else the stepper's point
+  /// lifted), with the stepper and time it was read at: a tick reads the state, the hip work
+  /// and u several times.
   mutable struct {
     bool valid = false;
-    long on_zero = 0, evals = 0;
+    long on_zero = 0, ahead = 0, evals = 0;
     double t = 0;
     Vec5 x = Vec5::Zero();
-  } ahead_point_;
+  } current_point_;
+  /// The full model's closed loop at the end of the last step folded in, with its time, state
+  /// and residual torque: what evaluate() gives there (a tick reports u and λ at its end).
+  struct {
+    bool valid = false;
+    double t = 0, u = 0;
+    State s = State::Zero();
+    ClosedLoopEval e{};
+  } end_eval_;
   mutable struct {
     State s[2] = {State::Constant(std::numeric_limits<double>::quiet_NaN()),
                   State::Constant(std::numeric_limits<double>::quiet_NaN())};
