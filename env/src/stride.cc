@@ -22,20 +22,24 @@ using stride_detail::kPi;
 using Vec3 = Eigen::Matrix<double, 3, 1>;
 using Vec5 = Walker::Vec5;
 
-// The full stance right-hand side on [θ1, θ2, θ̇1, θ̇2, W], W = ∫ u ẏ dt, keeping its last
-// evaluation.
+// The full stance right-hand side on [θ1, θ2, θ̇1, θ̇2, W], W = ∫ u ẏ dt. The stages take the
+// lean rate (no λ), keeping the last one's; last_eval() completes it with λ.
 struct FullRhs {
   const Model* model;
   const DesiredTrajectory* trajectory;
   double u_residual;
-  ClosedLoopEval last{};
+  ClosedLoopRate last{};
 
   Vec5 operator()(double t, const Vec5& x) {
     const State s = x.head<4>();
-    last = ClosedLoop(*model, *trajectory, u_residual).evaluate(t, s);
+    const ClosedLoop loop(*model, *trajectory, u_residual);
+    last = loop.rate((*trajectory)(t), s);
     Vec5 dx;
     dx << last.ds, last.u * (s[2] - s[3]);
     return dx;
+  }
+  ClosedLoopEval last_eval() const {
+    return ClosedLoop(*model, *trajectory, u_residual).complete(last);
   }
 };
 struct FullLift {
@@ -55,22 +59,29 @@ inline DesiredTrajectory::Point output_reference(const Model& model, const Desir
 // and the steps resolve the slow motion of θ1 instead of the swing leg's whole turn (y_d falls
 // by 2π - α), which cost four times the steps at equal error. Without the baseline controller
 // the reference is 0 (e = y).
+// The stages take the lean rate (y_d evaluated once, no λ), keeping the last one's; last_eval()
+// completes it with λ.
 struct ErrorRhs {
   const Model* model;
   const DesiredTrajectory* trajectory;
   double u_residual;
-  ClosedLoopEval last{};
+  ClosedLoopRate last{};
 
   Vec5 operator()(double t, const Vec5& x) {
     const DesiredTrajectory::Point d = output_reference(*model, *trajectory, t);
     const State s(x[0], x[0] - d.y - x[1], x[2], x[2] - d.dy - x[3]);
-    last = ClosedLoop(*model, *trajectory, u_residual).evaluate(t, s);
+    // ClosedLoop reads d only under the baseline controller, where it is y_d(t).
+    last = ClosedLoop(*model, *trajectory, u_residual).rate(d, s);
     Vec5 dx;
     dx << x[2], x[3], last.ds[2], (last.ds[2] - last.ds[3]) - d.ddy, last.u * (s[2] - s[3]);
     return dx;
   }
+  ClosedLoopEval last_eval() const {
+    return ClosedLoop(*model, *trajectory, u_residual).complete(last);
+  }
 };
-inline ClosedLoopEval end_eval_of(ErrorRhs& rhs, double, const Vec5&) { return rhs.last; }
+// f at a step's end with u and λ: the full model's last stage is there.
+inline ClosedLoopEval end_eval_of(ErrorRhs& rhs, double, const Vec5&) { return rhs.last_eval(); }
 // [θ1, e, θ̇1, ė, W] -> [θ1, θ2, θ̇1, θ̇2, W], and back (`drop`).
 struct ErrorLift {
   const Model* model;
@@ -94,7 +105,6 @@ struct ErrorLift {
 struct ZeroRhs {
   const Model* model;
   const DesiredTrajectory* trajectory;
-  ClosedLoopEval last{};  // unused: the full model's restarts read FullRhs::last
   // The last stage's point and rows: a step's last stage is f(t1, y1), whose λ end_eval needs.
   double t_last = std::numeric_limits<double>::quiet_NaN();
   Vec3 z_last = Vec3::Zero();
@@ -110,6 +120,11 @@ struct ZeroRhs {
     d_last = d;
     return Vec3(z[1], rows_last.ddtheta1, rows_last.u * d.dy);
   }
+  // Never read: a new torque leaves the zero dynamics (the full model's restarts read theirs).
+  ClosedLoopEval last_eval() const { return end_eval_at(t_last, z_last); }
+  ClosedLoopEval end_eval_at(double t, const Vec3& z) const {
+    return zero_dynamics_evaluate(*model, (*trajectory)(t), z[0], z[1]);
+  }
   ClosedLoopEval end_eval(double t, const Vec3& z) {
     end_evaluated = !(t == t_last && z == z_last);
     if (!end_evaluated) return zero_dynamics_evaluate(*model, d_last, z[0], z[1], rows_last);
@@ -117,7 +132,7 @@ struct ZeroRhs {
   }
 };
 // f at a step's end with u and λ: the full model's last stage has it, the zero dynamics evaluate.
-inline ClosedLoopEval end_eval_of(FullRhs& rhs, double, const Vec5&) { return rhs.last; }
+inline ClosedLoopEval end_eval_of(FullRhs& rhs, double, const Vec5&) { return rhs.last_eval(); }
 inline ClosedLoopEval end_eval_of(ZeroRhs& rhs, double t, const Vec3& z) {
   return rhs.end_eval(t, z);
 }
@@ -248,6 +263,20 @@ Walker::Walker(const Model& model, const SimulationOptions& options)
     throw std::invalid_argument(
         "invalid path 'zero_dynamics': the zero dynamics need the baseline controller");
   d_.steppers = fresh_steppers(options_);
+  // Under kAuto the full model's DOP853 runs at 1/40 of the tolerance so that tick ends read from
+  // a held torque's dense output stay within it of stepping to them (stepper_tolerance_factor).
+  // A torque new at this advance ends its steps at the advance's end (a tick, where the torque
+  // may change again), and no tick end is read from their dense output: the last step, to the
+  // advance's end, needs only the tolerance itself. So a proposal within (tol / stepper tol)^(1/8)
+  // of that end (1.59) is stretched to it and accepted at the tolerance (Dop853::step): one step
+  // a tick of 0.01 s at 1e-8, where the stepper's proposal, 0.008-0.009 s, took two. The stride
+  // error stays within 0.02x the tolerance from 1e-4 to 1e-12 (stride_test,
+  // TicksUnderAResidualFollowTheTolerance).
+  if (options_.path == IntegrationPath::kAuto) {
+    const Dop853<5>& full = d_.steppers.full;
+    const double ratio = std::min(options_.rtol / full.rtol(), options_.atol / full.atol());
+    new_torque_stretch_ = std::max(1.0, std::pow(ratio, 0.125));
+  }
 }
 
 void Walker::begin_stride(const State& post, double stance_x) {
@@ -268,7 +297,8 @@ void Walker::begin_stride(const State& post, double T_set, double alpha, double 
   Parameters p = model_.parameters();
   p.alpha = alpha;
   d_ = Data{};
-  ahead_point_.valid = false;
+  current_point_.valid = false;
+  end_eval_.valid = false;
   Steppers& st = d_.steppers;
   st = fresh_steppers(options_);
   d_.trajectory = DesiredTrajectory::plan(output(post), output_rate(post), p.y_set(), T_set);
@@ -344,7 +374,8 @@ void Walker::set_data(const Data& d) {
       if (!std::isfinite(v)) fail("non-finite step-ahead end");
   }
   d_ = d;
-  ahead_point_.valid = false;
+  current_point_.valid = false;
+  end_eval_.valid = false;
 }
 
 double Walker::phase_time() const {
@@ -356,25 +387,41 @@ double Walker::phase_time() const {
 
 Walker::Vec5 Walker::current() const {
   const Steppers& st = d_.steppers;
-  if (st.ahead) {  // inside the last step, on its dense output (formed when the step was taken)
-    // Keyed by the active stepper's evaluation count, which every step and formed dense output
-    // moves on (begin_stride and set_data clear it).
-    const long evals = st.on_zero ? st.zero.evaluations() : st.full.evaluations();
-    auto& c = ahead_point_;
-    if (c.valid && c.on_zero == st.on_zero && c.evals == evals && c.t == st.t_ahead) return c.x;
-    c.x = st.on_zero ? ZeroLift{&d_.trajectory}(st.t_ahead, (*st.zero.formed_dense())(st.t_ahead))
-                     : ErrorLift{&model_, &d_.trajectory}(st.t_ahead,
-                                                          (*st.full.formed_dense())(st.t_ahead));
-    c.valid = true;
-    c.on_zero = st.on_zero;
-    c.evals = evals;
-    c.t = st.t_ahead;
+  if (!st.on_zero && options_.stepper == StepperKind::kDopri5) return st.dopri5.y();
+  // On the dense output inside a step taken ahead (formed when the step was taken), else at the
+  // stepper's point; both lifted to [θ1, θ2, θ̇1, θ̇2, W]. Remembered, keyed by the active
+  // stepper's evaluation count, which every step, restart and formed dense output moves on, and
+  // the time (begin_stride and set_data clear it): a tick reads the state, the hip work and u
+  // several times.
+  const long evals = st.on_zero ? st.zero.evaluations() : st.full.evaluations();
+  const double t = st.ahead ? st.t_ahead : st.on_zero ? st.zero.t() : st.full.t();
+  auto& c = current_point_;
+  if (c.valid && c.on_zero == st.on_zero && c.ahead == st.ahead && c.evals == evals && c.t == t)
     return c.x;
+  if (st.ahead) {
+    c.x = st.on_zero ? ZeroLift{&d_.trajectory}(t, (*st.zero.formed_dense())(t))
+                     : ErrorLift{&model_, &d_.trajectory}(t, (*st.full.formed_dense())(t));
+  } else {
+    c.x = st.on_zero ? ZeroLift{&d_.trajectory}(t, st.zero.y())
+                     : ErrorLift{&model_, &d_.trajectory}(t, st.full.y());
   }
-  if (st.on_zero) return ZeroLift{&d_.trajectory}(st.zero.t(), st.zero.y());
-  if (options_.stepper == StepperKind::kDop853)
-    return ErrorLift{&model_, &d_.trajectory}(st.full.t(), st.full.y());
-  return st.dopri5.y();
+  c.valid = true;
+  c.on_zero = st.on_zero;
+  c.ahead = st.ahead;
+  c.evals = evals;
+  c.t = t;
+  return c.x;
+}
+
+Walker::Geometry Walker::geometry_at(const State& s) const {
+  auto& c = geometry_cache_;
+  for (int i = 0; i < 2; ++i)
+    if (c.s[i] == s) return c.g[i];
+  const int i = c.next;
+  c.s[i] = s;
+  c.g[i] = geometry(model_.r(), s);
+  c.next = 1 - i;
+  return c.g[i];
 }
 
 double Walker::last_step_t0() const {
@@ -421,7 +468,10 @@ ClosedLoopEval Walker::evaluate(double u_residual) const {
     const Vec5 x = current();
     return zero_dynamics_evaluate(model_, d_.trajectory(t), x[0], x[2]);
   }
-  return ClosedLoop(model_, d_.trajectory, u_residual).evaluate(t, state());
+  const State s = state();
+  const auto& c = end_eval_;
+  if (c.valid && c.t == t && c.u == u_residual && c.s == s) return c.e;  // the same numbers
+  return ClosedLoop(model_, d_.trajectory, u_residual).evaluate(t, s);
 }
 
 bool Walker::advance(double duration, double u_residual, bool exact) {
@@ -429,6 +479,7 @@ bool Walker::advance(double duration, double u_residual, bool exact) {
   if (!std::isfinite(u_residual)) throw invalid_value("u_residual", u_residual, "must be finite");
   if (!(duration >= 0)) throw invalid_value("duration", duration, "must be >= 0");
   Steppers& st = d_.steppers;
+  bool new_torque = false;
   if (st.on_zero && u_residual != 0) {
     if (options_.path == IntegrationPath::kZeroDynamics)
       throw std::invalid_argument("invalid u_residual " + std::to_string(u_residual) +
@@ -441,36 +492,37 @@ bool Walker::advance(double duration, double u_residual, bool exact) {
     if (options_.stepper == StepperKind::kDop853) {
       ErrorRhs rhs{&model_, &d_.trajectory, u_residual};
       st.full.reset(rhs, t, ErrorLift{&model_, &d_.trajectory}.drop(t, x));
-      e0 = rhs.last;
+      e0 = rhs.last_eval();
     } else {
       FullRhs rhs{&model_, &d_.trajectory, u_residual};
       st.dopri5.reset(rhs, t, x);
-      e0 = rhs.last;
+      e0 = rhs.last_eval();
     }
     ++d_.result.diagnostics.rhs_evaluations;
     st.on_zero = 0;
     d_.residual = u_residual;
     restart_trackers(t, e0);
     exact = true;  // a new torque: this advance ends a step at its end
+    new_torque = true;
   }
   if (st.on_zero) {
     ZeroRhs rhs{&model_, &d_.trajectory};
-    return integrate(st.zero, rhs, ZeroLift{&d_.trajectory}, duration, 0.0, exact);
+    return integrate(st.zero, rhs, ZeroLift{&d_.trajectory}, duration, 0.0, exact, false);
   }
   if (options_.stepper == StepperKind::kDop853) {
     ErrorRhs rhs{&model_, &d_.trajectory, u_residual};
-    return integrate(st.full, rhs, ErrorLift{&model_, &d_.trajectory}, duration, u_residual, exact);
+    return integrate(st.full, rhs, ErrorLift{&model_, &d_.trajectory}, duration, u_residual, exact,
+                     new_torque);
   }
   FullRhs rhs{&model_, &d_.trajectory, u_residual};
-  return integrate(st.dopri5, rhs, FullLift{}, duration, u_residual, true);
+  return integrate(st.dopri5, rhs, FullLift{}, duration, u_residual, true, new_torque);
 }
 
 template <class Stepper, class Rhs, class Lift>
 bool Walker::integrate(Stepper& stepper, Rhs& rhs, const Lift& lift, double duration,
-                       double u_residual, bool exact) {
+                       double u_residual, bool exact, bool new_torque) {
   StrideDiagnostics& g = d_.result.diagnostics;
   Steppers& st = d_.steppers;
-  const double r = model_.r();
   if (u_residual != d_.residual) {
     // f changed: FSAL is void, and a step taken ahead is given up at the walker's time.
     const double t = phase_time();
@@ -479,8 +531,9 @@ bool Walker::integrate(Stepper& stepper, Rhs& rhs, const Lift& lift, double dura
     stepper.reset(rhs, t, y, stepper.h_next());
     ++g.rhs_evaluations;
     d_.residual = u_residual;
-    restart_trackers(t, rhs.last);
+    restart_trackers(t, rhs.last_eval());
     exact = true;  // a torque that changes may change again at the end of this advance
+    new_torque = true;
   }
   if (!d_.sampled_start) {
     Event unused;
@@ -497,13 +550,13 @@ bool Walker::integrate(Stepper& stepper, Rhs& rhs, const Lift& lift, double dura
     st.ahead = 0;  // reached its end: fold it in as if just taken
     const ClosedLoopEval e1{Vec4(st.end[0], st.end[1], st.end[2], st.end[3]), st.end[4],
                             Vec2(st.end[5], st.end[6])};
-    Geometry g0 = geometry(r, lift(stepper.last_t0(), stepper.last_y0()).template head<4>());
+    Geometry g0 = geometry_at(lift(stepper.last_t0(), stepper.last_y0()).template head<4>());
     if (fold_step(stepper, rhs, lift, &g0, e1)) return true;
   }
   if constexpr (std::is_same_v<Stepper, DormandPrince5<5>>) exact = true;
   if (options_.record_interval > 0) exact = true;
   const double T_set = d_.trajectory.T_set();
-  Geometry g_prev = geometry(r, state());  // at the start of each step
+  Geometry g_prev = geometry_at(state());  // at the start of each step
   bool clamp = exact;
   while (stepper.t() < t_stop) {
     double t_end = options_.t_max;
@@ -530,7 +583,13 @@ bool Walker::integrate(Stepper& stepper, Rhs& rhs, const Lift& lift, double dura
     if (stepper.has_last()) d_.prev_residual = d_.last_residual;
     d_.last_residual = u_residual;
     const long evals0 = stepper.evaluations();
-    const bool ok = stepper.step(rhs, t_end);
+    bool ok;
+    if constexpr (std::is_same_v<Stepper, Dop853<5>>) {
+      // A new torque's step to the advance's end: the tolerance itself will do (Walker()).
+      ok = stepper.step(rhs, t_end, new_torque && t_end == t_stop ? new_torque_stretch_ : 1.0);
+    } else {
+      ok = stepper.step(rhs, t_end);
+    }
     g.rhs_evaluations += stepper.evaluations() - evals0;
     if (!ok) {
       Event e;
@@ -573,13 +632,17 @@ bool Walker::integrate(Stepper& stepper, Rhs& rhs, const Lift& lift, double dura
 // Folds the last accepted step [t0, t1] into the stride: every guard over it (an event ends the
 // stride there), then the diagnostics sample at t1 (a dip of Fz below zero between the samples
 // ends it too). `*g` is the geometry at t0 on entry, at t1 on return; e1 is f(t1, y1).
-template <class Stepper, class Rhs, class Lift, class G>
-bool Walker::fold_step(Stepper& stepper, Rhs& rhs, const Lift& lift, G* g,
+template <class Stepper, class Rhs, class Lift>
+bool Walker::fold_step(Stepper& stepper, Rhs& rhs, const Lift& lift, Geometry* g,
                        const ClosedLoopEval& e1) {
   const double t0 = stepper.last_t0(), t1 = stepper.t();
   const State s1 = lift(t1, stepper.y()).template head<4>();
-  const Geometry g0 = *g, g1 = geometry(model_.r(), s1);
+  const Geometry g0 = *g, g1 = geometry_at(s1);
   *g = g1;
+  if constexpr (std::is_same_v<Stepper, Dop853<5>>) {
+    // e1 is the last stage's: at (t1, s1) when the step ends at its own t0 + h, as evaluate()'s.
+    if (stepper.last_t1() == t1) end_eval_ = {true, t1, d_.residual, s1, e1};
+  }
   // The step's dense output, formed only if a guard needs it.
   auto at = [&](double t) -> State { return lift(t, stepper.dense(rhs)(t)).template head<4>(); };
   auto lambda_at = [&](double t) { return evaluate_at(t, at(t)).lambda; };
@@ -603,12 +666,12 @@ bool Walker::fold_step(Stepper& stepper, Rhs& rhs, const Lift& lift, G* g,
 // True when folding the last step in would change nothing but the samples: no guard fires in
 // it and Fz does not dip below zero between the samples. Changes nothing (but counts the
 // evaluations of a located Fz minimum).
-template <class Stepper, class Rhs, class Lift, class G>
-bool Walker::quiet_step(Stepper& stepper, Rhs& rhs, const Lift& lift, const G& g0,
+template <class Stepper, class Rhs, class Lift>
+bool Walker::quiet_step(Stepper& stepper, Rhs& rhs, const Lift& lift, const Geometry& g0,
                         const ClosedLoopEval& e1) {
   const double t0 = stepper.last_t0(), t1 = stepper.t();
   const State s1 = lift(t1, stepper.y()).template head<4>();
-  const Geometry g1 = geometry(model_.r(), s1);
+  const Geometry g1 = geometry_at(s1);
   auto at = [&](double t) -> State { return lift(t, stepper.dense(rhs)(t)).template head<4>(); };
   auto lambda_at = [&](double t) { return evaluate_at(t, at(t)).lambda; };
   bool armed = d_.armed, arm_now = false;

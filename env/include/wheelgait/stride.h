@@ -63,6 +63,9 @@ std::string_view to_string(StepperKind stepper);
 /// zero dynamics): there DOP853 takes 1/40, which keeps a stride's error within 0.01x the
 /// tolerance from 1e-4 to 1e-12 (steps end at the ticks where the torque changes) and the tick
 /// ends read from the dense output within the tolerance of stepping to them (1/10 gave 2.6x).
+/// The last step of an advance under a torque new at it (a tick whose torque changed) needs only
+/// the tolerance itself: it is stretched to the tick end and accepted at 40x the stepper's
+/// tolerance (Dop853::step's stretch), one step a tick of 0.01 s at 1e-8 where there were two.
 /// A stepper tolerance is never below 1e-14.
 double stepper_tolerance_factor(IntegrationPath path, StepperKind stepper);
 
@@ -242,6 +245,12 @@ class Walker {
   const Data& data() const { return d_; }
   /// An event located within a step (defined in the library's stride_events.h).
   struct Event;
+  /// The guards' geometry at one stance state (stride_events.h): the swing tip's height above
+  /// the slope and advance ahead of the stance tip [m], cos θ1 (the hip height over r), sin θ1,
+  /// sin θ2.
+  struct Geometry {
+    double z_s, x_s, cos_1, sin_1, sin_2;
+  };
   /// Restores a snapshot after checking that it is one this walker could have made (its options,
   /// finite values, consistent flags); throws std::invalid_argument otherwise, changing nothing.
   void set_data(const Data& d);
@@ -260,29 +269,50 @@ class Walker {
   void record_until(double t_end);
   template <class Stepper, class Rhs, class Lift>
   bool integrate(Stepper& stepper, Rhs& rhs, const Lift& lift, double duration, double u_residual,
-                 bool exact);
-  template <class Stepper, class Rhs, class Lift, class Geometry>
+                 bool exact, bool new_torque);
+  template <class Stepper, class Rhs, class Lift>
   bool fold_step(Stepper& stepper, Rhs& rhs, const Lift& lift, Geometry* g,
                  const ClosedLoopEval& e1);
-  template <class Stepper, class Rhs, class Lift, class Geometry>
+  template <class Stepper, class Rhs, class Lift>
   bool quiet_step(Stepper& stepper, Rhs& rhs, const Lift& lift, const Geometry& g0,
                   const ClosedLoopEval& e1);
+  /// stride_detail::geometry(r, s), remembered for the last two states asked: a step's end is
+  /// asked again as the next step's start (a pure function of the state: the same numbers).
+  Geometry geometry_at(const State& s) const;
   template <class Stepper, class Rhs, class Lift>
   void finish(Stepper& stepper, Rhs& rhs, const Lift& lift, const Event& event);
   bool conclude(const Event& event, double t, const Vec5& x, Event* earlier);
 
   Model model_;
   SimulationOptions options_;
+  /// Dop853::step's stretch for the full model's steps under a torque new at this advance
+  /// (kAuto): their trials accept the error of SimulationOptions' own tolerance (stride.cc).
+  double new_torque_stretch_ = 1;
   Data d_;
   std::vector<TraceSample> trace_;
-  /// current() inside a step taken ahead (a dense-output evaluation), with the stepper and time
-  /// it was read at: a tick reads the state, the hip work and u several times.
+  /// current() (a dense-output evaluation inside a step taken ahead, else the stepper's point
+  /// lifted), with the stepper and time it was read at: a tick reads the state, the hip work
+  /// and u several times.
   mutable struct {
     bool valid = false;
-    long on_zero = 0, evals = 0;
+    long on_zero = 0, ahead = 0, evals = 0;
     double t = 0;
     Vec5 x = Vec5::Zero();
-  } ahead_point_;
+  } current_point_;
+  /// The full model's closed loop at the end of the last step folded in, with its time, state
+  /// and residual torque: what evaluate() gives there (a tick reports u and λ at its end).
+  struct {
+    bool valid = false;
+    double t = 0, u = 0;
+    State s = State::Zero();
+    ClosedLoopEval e{};
+  } end_eval_;
+  mutable struct {
+    State s[2] = {State::Constant(std::numeric_limits<double>::quiet_NaN()),
+                  State::Constant(std::numeric_limits<double>::quiet_NaN())};
+    Geometry g[2] = {};
+    int next = 0;
+  } geometry_cache_;
 };
 
 /// Runs one whole stride from the post-impact state `post` (model's T_set and α).
