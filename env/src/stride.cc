@@ -22,14 +22,21 @@ using stride_detail::kPi;
 using Vec3 = Eigen::Matrix<double, 3, 1>;
 using Vec5 = Walker::Vec5;
 
-// The full stance right-hand side on [θ1, θ2, θ̇1, θ̇2, W], W = ∫ u ẏ dt. The stages take the
-// lean rate (no λ), keeping the last one's; last_eval() completes it with λ.
-struct FullRhs {
+// What the full model's right-hand sides share: their stages take the lean rate (no λ), keeping
+// the last one's; last_eval() completes it with λ.
+struct LeanRhs {
   const Model* model;
   const DesiredTrajectory* trajectory;
   double u_residual;
   ClosedLoopRate last{};
 
+  ClosedLoopEval last_eval() const {
+    return ClosedLoop(*model, *trajectory, u_residual).complete(last);
+  }
+};
+
+// The full stance right-hand side on [θ1, θ2, θ̇1, θ̇2, W], W = ∫ u ẏ dt.
+struct FullRhs : LeanRhs {
   Vec5 operator()(double t, const Vec5& x) {
     const State s = x.head<4>();
     const ClosedLoop loop(*model, *trajectory, u_residual);
@@ -37,9 +44,6 @@ struct FullRhs {
     Vec5 dx;
     dx << last.ds, last.u * (s[2] - s[3]);
     return dx;
-  }
-  ClosedLoopEval last_eval() const {
-    return ClosedLoop(*model, *trajectory, u_residual).complete(last);
   }
 };
 struct FullLift {
@@ -58,15 +62,8 @@ inline DesiredTrajectory::Point output_reference(const Model& model, const Desir
 // e obeys ë + k_d ė + k_p e = (w0 - w1) u_residual (Eqs. 14-15), so it stays small and smooth,
 // and the steps resolve the slow motion of θ1 instead of the swing leg's whole turn (y_d falls
 // by 2π - α), which cost four times the steps at equal error. Without the baseline controller
-// the reference is 0 (e = y).
-// The stages take the lean rate (y_d evaluated once, no λ), keeping the last one's; last_eval()
-// completes it with λ.
-struct ErrorRhs {
-  const Model* model;
-  const DesiredTrajectory* trajectory;
-  double u_residual;
-  ClosedLoopRate last{};
-
+// the reference is 0 (e = y). y_d is evaluated once a stage.
+struct ErrorRhs : LeanRhs {
   Vec5 operator()(double t, const Vec5& x) {
     const DesiredTrajectory::Point d = output_reference(*model, *trajectory, t);
     const State s(x[0], x[0] - d.y - x[1], x[2], x[2] - d.dy - x[3]);
@@ -75,9 +72,6 @@ struct ErrorRhs {
     Vec5 dx;
     dx << x[2], x[3], last.ds[2], (last.ds[2] - last.ds[3]) - d.ddy, last.u * (s[2] - s[3]);
     return dx;
-  }
-  ClosedLoopEval last_eval() const {
-    return ClosedLoop(*model, *trajectory, u_residual).complete(last);
   }
 };
 // f at a step's end with u and λ: the full model's last stage is there.
@@ -316,10 +310,10 @@ void Walker::begin_stride(const State& post, double T_set, double alpha, double 
     Vec5 x;
     x << post, 0.0;
     if (options_.stepper == StepperKind::kDop853) {
-      ErrorRhs rhs{&model_, &d_.trajectory, 0.0};
+      ErrorRhs rhs{{&model_, &d_.trajectory, 0.0}};
       st.full.reset(rhs, 0.0, ErrorLift{&model_, &d_.trajectory}.drop(0.0, x));
     } else {
-      FullRhs rhs{&model_, &d_.trajectory, 0.0};
+      FullRhs rhs{{&model_, &d_.trajectory, 0.0}};
       st.dopri5.reset(rhs, 0.0, x);
     }
   }
@@ -445,8 +439,8 @@ void Walker::restart_trackers(double t, const ClosedLoopEval& e) {
 Walker::Vec5 Walker::state_at(double t) {
   Steppers& st = d_.steppers;
   Vec5 x;
-  auto full_rhs = [this](double u) { return FullRhs{&model_, &d_.trajectory, u}; };
-  auto error_rhs = [this](double u) { return ErrorRhs{&model_, &d_.trajectory, u}; };
+  auto full_rhs = [this](double u) { return FullRhs{{&model_, &d_.trajectory, u}}; };
+  auto error_rhs = [this](double u) { return ErrorRhs{{&model_, &d_.trajectory, u}}; };
   if (!st.on_zero) {
     const bool found =
         options_.stepper == StepperKind::kDop853
@@ -490,11 +484,11 @@ bool Walker::advance(double duration, double u_residual, bool exact) {
     st.ahead = 0;  // a zero-dynamics step taken past t is given up
     ClosedLoopEval e0;
     if (options_.stepper == StepperKind::kDop853) {
-      ErrorRhs rhs{&model_, &d_.trajectory, u_residual};
+      ErrorRhs rhs{{&model_, &d_.trajectory, u_residual}};
       st.full.reset(rhs, t, ErrorLift{&model_, &d_.trajectory}.drop(t, x));
       e0 = rhs.last_eval();
     } else {
-      FullRhs rhs{&model_, &d_.trajectory, u_residual};
+      FullRhs rhs{{&model_, &d_.trajectory, u_residual}};
       st.dopri5.reset(rhs, t, x);
       e0 = rhs.last_eval();
     }
@@ -510,11 +504,11 @@ bool Walker::advance(double duration, double u_residual, bool exact) {
     return integrate(st.zero, rhs, ZeroLift{&d_.trajectory}, duration, 0.0, exact, false);
   }
   if (options_.stepper == StepperKind::kDop853) {
-    ErrorRhs rhs{&model_, &d_.trajectory, u_residual};
+    ErrorRhs rhs{{&model_, &d_.trajectory, u_residual}};
     return integrate(st.full, rhs, ErrorLift{&model_, &d_.trajectory}, duration, u_residual, exact,
                      new_torque);
   }
-  FullRhs rhs{&model_, &d_.trajectory, u_residual};
+  FullRhs rhs{{&model_, &d_.trajectory, u_residual}};
   return integrate(st.dopri5, rhs, FullLift{}, duration, u_residual, true, new_torque);
 }
 
