@@ -133,8 +133,10 @@ void ModelOptions::add_to(OptionParser* parser) {
   parser->add_double("tol", &tol, "integrator rtol = atol (default 1e-10)");
   parser->add_double("mu", &sim.mu, "friction coefficient for the slip check, 0 = off");
   parser->add_double("t-max", &sim.t_max, "stride timeout [s] (default 10)");
+  parser->add_flag("refine-extremes", &refine_extremes,
+                   "locate max |u|, |Fx/Fz| and Fz (default: from the samples)");
   parser->add_flag("sampled-extremes", &sampled_extremes,
-                   "max |u|, |Fx/Fz| and Fz from the samples, not located (faster)");
+                   "extremes from the samples (the default; kept for older scripts)");
 }
 
 void ModelOptions::finish() {
@@ -144,7 +146,10 @@ void ModelOptions::finish() {
     sim.early_contact = parse_early_contact_policy(early_contact);
     sim.lift_off = parse_lift_off_policy(lift_off);
     sim.rtol = sim.atol = tol;
-    sim.refine_extremes = !sampled_extremes;  // the commands print located extremes
+    if (refine_extremes && sampled_extremes)
+      throw std::invalid_argument("--refine-extremes and --sampled-extremes contradict");
+    // Diagnostics by need: the outcomes depend only on the located Fz minima (issue 18).
+    sim.refine_extremes = refine_extremes;
     params.validate();
     sim.validate();
   } catch (const std::invalid_argument& e) {

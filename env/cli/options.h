@@ -58,10 +58,11 @@ struct ModelOptions {
   std::string gait = "wheel", controller = "baseline";
   std::string early_contact = "impact", lift_off = "fail";
   double tol = 1e-10;
-  bool sampled_extremes = false;  ///< --sampled-extremes: SimulationOptions::refine_extremes off
+  bool refine_extremes = false;   ///< --refine-extremes: SimulationOptions::refine_extremes on
+  bool sampled_extremes = false;  ///< --sampled-extremes: the default, accepted for old scripts
 
   /// Registers --phi --alpha --tset --mH --mL --a --b --g --kp --kd --gait --controller
-  /// --early-contact --lift-off --tol --mu --t-max --sampled-extremes.
+  /// --early-contact --lift-off --tol --mu --t-max --refine-extremes --sampled-extremes.
   void add_to(OptionParser* parser);
   /// Resolves the names and validates everything (throws UsageError with the reason).
   void finish();

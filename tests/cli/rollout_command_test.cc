@@ -41,7 +41,7 @@ std::string text(const std::string& line, const std::string& key) {
 TEST(RolloutCommand, Vector3DriftsAndFailsInStride10) {
   const Output r =
       run("rollout --phi 0.05 --alpha 0.5 --tset 1.12842 --dtheta-minus 1.5 "
-          "--strides 20 --json");
+          "--strides 20 --json --refine-extremes");
   ASSERT_EQ(r.status, 0) << r.out;
   const auto rows = lines(r.out);
   ASSERT_EQ(rows.size(), 10u);
@@ -65,6 +65,34 @@ TEST(RolloutCommand, Vector3DriftsAndFailsInStride10) {
   EXPECT_EQ(text(rows[9], "outcome"), "lift_off");
   EXPECT_EQ(number(rows[9], "stride"), 10);
   EXPECT_NEAR(number(rows[9], "period"), 2.122, 1e-3);
+}
+
+TEST(RolloutCommand, ExtremesComeFromTheSamplesUnlessRefined) {
+  // Diagnostics by need (issue 18): by default max |u|, |Fx/Fz| and Fz are the vertices of the
+  // parabolas through the samples; --refine-extremes locates them. No outcome, state or Fz
+  // minimum depends on it (the Fz minima are always located).
+  const std::string cmd = "rollout --tset 1.12842 --dtheta-minus 1.5 --strides 3 --json";
+  const Output sampled = run(cmd), refined = run(cmd + " --refine-extremes"),
+               old_flag = run(cmd + " --sampled-extremes");
+  ASSERT_EQ(sampled.status, 0) << sampled.out;
+  ASSERT_EQ(refined.status, 0) << refined.out;
+  EXPECT_EQ(old_flag.out, sampled.out);
+  const auto a = lines(sampled.out), b = lines(refined.out);
+  ASSERT_EQ(a.size(), 3u);
+  ASSERT_EQ(b.size(), 3u);
+  for (int k = 0; k < 3; ++k) {
+    for (const char* key : {"period", "theta1", "theta2", "dtheta1", "dtheta2", "fz_min"})
+      EXPECT_EQ(number(a[k], key), number(b[k], key)) << key;
+    for (const char* key : {"u_max", "fx_fz_max", "fz_max"}) {
+      const double located = number(b[k], key), estimated = number(a[k], key);
+      EXPECT_NEAR(estimated, located, 2e-3 * std::abs(located)) << key;
+    }
+  }
+  // The located maxima take Brent searches: they cost evaluations.
+  EXPECT_GT(number(b[0], "rhs_evaluations"), number(a[0], "rhs_evaluations") + 20);
+  const Output both = run(cmd + " --refine-extremes --sampled-extremes");
+  EXPECT_EQ(both.status, 2);
+  EXPECT_NE(both.out.find("contradict"), std::string::npos) << both.out;
 }
 
 TEST(RolloutCommand, PostImpactStartWithNegativeValues) {
