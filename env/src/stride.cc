@@ -159,6 +159,14 @@ bool dense_at(Stepper& st, const MakeRhs& make_rhs, double last_residual, double
 
 }  // namespace
 
+// The zero dynamics' stepper takes Hairer's PI step-size control with β = 0.04 (DOPRI5's
+// value): over 40 starts near the Table II and Fig. 7 gaits (T_set, α, θ̇ varied), a stride's
+// median error of 1e-11 took 603 evaluations against 651 with DOP853's own control (β = 0), the
+// 90th percentile 650 against 744: its error estimate dips every few steps (its leading terms
+// change sign), and without the memory of the last step's error each dip doubles the next trial
+// step, which is rejected. The full model's steppers keep β = 0 (their factors were measured so).
+constexpr double kZeroDynamicsBeta = 0.04;
+
 // The steppers' own tolerances: SimulationOptions' rtol and atol times the path's factor (see
 // stepper_tolerance_factor in stride.h), no tighter than 1e-14.
 Walker::Steppers Walker::fresh_steppers(const SimulationOptions& o) {
@@ -170,7 +178,7 @@ Walker::Steppers Walker::fresh_steppers(const SimulationOptions& o) {
   Walker::Steppers st;
   st.full = Dop853<5>(scaled(o.rtol, k8), scaled(o.atol, k8), o.h_max);
   st.dopri5 = DormandPrince5<5>(scaled(o.rtol, k5), scaled(o.atol, k5), o.h_max);
-  st.zero = Dop853<3>(scaled(o.rtol, kz), scaled(o.atol, kz), o.h_max);
+  st.zero = Dop853<3>(scaled(o.rtol, kz), scaled(o.atol, kz), o.h_max, kZeroDynamicsBeta);
   return st;
 }
 
@@ -178,8 +186,11 @@ double stepper_tolerance_factor(IntegrationPath path, StepperKind stepper) {
   // Measured by work_precision_bench over 1e-4 ... 1e-11 (stride_test's ErrorFollowsTheTolerance
   // holds it). A Fig. 7 stride-20 error is 100-1100x the DOP853 stepper's tolerance, erratically
   // (a stride's error, 0.02-0.2x, amplified x5000), on the zero dynamics and, in output-error
-  // coordinates (ErrorRhs), on the full model alike: 1/300 keeps it within 4x the tolerance.
-  if (path == IntegrationPath::kZeroDynamics) return 1.0 / 300;
+  // coordinates (ErrorRhs), on the full model alike: 1/300 keeps it within 4x the tolerance. The
+  // zero dynamics' PI control (kZeroDynamicsBeta) halves a stride's median error at the same
+  // stepper tolerance (40 starts), so they take 1/150: the Fig. 7 stride-20 error stays within
+  // 2.5x the tolerance from 1e-4 to 1e-10, with 8-15% fewer evaluations than at 1/300 without it.
+  if (path == IntegrationPath::kZeroDynamics) return 1.0 / 150;
   if (stepper == StepperKind::kDopri5) return 1.0 / 100;
   // Under kAuto the full model runs only under a residual torque, in ticks (stride.h; stride_test,
   // TicksUnderAResidualFollowTheTolerance holds it): a 20-stride amplification like
@@ -327,7 +338,8 @@ void Walker::set_data(const Data& d) {
   };
   const Steppers fresh = fresh_steppers(options_);
   auto check = [&](const auto& s, const auto& f) {
-    if (s.rtol() != f.rtol() || s.atol() != f.atol() || s.h_max() != f.h_max())
+    if (s.rtol() != f.rtol() || s.atol() != f.atol() || s.h_max() != f.h_max() ||
+        s.beta() != f.beta())
       fail("integrator tolerances differ from this walker's options");
     if (!s.consistent()) fail("inconsistent integrator bookkeeping");
     if (!(std::isfinite(s.t()) && s.t() >= 0 && s.y().allFinite() && s.f().allFinite() &&

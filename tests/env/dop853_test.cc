@@ -6,6 +6,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <vector>
 
@@ -94,6 +95,39 @@ TEST(Dop853, FixedStepErrorFallsAsTheEighthPowerOfTheStep) {
   EXPECT_LE(order, 8.5);
   EXPECT_GE(dense_order, 7.0);
   EXPECT_LE(dense_order, 8.5);
+}
+
+TEST(Dop853, PIControlKeepsTheErrorProportionalToTheTolerance) {
+  // beta = 0.04 (the zero dynamics' stepper): the global error on the Riccati problem still scales
+  // as tol^1 over 1e-5 ... 1e-11: error / tol in [1, 9] and within a factor 3 of itself
+  // (measured 2.6-4.5; DOP853's own control gives 0.18-0.89 here, with more steps: the scale of
+  // the error at a tolerance is the controller's, which is why the zero dynamics' factor was
+  // measured with it). The default beta = 0 is DOP853's own control: the same steps, bit for
+  // bit, as a stepper built without the argument.
+  auto rhs = [](double t, const V2& y) { return riccati(t, y); };
+  std::vector<double> ratios;
+  for (double tol : {1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10, 1e-11}) {
+    Dop853<2> pi(tol, tol, 10.0, 0.04), plain(tol, tol, 10.0), zero_beta(tol, tol, 10.0, 0.0);
+    pi.reset(rhs, 0.0, riccati_exact(0));
+    plain.reset(rhs, 0.0, riccati_exact(0));
+    zero_beta.reset(rhs, 0.0, riccati_exact(0));
+    while (pi.t() < kRiccatiEnd) ASSERT_TRUE(pi.step(rhs, kRiccatiEnd));
+    while (plain.t() < kRiccatiEnd) {
+      ASSERT_TRUE(plain.step(rhs, kRiccatiEnd));
+      ASSERT_TRUE(zero_beta.step(rhs, kRiccatiEnd));
+      ASSERT_EQ(plain.t(), zero_beta.t());
+      ASSERT_EQ(plain.y(), zero_beta.y());
+    }
+    const double err = (pi.y() - riccati_exact(kRiccatiEnd)).norm();
+    ratios.push_back(err / tol);
+    EXPECT_GT(err / tol, 1.0) << "tol " << tol;
+    EXPECT_LT(err / tol, 9.0) << "tol " << tol;
+    EXPECT_EQ(pi.beta(), 0.04);
+    EXPECT_EQ(plain.beta(), 0.0);
+  }
+  EXPECT_LT(*std::max_element(ratios.begin(), ratios.end()) /
+                *std::min_element(ratios.begin(), ratios.end()),
+            3.0);
 }
 
 TEST(Dop853, GlobalErrorIsProportionalToTheTolerance) {

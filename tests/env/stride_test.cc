@@ -753,6 +753,28 @@ TEST(Stride, ANewTorqueEveryTickTakesOneStepATick) {
   EXPECT_LE(w.result().diagnostics.rhs_evaluations, 14 * ticks);
 }
 
+TEST(Stride, TheZeroDynamicsRejectFewTrialSteps) {
+  // A Table II stride at the environment's options (1e-8, h_max 0.05) on the zero dynamics:
+  // DOP853's own step-size control rejected about one trial in six there (its error estimate
+  // dips every few steps and the doubled trial after a dip fails): 670 evaluations for 43 steps.
+  // With PI control (β = 0.04) and the stepper at 1/150 of the tolerance, 610 for 44, at a
+  // post-impact error within 1e-3 of the tolerance (ErrorFollowsTheTolerance bounds the rest).
+  const Parameters p = table_ii(1.1284205476);
+  const Model model(p);
+  SimulationOptions o;
+  o.rtol = o.atol = 1e-8;
+  o.h_max = 0.05;
+  SimulationOptions ref;
+  ref.rtol = ref.atol = 1e-14;
+  ref.path = IntegrationPath::kFull;
+  const State post = eq20_post(p, 1.5);
+  const StrideResult r = simulate_stride(model, o, post), r_ref = simulate_stride(model, ref, post);
+  ASSERT_EQ(r.outcome, Outcome::kImpact);
+  EXPECT_LE(r.diagnostics.rhs_evaluations, 630);
+  EXPECT_LE(r.diagnostics.rhs_evaluations, 12 * r.diagnostics.steps + 100);
+  EXPECT_LE((r.post - r_ref.post).cwiseAbs().maxCoeff(), 1e-11);
+}
+
 TEST(Stride, EvaluateAtATickEndIsTheClosedLoopsBitForBit) {
   // Walker::evaluate reuses the last step's end evaluation where the tick ends there: the same
   // numbers as the closed loop evaluated afresh at the walker's time and state, for a new torque

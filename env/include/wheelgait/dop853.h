@@ -96,7 +96,10 @@ constexpr double d[4][12] = {
 }  // namespace dop853
 
 /// Adaptive DOP853 stepper: 12 evaluations a step (first same as last), Hairer's error
-/// estimate (the 5th-order estimate corrected by the 3rd-order one) and step-size control.
+/// estimate (the 5th-order estimate corrected by the 3rd-order one) and step-size control: with
+/// `beta` = 0 (the default) DOP853's, h_new = h / clamp(err^(1/8) / 0.9, 1/6, 3); with beta > 0
+/// the PI control of Hairer's codes (Gustafsson), h_new = h / clamp(err^(1/8 - 0.75 beta) /
+/// err_old^beta / 0.9, 1/6, 3), err_old the last accepted step's error (at least 1e-4).
 /// The dense output costs 3 more evaluations and is formed only on request (`dense`), for the
 /// last accepted step or the one before it (`dense_prev`): the stages of both are kept in two
 /// buffers that the steps alternate between, so accepting a step copies no stages.
@@ -109,7 +112,8 @@ class Dop853 {
   using Segment = Dense8Segment<N>;
 
   Dop853() = default;
-  Dop853(double rtol, double atol, double h_max) : rtol_(rtol), atol_(atol), h_max_(h_max) {}
+  Dop853(double rtol, double atol, double h_max, double beta = 0)
+      : rtol_(rtol), atol_(atol), h_max_(h_max), beta_(beta), facold_pow_(rough_pow(1e-4, beta)) {}
 
   /// Starts (or restarts) at (t, y): evaluates f there and, if `h_guess` ≤ 0, picks the first
   /// step with Hairer's initial-step heuristic. The last accepted step stays available as the
@@ -120,6 +124,7 @@ class Dop853 {
     y_ = y;
     f_ = eval(rhs, t, y);
     h_ = h_guess > 0 ? std::min(h_guess, h_max_) : initial_step(rhs);
+    facold_pow_ = rough_pow(1e-4, beta_);  // PI control starts afresh (1 with beta = 0)
   }
 
   /// Takes one accepted step that does not pass `t_end`. A trial whose result y1 or f(t + h, y1)
@@ -165,10 +170,11 @@ class Dop853 {
         h_ = 0.1 * h;
         continue;
       }
-      // Hairer's controller (β = 0): h_new = h / clamp(err^(1/8) / 0.9, 1/6, 3).
-      const double fac11 = rough_pow(e, 0.125);
+      // Hairer's controller: h_new = h / clamp(err^(1/8 - 0.75 β) / err_old^β / 0.9, 1/6, 3).
+      const double fac11 = rough_pow(e, 0.125 - 0.75 * beta_);
       if (e <= err_max) {
-        const double fac = std::clamp(fac11 / 0.9, 1.0 / 6, 3.0);
+        const double fac = std::clamp(fac11 / facold_pow_ / 0.9, 1.0 / 6, 3.0);
+        if (beta_ > 0) facold_pow_ = rough_pow(std::max(e, 1e-4), beta_);
         b.t0 = t_;
         b.h = h;
         b.valid = 1;
@@ -237,6 +243,7 @@ class Dop853 {
   double rtol() const { return rtol_; }
   double atol() const { return atol_; }
   double h_max() const { return h_max_; }
+  double beta() const { return beta_; }  ///< the PI controller's β (0: DOP853's own control)
   double t() const { return t_; }
   const Vector& y() const { return y_; }
   const Vector& f() const { return f_; }  ///< f(t, y) at the current point
@@ -246,7 +253,8 @@ class Dop853 {
   bool consistent() const {
     return (last_ == 0 || last_ == 1) && (have_last_ == 0 || have_last_ == 1) &&
            (have_prev_ == 0 || have_prev_ == 1) && buf_[0].dense >= 0 && buf_[0].dense <= 1 &&
-           buf_[1].dense >= 0 && buf_[1].dense <= 1 && evaluations_ >= 0;
+           buf_[1].dense >= 0 && buf_[1].dense <= 1 && evaluations_ >= 0 &&
+           std::isfinite(facold_pow_) && facold_pow_ > 0;
   }
 
  private:
@@ -371,6 +379,7 @@ class Dop853 {
   }
 
   double rtol_ = 1e-10, atol_ = 1e-10, h_max_ = 0.1;
+  double beta_ = 0, facold_pow_ = 1;  // PI control: β, and err_old^β
   double t_ = 0, h_ = 0;
   Vector y_ = Vector::Zero(), f_ = Vector::Zero();
   Buffer buf_[2];

@@ -144,6 +144,7 @@ class DormandPrince5 {
   double rtol() const { return rtol_; }
   double atol() const { return atol_; }
   double h_max() const { return h_max_; }
+  static constexpr double beta() { return 0.04; }  ///< its PI controller's β (fixed)
   double t() const { return t_; }
   const Vector& y() const { return y_; }
   const Vector& f() const { return k1_; }  ///< f(t, y) at the current point

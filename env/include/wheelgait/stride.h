@@ -57,8 +57,9 @@ std::string_view to_string(StepperKind stepper);
 /// error follows the tolerance on every path: with it the Table II stride-1 and the Fig. 7
 /// stride-20 post-impact errors are within 10x rtol = atol from 1e-4 to 1e-10 (the Fig. 7
 /// transient amplifies a stride's error about x5000 in 20 strides; below 1e-10 double precision
-/// sets a floor of 1e-10 to 4e-10 there). DOP853 takes 1/300, on the zero dynamics and on the
-/// full model (which it steps in output-error coordinates, as cheaply), DOPRI5 1/100. Under
+/// sets a floor of 1e-10 to 4e-10 there). DOP853 takes 1/300 on the full model (which it steps
+/// in output-error coordinates), 1/150 on the zero dynamics (whose stepper takes PI step-size
+/// control, which halves a stride's error at equal tolerance), DOPRI5 1/100. Under
 /// `kAuto` the full model runs only under a residual torque, in ticks (the stride starts on the
 /// zero dynamics): there DOP853 takes 1/40, which keeps a stride's error within 0.01x the
 /// tolerance from 1e-4 to 1e-12 (steps end at the ticks where the torque changes) and the tick
