@@ -34,14 +34,31 @@ double hip_position(const Walker& w, double stance_x, const State& s) {
 }  // namespace
 
 struct Environment::Impl : EnvData {
-  using EnvData::EnvData;
+  explicit Impl(const EnvConfig& c) : EnvData(c) {
+    obs_size = observation_spec.size();
+    for (std::size_t i = 0; i < obs_size; ++i) {
+      obs_low[i] = observation_spec.low[i];
+      obs_high[i] = observation_spec.high[i];
+    }
+  }
+
+  // observation_spec's bounds, for the check at every step's end (Spec::contains, inline).
+  std::size_t obs_size = 0;
+  std::array<double, 5> obs_low{}, obs_high{};
 
   void write_observation(const State& s, double time_since_impact) {
     for (int i = 0; i < 4; ++i) obs[i] = s[i];
     obs[4] = time_since_impact;
   }
+  /// observation_spec.contains(obs): 4 elements in stride mode, 5 in tick mode.
+  bool observation_in_bounds() const {
+    bool in = true;
+    for (std::size_t i = 0; i < 4; ++i) in &= obs[i] >= obs_low[i] && obs[i] <= obs_high[i];
+    if (obs_size == 5) in &= obs[4] >= obs_low[4] && obs[4] <= obs_high[4];
+    return in;  // NaN fails too
+  }
   void step_stride(const double* action, double* reward);
-  void step_tick(double u, double* reward);
+  double step_tick(double u, double work_start, double* reward);
   void finish_step(double* reward);
   void fresh_info() {
     const int strides = info.strides;
@@ -99,17 +116,19 @@ void Environment::Impl::step_stride(const double* action, double* reward) {
 
 // Tick mode: dt seconds with the residual held; an impact inside the tick starts the next stride
 // (baseline T_set and α from the config) and the rest of the tick runs in the new stance.
-void Environment::Impl::step_tick(double u, double* reward) {
+// `work_start` is walker.hip_work() now; returns walker.hip_work() at the end of the tick.
+double Environment::Impl::step_tick(double u, double work_start, double* reward) {
   const double x_start = hip_x;
   double remaining = config.dt;
-  double work = -walker.hip_work();
+  double work = -work_start, work_end = 0;
   double fz_min = kInf;
   int completed = 0;
   bool failed = false;
   while (true) {
     const double t0 = walker.phase_time();
     if (!walker.advance(remaining, u)) {
-      work += walker.hip_work();
+      work_end = walker.hip_work();
+      work += work_end;
       fz_min = std::min(fz_min, walker.result().diagnostics.fz_min);
       const State s = walker.state();  // on a step's dense output when the tick ends inside it
       write_observation(s, walker.phase_time());
@@ -151,12 +170,13 @@ void Environment::Impl::step_tick(double u, double* reward) {
   const RewardWeights& w = config.reward;
   *reward = w.progress * (hip_x - x_start) - w.torque * u * u * config.dt + w.stride * completed -
             (failed ? w.failure : 0.0);
+  return work_end;
 }
 
 void Environment::Impl::finish_step(double* reward) {
   info.distance = hip_x - hip_x0;
   info.time = time;
-  if (!info.terminated && !observation_spec.contains(obs.data())) {
+  if (!info.terminated && !observation_in_bounds()) {
     info.terminated = true;
     info.out_of_bounds = true;
   }
@@ -168,7 +188,7 @@ void Environment::Impl::finish_step(double* reward) {
     info.truncated = strides_done || time_done;
   }
   running = !info.episode_over();
-  ++info.ticks;
+  info.ticks = 1;  // this step's (fresh_info cleared it)
   episode_return += *reward;
   ++episode_length;
   if (!running) {
@@ -198,7 +218,7 @@ const Parameters& Environment::episode_parameters() const { return impl_->params
 std::uint64_t Environment::config_hash() const { return impl_->config_hash; }
 
 void Environment::observation(double* out) const {
-  for (std::size_t i = 0; i < impl_->observation_spec.size(); ++i) out[i] = impl_->obs[i];
+  for (std::size_t i = 0; i < impl_->obs_size; ++i) out[i] = impl_->obs[i];
 }
 
 std::vector<double> Environment::observation() const {
@@ -282,7 +302,7 @@ void Environment::reset_into(std::optional<std::uint64_t> seed, const ResetOptio
   }
   d.write_observation(post, 0);
   d.hip_x0 = d.hip_x = hip_position(d.walker, 0.0, post);
-  if (!d.observation_spec.contains(d.obs.data())) {
+  if (!d.observation_in_bounds()) {
     d.info.terminated = true;  // a start outside the declared bounds
     d.info.out_of_bounds = true;
     d.running = false;
@@ -348,12 +368,14 @@ void Environment::step_unchecked(const double* action, double* observation, doub
     if (info) *info = d.info;
   } else {
     // Tick by tick, each exactly as a single-tick step; the sums start from the first tick's
-    // values (not from 0, which would turn a -0.0 into +0.0).
-    double work = 0, fz_min = kInf;
+    // values (not from 0, which would turn a -0.0 into +0.0). A tick that does not end the step
+    // leaves the info as fresh_info() makes it but for the fields every tick writes, so the info
+    // is made fresh once; and the walker's hip work at a tick's start is the last tick's end.
+    double work = 0, fz_min = kInf, w = d.walker.hip_work();
+    d.fresh_info();
     for (int k = 1;; ++k) {
-      d.fresh_info();
       double rk = 0;
-      d.step_tick(action[0], &rk);
+      w = d.step_tick(action[0], w, &rk);
       d.finish_step(&rk);
       r = k == 1 ? rk : r + rk;
       work = k == 1 ? d.info.hip_work : work + d.info.hip_work;

@@ -392,12 +392,24 @@ Walker::Vec5 Walker::current() const {
   auto& c = current_point_;
   if (c.valid && c.on_zero == st.on_zero && c.ahead == st.ahead && c.evals == evals && c.t == t)
     return c.x;
-  if (st.ahead) {
-    c.x = st.on_zero ? ZeroLift{&d_.trajectory}(t, (*st.zero.formed_dense())(t))
-                     : ErrorLift{&model_, &d_.trajectory}(t, (*st.full.formed_dense())(t));
+  // ZeroLift's and ErrorLift's arithmetic, written element by element (their comma initializers
+  // compile to a generic copy loop): the same numbers.
+  if (st.on_zero) {
+    const Vec3 z = st.ahead ? (*st.zero.formed_dense())(t) : st.zero.y();
+    const DesiredTrajectory::Point d = d_.trajectory(t);
+    c.x[0] = z[0];
+    c.x[1] = z[0] - d.y;
+    c.x[2] = z[1];
+    c.x[3] = z[1] - d.dy;
+    c.x[4] = z[2];
   } else {
-    c.x = st.on_zero ? ZeroLift{&d_.trajectory}(t, st.zero.y())
-                     : ErrorLift{&model_, &d_.trajectory}(t, st.full.y());
+    const Vec5 e = st.ahead ? (*st.full.formed_dense())(t) : st.full.y();
+    const DesiredTrajectory::Point d = output_reference(model_, d_.trajectory, t);
+    c.x[0] = e[0];
+    c.x[1] = e[0] - d.y - e[1];
+    c.x[2] = e[2];
+    c.x[3] = e[2] - d.dy - e[3];
+    c.x[4] = e[4];
   }
   c.valid = true;
   c.on_zero = st.on_zero;

@@ -16,6 +16,7 @@
 #include <random>
 #include <vector>
 
+#include "wheelgait/impact.h"
 #include "wheelgait/vector_env.h"
 
 namespace wheelgait {
@@ -97,6 +98,36 @@ BENCHMARK(BM_TickHeld)
     ->Args({-8, 1})
     ->Args({-11, 0})
     ->Args({-11, 1});
+
+// The floor of BM_TickHeld/held_u:0: the walker alone, advanced a tick of 0.01 s at a time with
+// no residual, the state and the hip work read at every tick end (what an environment's tick
+// needs of it), over the episodes BM_TickHeld runs (reset(0)'s start, T_set 1.1284205476, the
+// next stride begun at each impact, the start again after a failure). items = ticks; the gap to
+// BM_TickHeld is the environment's own per-tick work. arg: tol exponent.
+void BM_WalkerHeld(benchmark::State& state) {
+  const double tol = std::pow(10.0, state.range(0));
+  const EnvConfig c = config(ActionMode::kTick, 0.01, tol);
+  const Model model(c.params);
+  const State start = apply_impact(model, paper_initial_state(c.params, c.dtheta_minus)).post;
+  Walker walker(model, c.sim);
+  walker.begin_stride(start);
+  std::int64_t ticks = 0;
+  double sink = 0;
+  for (auto _ : state) {
+    while (!walker.advance(c.dt)) {
+      ++ticks;
+      sink += walker.state()[0] + walker.hip_work();
+    }
+    ++ticks;
+    const State post = walker.result().walking() ? walker.result().post : start;  // a copy
+    walker.begin_stride(post);
+    benchmark::DoNotOptimize(sink);
+  }
+  state.SetItemsProcessed(ticks);
+  state.counters["ticks_per_stride"] =
+      static_cast<double>(ticks) / static_cast<double>(state.iterations());
+}
+BENCHMARK(BM_WalkerHeld)->ArgNames({"tol_exp"})->Arg(-8)->Arg(-11);
 
 // args: tol exponent.
 void BM_StrideSingle(benchmark::State& state) {
