@@ -40,11 +40,17 @@ struct Environment::Impl : EnvData {
       obs_low[i] = observation_spec.low[i];
       obs_high[i] = observation_spec.high[i];
     }
+    action_size = action_spec.size();
+    for (std::size_t i = 0; i < action_size; ++i) {
+      action_low[i] = action_spec.low[i];
+      action_high[i] = action_spec.high[i];
+    }
   }
 
-  // observation_spec's bounds, for the check at every step's end (Spec::contains, inline).
-  std::size_t obs_size = 0;
+  // The specs' sizes and bounds, for the checks of every step (Spec::contains, inline).
+  std::size_t obs_size = 0, action_size = 0;
   std::array<double, 5> obs_low{}, obs_high{};
+  std::array<double, 2> action_low{}, action_high{};
 
   void write_observation(const State& s, double time_since_impact) {
     for (int i = 0; i < 4; ++i) obs[i] = s[i];
@@ -312,7 +318,14 @@ void Environment::reset_into(std::optional<std::uint64_t> seed, const ResetOptio
 }
 
 void Environment::validate_action(const double* action, std::size_t size) const {
-  const Spec& s = impl_->action_spec;
+  const Impl& d = *impl_;
+  if (size == d.action_size) {
+    bool in = true;
+    for (std::size_t i = 0; i < size; ++i)
+      in &= action[i] >= d.action_low[i] && action[i] <= d.action_high[i];  // NaN fails too
+    if (in) return;
+  }
+  const Spec& s = d.action_spec;
   if (size != s.size()) {
     throw std::invalid_argument("invalid action size " + std::to_string(size) + ": expected " +
                                 std::to_string(s.size()));

@@ -252,11 +252,15 @@ bool VectorEnvironment::step_range(std::size_t begin, std::size_t end,
   const std::size_t a = action_size(), o = observation_size();
   const ResetOptions none;
   const AutoresetMode mode = autoreset_;
+  // Locals: the stores through `out` below could alias the members, which would be read again.
   VectorStepResult* out = pending_.out;
+  const double* actions = pending_.actions;
+  const int max_ticks = pending_.max_ticks;
+  const bool undoable = pending_.undoable, check_stop = static_cast<bool>(stop);
   for (std::size_t i = begin; i < end; ++i) {
-    if (stop && stop()) return false;
+    if (check_stop && stop()) return false;
     Environment& e = envs_[i];
-    if (pending_.undoable) {
+    if (undoable) {
       e.save(&saved_[i]);
       changed_[i] = 1;
     }
@@ -270,7 +274,7 @@ bool VectorEnvironment::step_range(std::size_t begin, std::size_t end,
       out->autoreset[i] = 1;
       continue;
     }
-    e.step_unchecked(pending_.actions + i * a, obs, &out->rewards[i], &info, pending_.max_ticks);
+    e.step_unchecked(actions + i * a, obs, &out->rewards[i], &info, max_ticks);
     out->terminated[i] = info.terminated;
     out->truncated[i] = info.truncated;
     out->autoreset[i] = 0;
