@@ -123,7 +123,7 @@ void Environment::Impl::step_stride(const double* action, double* reward) {
 // Tick mode: dt seconds with the residual held; an impact inside the tick starts the next stride
 // (baseline T_set and α from the config) and the rest of the tick runs in the new stance.
 // `work_start` is walker.hip_work() now; returns walker.hip_work() at the end of the tick.
-double Environment::Impl::step_tick(double u, double work_start, double* reward) {
+inline double Environment::Impl::step_tick(double u, double work_start, double* reward) {
   const double x_start = hip_x;
   double remaining = config.dt;
   double work = -work_start, work_end = 0;
@@ -179,7 +179,7 @@ double Environment::Impl::step_tick(double u, double work_start, double* reward)
   return work_end;
 }
 
-void Environment::Impl::finish_step(double* reward) {
+inline void Environment::Impl::finish_step(double* reward) {
   info.distance = hip_x - hip_x0;
   info.time = time;
   if (!info.terminated && !observation_in_bounds()) {
