@@ -2,6 +2,7 @@
 #include "wheelgait/environment.h"
 
 #include <algorithm>
+#include <cassert>
 #include <cmath>
 #include <cstring>
 #include <limits>
@@ -36,11 +37,12 @@ double hip_position(const Walker& w, double stance_x, const State& s) {
 struct Environment::Impl : EnvData {
   explicit Impl(const EnvConfig& c) : EnvData(c) {
     obs_size = observation_spec.size();
+    action_size = action_spec.size();
+    assert(obs_size >= 4 && obs_size <= obs_low.size() && action_size <= action_low.size());
     for (std::size_t i = 0; i < obs_size; ++i) {
       obs_low[i] = observation_spec.low[i];
       obs_high[i] = observation_spec.high[i];
     }
-    action_size = action_spec.size();
     for (std::size_t i = 0; i < action_size; ++i) {
       action_low[i] = action_spec.low[i];
       action_high[i] = action_spec.high[i];
@@ -194,7 +196,7 @@ inline void Environment::Impl::finish_step(double* reward) {
     info.truncated = strides_done || time_done;
   }
   running = !info.episode_over();
-  info.ticks = 1;  // this step's (fresh_info cleared it)
+  info.ticks = 1;  // one tick or one stride (a multi-tick step's count is its caller's)
   episode_return += *reward;
   ++episode_length;
   if (!running) {
