@@ -1,16 +1,50 @@
 // Tests of the DOPRI5 stepper (integrator.h): accuracy against exact solutions, dense output,
-// stopping exactly at a given time, and failure on a non-finite right-hand side or result.
+// stopping exactly at a given time, and failure on a non-finite right-hand side or result; and
+// the controllers' rough_pow.
 #include "wheelgait/integrator.h"
 
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 #include <limits>
+#include <random>
 
 namespace wheelgait {
 namespace {
 
 using V2 = Eigen::Vector2d;
+
+TEST(Integrator, RoughPowIsLibmsSplitBitForBitAndNearPow) {
+  // The step-size controllers' x^p: the split by bits is the frexp/floor/ldexp one bit for bit
+  // for every normal x and |p| <= 1/2 (the controllers' exponents), within 1e-4 of std::pow, and
+  // the libm path takes the rest (subnormal and infinite x, larger |p|).
+  std::mt19937_64 gen(5);
+  std::uniform_real_distribution<double> log10x(-307, 307), exponent(-0.5, 0.5);
+  auto bits = [](double v) {
+    std::uint64_t b;
+    std::memcpy(&b, &v, sizeof b);
+    return b;
+  };
+  const double fixed[] = {0.04, 0.095, 0.125, 0.17, 0.5, -0.5, 0};
+  for (int i = 0; i < 20000; ++i) {
+    const double x = std::pow(10.0, log10x(gen)) * (i % 7 == 0 ? 1 : 1 + 1e-3 * exponent(gen));
+    const double p = i % 3 == 0 ? fixed[i % 7] : exponent(gen);
+    const double fast = rough_pow(x, p), libm = integrator_detail::rough_pow_libm(x, p);
+    ASSERT_EQ(bits(fast), bits(libm)) << x << " " << p;
+    ASSERT_NEAR(fast / std::pow(x, p), 1.0, 1e-4) << x << " " << p;
+  }
+  for (double x : {1.0, 0.5, 2.0, 1e-4, 0.999999, 1.000001})
+    for (double p : fixed)
+      EXPECT_EQ(bits(rough_pow(x, p)), bits(integrator_detail::rough_pow_libm(x, p)));
+  EXPECT_EQ(rough_pow(0.0, 0.125), 0.0);
+  EXPECT_EQ(rough_pow(-1.0, 0.125), 0.0);
+  EXPECT_EQ(rough_pow(std::nan(""), 0.125), 0.0);
+  const double sub = 1e-310;  // subnormal: the libm path
+  EXPECT_NEAR(rough_pow(sub, 0.125) / std::pow(sub, 0.125), 1.0, 1e-4);
+  EXPECT_NEAR(rough_pow(1e10, 2.0) / 1e20, 1.0, 1e-4);  // |p| > 1/2: libm's path
+}
 
 TEST(Integrator, HarmonicOscillatorToTolerance) {
   auto rhs = [](double, const V2& y) { return V2(y[1], -4.0 * y[0]); };  // ω = 2

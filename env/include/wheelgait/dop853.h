@@ -124,7 +124,7 @@ class Dop853 {
     y_ = y;
     f_ = eval(rhs, t, y);
     h_ = h_guess > 0 ? std::min(h_guess, h_max_) : initial_step(rhs);
-    facold_pow_ = rough_pow(1e-4, beta_);  // PI control starts afresh (1 with beta = 0)
+    facold_pow_ = beta_ > 0 ? rough_pow(1e-4, beta_) : 1.0;  // PI control starts afresh
   }
 
   /// Takes one accepted step that does not pass `t_end`. A trial whose result y1 or f(t + h, y1)

@@ -6,6 +6,8 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 
 namespace wheelgait {
 
@@ -24,19 +26,58 @@ struct DenseSegment {
   }
 };
 
-/// x^p for x > 0 to about 1e-4 relative, at a fraction of std::pow's cost: the step-size
-/// controller's factors need no more (x ≤ 0 gives 0).
-inline double rough_pow(double x, double p) {
-  if (!(x > 0)) return 0;
-  int k;
-  const double m = std::frexp(x, &k);  // x = m 2^k, m in [0.5, 1)
+namespace integrator_detail {
+/// rough_pow's polynomial on x = m 2^k, m in [0.5, 1): 2^(p (k + log2 m)) = e_f 2^n, e_f in
+/// [1, 2), n = floor(p (k + log2 m)) (`floor` given: libm's, or a truncation where it is exact).
+template <class Floor>
+inline void rough_pow_parts(double m, int k, double p, const Floor& floor, double* e_f,
+                            double* n) {
   // log2 m on [0.5, 1) through t = (m - 1/√2) / (m + 1/√2): log2 m = -1/2 + 2/ln2 atanh t.
   const double t = (m - 0.70710678118654752) / (m + 0.70710678118654752), t2 = t * t;
   const double log2_m = -0.5 + 2.8853900817779268 * t * (1 + t2 * (1.0 / 3 + t2 * (0.2 + t2 / 7)));
   const double y = p * (k + log2_m);
-  const double n = std::floor(y), f = (y - n) * 0.69314718055994531;  // 2^y = 2^n e^f
-  const double e_f = 1 + f * (1 + f * (0.5 + f * (1.0 / 6 + f * (1.0 / 24 + f * (1.0 / 120)))));
+  *n = floor(y);
+  const double f = (y - *n) * 0.69314718055994531;  // 2^y = 2^n e^f
+  *e_f = 1 + f * (1 + f * (0.5 + f * (1.0 / 6 + f * (1.0 / 24 + f * (1.0 / 120)))));
+}
+/// rough_pow through libm's frexp, floor and ldexp: any x > 0 (subnormal, infinite).
+inline double rough_pow_libm(double x, double p) {
+  int k;
+  const double m = std::frexp(x, &k);  // x = m 2^k, m in [0.5, 1)
+  double e_f, n;
+  rough_pow_parts(m, k, p, [](double y) { return std::floor(y); }, &e_f, &n);
   return std::ldexp(e_f, static_cast<int>(n));
+}
+}  // namespace integrator_detail
+
+/// x^p for x > 0 to about 1e-4 relative, at a fraction of std::pow's cost: the step-size
+/// controller's factors need no more (x ≤ 0 gives 0). For a normal x and |p log2 x| < 1000 it
+/// splits and scales by the bits (frexp, floor and ldexp were calls into libm: 30 ns a call,
+/// with the PI controller's two a step), bit for bit integrator_detail::rough_pow_libm.
+inline double rough_pow(double x, double p) {
+  if (!(x > 0)) return 0;
+  std::uint64_t b;
+  std::memcpy(&b, &x, sizeof b);
+  const int biased = static_cast<int>((b >> 52) & 0x7ff);
+  if (biased == 0 || biased == 0x7ff || !(std::abs(p) <= 0.5))
+    return integrator_detail::rough_pow_libm(x, p);
+  // x = m 2^k, m in [0.5, 1) (frexp's): m has the biased exponent 1022. |p (k + log2 m)| < 1000.
+  const std::uint64_t mb = (b & 0x800fffffffffffffULL) | (std::uint64_t{1022} << 52);
+  double m;
+  std::memcpy(&m, &mb, sizeof m);
+  double e_f, n;
+  integrator_detail::rough_pow_parts(
+      m, biased - 1022, p,
+      [](double y) {  // floor for |y| < 2^31: the truncation, moved down for a negative y
+        const double t = static_cast<double>(static_cast<int>(y));
+        return t > y ? t - 1 : t;
+      },
+      &e_f, &n);
+  // e_f 2^n with 2^n from its bits (|n| < 1000: normal, and so is e_f 2^n: ldexp's, exactly).
+  const std::uint64_t pb = static_cast<std::uint64_t>(static_cast<int>(n) + 1023) << 52;
+  double two_n;
+  std::memcpy(&two_n, &pb, sizeof two_n);
+  return e_f * two_n;
 }
 
 /// Adaptive DOPRI5 stepper with first-same-as-last reuse and PI step-size control.
