@@ -132,10 +132,15 @@ inline ClosedLoopEval end_eval_of(ZeroRhs& rhs, double t, const Vec3& z) {
 }
 struct ZeroLift {
   const DesiredTrajectory* trajectory;
+  // zero_dynamics_state and W, element by element (a comma initializer compiled to a copy loop).
   Vec5 operator()(double t, const Vec3& z) const {
-    const State s = zero_dynamics_state((*trajectory)(t), z[0], z[1]);
+    const DesiredTrajectory::Point d = (*trajectory)(t);
     Vec5 x;
-    x << s, z[2];
+    x[0] = z[0];
+    x[1] = z[0] - d.y;
+    x[2] = z[1];
+    x[3] = z[1] - d.dy;
+    x[4] = z[2];
     return x;
   }
 };
@@ -288,7 +293,9 @@ void Walker::begin_stride(const State& post, double stance_x) {
   begin_stride(post, model_.parameters().T_set, model_.parameters().alpha, stance_x);
 }
 
-void Walker::begin_stride(const State& post, double T_set, double alpha, double stance_x) {
+void Walker::begin_stride(const State& post_in, double T_set, double alpha, double stance_x) {
+  // A copy: `post_in` may be this walker's own result().post, which d_ = Data{} clears below.
+  const State post = post_in;
   if (!post.allFinite()) {
     std::ostringstream msg;
     msg << "invalid post-impact state [" << post.transpose() << "]: must be finite";

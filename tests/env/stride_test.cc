@@ -473,6 +473,26 @@ TEST(Stride, ARestoredSnapshotIsReadAfreshInsideAStepTakenAhead) {
   EXPECT_EQ(c.state(), a.state());
 }
 
+TEST(Stride, ANewStrideMayStartFromTheWalkersOwnResult) {
+  // begin_stride(walker.result().post): the reference is read before the walker's data is reset
+  // (it started from a zero state, silently, when it was read after).
+  const Parameters p = table_ii(1.1284205476);
+  const Model model(p);
+  Walker a(model, SimulationOptions{}), b(model, SimulationOptions{});
+  a.begin_stride(eq20_post(p, 1.5));
+  a.advance(kInf);
+  ASSERT_TRUE(a.result().walking());
+  const State copy = a.result().post;
+  a.begin_stride(a.result().post);
+  b.begin_stride(copy);
+  EXPECT_EQ(a.state(), b.state());
+  EXPECT_LE((a.state() - copy).cwiseAbs().maxCoeff(), 1e-15);  // θ2 = θ1 - y_d(0) rounds
+  a.advance(kInf);
+  b.advance(kInf);
+  ASSERT_EQ(a.result().outcome, Outcome::kImpact);
+  EXPECT_EQ(a.result().post, b.result().post);
+}
+
 TEST(Stride, BadInputThrows) {
   const Model model(table_ii());
   Walker walker(model, SimulationOptions{});

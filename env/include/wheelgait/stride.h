@@ -147,7 +147,8 @@ class Walker {
 
   /// Starts a stride at the post-impact state `post` with the stance tip at `stance_x`: t = 0,
   /// y_d planned from the actual y⁺, ẏ⁺ (Eq. 17) to y_set(α) in T_set. Throws
-  /// std::invalid_argument on a non-finite state, T_set ≤ 0 or α outside (0, π).
+  /// std::invalid_argument on a non-finite state, T_set ≤ 0 or α outside (0, π). `post` may be
+  /// this walker's own result().post.
   void begin_stride(const State& post, double T_set, double alpha, double stance_x = 0);
   /// As above with the model's T_set and α.
   void begin_stride(const State& post, double stance_x = 0);
