@@ -374,6 +374,8 @@ void Walker::set_data(const Data& d) {
     fail("non-finite walker fields");
   if (st.on_zero && (d.residual != 0 || d.last_residual != 0 || d.prev_residual != 0))
     fail("a residual torque on the zero dynamics");
+  if (st.ahead == 0 && st.t_event != std::numeric_limits<double>::infinity())
+    fail("an impact pending without a step ahead");
   if (st.ahead != 0) {
     // A step taken ahead: on a DOP853 stepper, with its dense output, past the walker's time.
     if (st.ahead != 1 || d.finished) fail("bad step-ahead flag");
@@ -383,6 +385,8 @@ void Walker::set_data(const Data& d) {
     const double t0 = st.on_zero ? st.zero.last_t0() : st.full.last_t0();
     const double t1 = st.on_zero ? st.zero.t() : st.full.t();
     if (!formed || !(st.t_ahead >= t0 && st.t_ahead < t1)) fail("inconsistent step ahead");
+    if (!(st.t_event > st.t_ahead && (st.t_event <= t1 || st.t_event == std::numeric_limits<double>::infinity())))
+      fail("inconsistent impact in the step ahead");
     for (double v : st.end)
       if (!std::isfinite(v)) fail("non-finite step-ahead end");
   }
@@ -513,6 +517,7 @@ bool Walker::advance(double duration, double u_residual, bool exact) {
     const double t = phase_time();
     const Vec5 x = current();
     st.ahead = 0;  // a zero-dynamics step taken past t is given up
+    st.t_event = std::numeric_limits<double>::infinity();
     ClosedLoopEval e0;
     if (options_.stepper == StepperKind::kDop853) {
       ErrorRhs rhs{{&model_, &d_.trajectory, u_residual}};
@@ -553,6 +558,7 @@ bool Walker::integrate(Stepper& stepper, Rhs& rhs, const Lift& lift, double dura
     const double t = phase_time();
     const typename Stepper::Vector y = st.ahead ? stepper.dense(rhs)(t) : stepper.y();
     st.ahead = 0;
+    st.t_event = std::numeric_limits<double>::infinity();
     stepper.reset(rhs, t, y, stepper.h_next());
     ++g.rhs_evaluations;
     d_.residual = u_residual;
@@ -568,11 +574,12 @@ bool Walker::integrate(Stepper& stepper, Rhs& rhs, const Lift& lift, double dura
   }
   const double t_stop = phase_time() + duration;
   if (st.ahead) {
-    if (t_stop < stepper.t()) {  // still inside the step taken ahead
+    if (t_stop < stepper.t() && t_stop < st.t_event) {  // still inside the step taken ahead
       st.t_ahead = t_stop;
       return false;
     }
-    st.ahead = 0;  // reached its end: fold it in as if just taken
+    st.ahead = 0;  // reached its end or the impact in it: fold it in as if just taken
+    st.t_event = std::numeric_limits<double>::infinity();
     const ClosedLoopEval e1{Vec4(st.end[0], st.end[1], st.end[2], st.end[3]), st.end[4],
                             Vec2(st.end[5], st.end[6])};
     Geometry g0 = geometry_at(lift(stepper.last_t0(), stepper.last_y0()).template head<4>());
@@ -630,12 +637,14 @@ bool Walker::integrate(Stepper& stepper, Rhs& rhs, const Lift& lift, double dura
       if (stepper.t() > t_stop) {
         // Past the end of this advance with the torque held: keep the step for the next
         // advance if nothing happens in it, else take it again to end at t_stop.
-        if (quiet_step(stepper, rhs, lift, g_prev, e1)) {
+        double t_event;
+        if (quiet_step(stepper, rhs, lift, g_prev, e1, t_stop, &t_event)) {
           const long evals1 = stepper.evaluations();
           stepper.dense(rhs);
           g.rhs_evaluations += stepper.evaluations() - evals1;
           st.ahead = 1;
           st.t_ahead = t_stop;
+          st.t_event = t_event;
           const double end[7] = {e1.ds[0], e1.ds[1],     e1.ds[2],    e1.ds[3],
                                  e1.u,     e1.lambda[0], e1.lambda[1]};
           std::copy(end, end + 7, st.end);
@@ -689,11 +698,14 @@ bool Walker::fold_step(Stepper& stepper, Rhs& rhs, const Lift& lift, Geometry* g
 }
 
 // True when folding the last step in would change nothing but the samples: no guard fires in
-// it and Fz does not dip below zero between the samples. Changes nothing (but counts the
-// evaluations of a located Fz minimum).
+// it and Fz does not dip below zero between the samples; or when the one event in it is the
+// impact, after t_stop: then *t_event is its time (else +∞), the time from which a later
+// advance folds the step in. Changes nothing (but counts the evaluations of a located Fz
+// minimum).
 template <class Stepper, class Rhs, class Lift>
 bool Walker::quiet_step(Stepper& stepper, Rhs& rhs, const Lift& lift, const Geometry& g0,
-                        const ClosedLoopEval& e1) {
+                        const ClosedLoopEval& e1, double t_stop, double* t_event) {
+  *t_event = std::numeric_limits<double>::infinity();
   const double t0 = stepper.last_t0(), t1 = stepper.t();
   const State s1 = lift(t1, stepper.y()).template head<4>();
   const Geometry g1 = geometry_at(s1);
@@ -702,6 +714,10 @@ bool Walker::quiet_step(Stepper& stepper, Rhs& rhs, const Lift& lift, const Geom
   bool armed = d_.armed, arm_now = false;
   const Event event = stride_detail::detect(model_, options_, t0, t1, g0, g1, s1, e1, &armed,
                                             &arm_now, at, lambda_at);
+  if (event.kind == Event::kContact && event.t > t_stop) {
+    *t_event = event.t;  // detect() finds it again when the step is folded in, at the same time
+    return true;
+  }
   if (event.kind != Event::kNone) return false;
   const Extremum& fz = d_.fz;
   const double Fz = e1.lambda[1];

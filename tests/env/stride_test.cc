@@ -473,6 +473,44 @@ TEST(Stride, ARestoredSnapshotIsReadAfreshInsideAStepTakenAhead) {
   EXPECT_EQ(c.state(), a.state());
 }
 
+TEST(Stride, HeldTicksKeepTheStepWithTheImpactInIt) {
+  // Ticks of 0.01 s with the torque held: the step in which the impact lies after the tick's end
+  // is kept (its tick ends read from the dense output) and the tick that reaches the impact
+  // ends the stride there. So the ticks take the steps of the stride in one go: the same steps
+  // and the same post-impact state, bit for bit (the step with the impact was taken again tick
+  // by tick: 48 steps against 44 at 1e-8, and the post-impact state differed by 3e-15).
+  const Parameters p = table_ii(1.1284205476);
+  const Model model(p);
+  SimulationOptions o;
+  o.rtol = o.atol = 1e-8;
+  o.h_max = 0.05;
+  const State post = eq20_post(p, 1.5);
+  const StrideResult whole = simulate_stride(model, o, post);
+  ASSERT_EQ(whole.outcome, Outcome::kImpact);
+  Walker w(model, o), copy(model, o);
+  w.begin_stride(post);
+  bool pending = false;
+  while (!w.advance(0.01)) {
+    if (!pending && w.data().steppers.ahead && std::isfinite(w.data().steppers.t_event)) {
+      pending = true;  // the impact is in the step ahead: a snapshot here continues the same
+      copy.set_data(w.data());
+      EXPECT_GT(w.data().steppers.t_event, w.phase_time());
+      Walker::Data forged = w.data();
+      forged.steppers.t_event = w.phase_time() - 1e-3;  // before the tick's end
+      Walker bad(model, o);
+      EXPECT_THROW(bad.set_data(forged), std::invalid_argument);
+    }
+  }
+  ASSERT_TRUE(pending);
+  EXPECT_EQ(w.result().outcome, Outcome::kImpact);
+  EXPECT_EQ(w.result().diagnostics.steps, whole.diagnostics.steps);
+  EXPECT_EQ(w.result().post, whole.post);
+  EXPECT_EQ(w.result().diagnostics.period, whole.diagnostics.period);
+  while (!copy.advance(0.01)) {
+  }
+  EXPECT_EQ(copy.result().post, w.result().post);
+}
+
 TEST(Stride, ANewStrideMayStartFromTheWalkersOwnResult) {
   // begin_stride(walker.result().post): the reference is read before the walker's data is reset
   // (it started from a zero state, silently, when it was read after).

@@ -161,8 +161,10 @@ class Walker {
   /// one call, and an advance that ends inside a step reads the state there from the step's 7th-
   /// order dense output (phase_time(), state() and hip_work() are then those of the end of the
   /// advance, to the tolerance in force), leaving the step to be finished by the next advance
-  /// with the same torque; a new torque starts again from there. A step in which an event or a
-  /// lift-off happens is taken again to end at the advance's end. With `exact`, or a new
+  /// with the same torque; a new torque starts again from there. A step with the impact after
+  /// the advance's end is kept so too, and the advance that reaches the impact ends the stride
+  /// there; a step in which another event or a lift-off happens, or the impact before the
+  /// advance's end, is taken again to end at the advance's end. With `exact`, or a new
   /// torque, or DOPRI5, or record_interval > 0, steps end exactly at the end of the advance.
   bool advance(double duration, double u_residual = 0, bool exact = false);
 
@@ -197,6 +199,10 @@ class Walker {
     long ahead = 0;
     double t_ahead = 0;
     double end[7] = {0, 0, 0, 0, 0, 0, 0};
+    /// The impact located in the step taken ahead, after t_ahead (+∞: none): the advance that
+    /// reaches it folds the step in (the stride ends there), so a step with the impact in it is
+    /// not taken again tick by tick.
+    double t_event = std::numeric_limits<double>::infinity();
   };
   /// The steppers, plain data (copied as bytes by a state blob): the full model's (one of the
   /// two is used, by SimulationOptions::stepper; DOP853 on [θ1, e, θ̇1, ė, W] with the output
@@ -277,7 +283,7 @@ class Walker {
                  const ClosedLoopEval& e1);
   template <class Stepper, class Rhs, class Lift>
   bool quiet_step(Stepper& stepper, Rhs& rhs, const Lift& lift, const Geometry& g0,
-                  const ClosedLoopEval& e1);
+                  const ClosedLoopEval& e1, double t_stop, double* t_event);
   /// stride_detail::geometry(r, s), remembered for the last two states asked: a step's end is
   /// asked again as the next step's start (a pure function of the state: the same numbers).
   Geometry geometry_at(const State& s) const;
