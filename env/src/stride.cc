@@ -385,7 +385,8 @@ void Walker::set_data(const Data& d) {
     const double t0 = st.on_zero ? st.zero.last_t0() : st.full.last_t0();
     const double t1 = st.on_zero ? st.zero.t() : st.full.t();
     if (!formed || !(st.t_ahead >= t0 && st.t_ahead < t1)) fail("inconsistent step ahead");
-    if (!(st.t_event > st.t_ahead && (st.t_event <= t1 || st.t_event == std::numeric_limits<double>::infinity())))
+    if (!(st.t_event > st.t_ahead &&
+          (st.t_event <= t1 || st.t_event == std::numeric_limits<double>::infinity())))
       fail("inconsistent impact in the step ahead");
     for (double v : st.end)
       if (!std::isfinite(v)) fail("non-finite step-ahead end");
@@ -636,12 +637,14 @@ bool Walker::integrate(Stepper& stepper, Rhs& rhs, const Lift& lift, double dura
     if constexpr (!std::is_same_v<Stepper, DormandPrince5<5>>) {
       if (stepper.t() > t_stop) {
         // Past the end of this advance with the torque held: keep the step for the next
-        // advance if nothing happens in it, else take it again to end at t_stop.
+        // advance if nothing happens in it (or only the impact, after t_stop), else take it
+        // again to end at t_stop. Its dense output, formed here or by the guards, is counted.
         double t_event;
-        if (quiet_step(stepper, rhs, lift, g_prev, e1, t_stop, &t_event)) {
-          const long evals1 = stepper.evaluations();
-          stepper.dense(rhs);
-          g.rhs_evaluations += stepper.evaluations() - evals1;
+        const long evals1 = stepper.evaluations();
+        const bool quiet = quiet_step(stepper, rhs, lift, g_prev, e1, t_stop, &t_event);
+        if (quiet) stepper.dense(rhs);
+        g.rhs_evaluations += stepper.evaluations() - evals1;
+        if (quiet) {
           st.ahead = 1;
           st.t_ahead = t_stop;
           st.t_event = t_event;

@@ -30,8 +30,7 @@ namespace integrator_detail {
 /// rough_pow's polynomial on x = m 2^k, m in [0.5, 1): 2^(p (k + log2 m)) = e_f 2^n, e_f in
 /// [1, 2), n = floor(p (k + log2 m)) (`floor` given: libm's, or a truncation where it is exact).
 template <class Floor>
-inline void rough_pow_parts(double m, int k, double p, const Floor& floor, double* e_f,
-                            double* n) {
+inline void rough_pow_parts(double m, int k, double p, const Floor& floor, double* e_f, double* n) {
   // log2 m on [0.5, 1) through t = (m - 1/√2) / (m + 1/√2): log2 m = -1/2 + 2/ln2 atanh t.
   const double t = (m - 0.70710678118654752) / (m + 0.70710678118654752), t2 = t * t;
   const double log2_m = -0.5 + 2.8853900817779268 * t * (1 + t2 * (1.0 / 3 + t2 * (0.2 + t2 / 7)));
@@ -45,7 +44,8 @@ inline double rough_pow_libm(double x, double p) {
   int k;
   const double m = std::frexp(x, &k);  // x = m 2^k, m in [0.5, 1)
   double e_f, n;
-  rough_pow_parts(m, k, p, [](double y) { return std::floor(y); }, &e_f, &n);
+  rough_pow_parts(
+      m, k, p, [](double y) { return std::floor(y); }, &e_f, &n);
   return std::ldexp(e_f, static_cast<int>(n));
 }
 }  // namespace integrator_detail
