@@ -28,7 +28,8 @@ constexpr char kMagic[8] = {'W', 'G', 'E', 'N', 'V', 'S', 'T', '\0'};
 // 4: the steppers only while a stride is under way (a flag byte says whether they follow).
 // 5: of the steppers only the active one, after the flags that say which.
 // 6: the full model's DOP853 state in output-error coordinates [θ1, e, θ̇1, ė, W] (stride.cc).
-// 7: DOP853 steppers carry their PI controller (β and the last error's power; the zero dynamics).
+// 7: DOP853 steppers carry their PI controller (β and the last error's power; the zero dynamics
+//    use it), and the step-ahead flags the time of an impact pending in that step (t_event).
 constexpr std::uint32_t kVersion = 7;
 
 // The steppers are plain data (doubles, Eigen fixed-size vectors of doubles, longs) with private
