@@ -81,10 +81,20 @@ struct ErrorLift {
   const Model* model;
   const DesiredTrajectory* trajectory;
   Vec5 operator()(double t, const Vec5& x) const {
-    const DesiredTrajectory::Point d = output_reference(*model, *trajectory, t);
     Vec5 out;
-    out << x[0], x[0] - d.y - x[1], x[2], x[2] - d.dy - x[3], x[4];
+    into(t, x, &out);
     return out;
+  }
+  // Element by element (a comma initializer compiled to a generic copy loop), into `out`:
+  // current() lifts every tick.
+  [[gnu::always_inline]] void into(double t, const Vec5& x, Vec5* out) const {
+    const DesiredTrajectory::Point d = output_reference(*model, *trajectory, t);
+    Vec5& o = *out;
+    o[0] = x[0];
+    o[1] = x[0] - d.y - x[1];
+    o[2] = x[2];
+    o[3] = x[2] - d.dy - x[3];
+    o[4] = x[4];
   }
   Vec5 drop(double t, const Vec5& x) const {
     const DesiredTrajectory::Point d = output_reference(*model, *trajectory, t);
@@ -132,16 +142,20 @@ inline ClosedLoopEval end_eval_of(ZeroRhs& rhs, double t, const Vec3& z) {
 }
 struct ZeroLift {
   const DesiredTrajectory* trajectory;
-  // zero_dynamics_state and W, element by element (a comma initializer compiled to a copy loop).
   Vec5 operator()(double t, const Vec3& z) const {
-    const DesiredTrajectory::Point d = (*trajectory)(t);
     Vec5 x;
+    into(t, z, &x);
+    return x;
+  }
+  // zero_dynamics_state and W, element by element (as ErrorLift::into).
+  [[gnu::always_inline]] void into(double t, const Vec3& z, Vec5* out) const {
+    const DesiredTrajectory::Point d = (*trajectory)(t);
+    Vec5& x = *out;
     x[0] = z[0];
     x[1] = z[0] - d.y;
     x[2] = z[1];
     x[3] = z[1] - d.dy;
     x[4] = z[2];
-    return x;
   }
 };
 
@@ -374,8 +388,8 @@ void Walker::set_data(const Data& d) {
     fail("non-finite walker fields");
   if (st.on_zero && (d.residual != 0 || d.last_residual != 0 || d.prev_residual != 0))
     fail("a residual torque on the zero dynamics");
-  if (st.ahead == 0 && st.t_event != std::numeric_limits<double>::infinity())
-    fail("an impact pending without a step ahead");
+  constexpr double kNoEvent = std::numeric_limits<double>::infinity();
+  if (st.ahead == 0 && st.t_event != kNoEvent) fail("an impact pending without a step ahead");
   if (st.ahead != 0) {
     // A step taken ahead: on a DOP853 stepper, with its dense output, past the walker's time.
     if (st.ahead != 1 || d.finished) fail("bad step-ahead flag");
@@ -385,8 +399,7 @@ void Walker::set_data(const Data& d) {
     const double t0 = st.on_zero ? st.zero.last_t0() : st.full.last_t0();
     const double t1 = st.on_zero ? st.zero.t() : st.full.t();
     if (!formed || !(st.t_ahead >= t0 && st.t_ahead < t1)) fail("inconsistent step ahead");
-    if (!(st.t_event > st.t_ahead &&
-          (st.t_event <= t1 || st.t_event == std::numeric_limits<double>::infinity())))
+    if (!(st.t_event > st.t_ahead && (st.t_event <= t1 || st.t_event == kNoEvent)))
       fail("inconsistent impact in the step ahead");
     for (double v : st.end)
       if (!std::isfinite(v)) fail("non-finite step-ahead end");
@@ -416,24 +429,18 @@ Walker::Vec5 Walker::current() const {
   auto& c = current_point_;
   if (c.valid && c.on_zero == st.on_zero && c.ahead == st.ahead && c.evals == evals && c.t == t)
     return c.x;
-  // ZeroLift's and ErrorLift's arithmetic, written element by element (their comma initializers
-  // compile to a generic copy loop): the same numbers.
   if (st.on_zero) {
-    const Vec3 z = st.ahead ? (*st.zero.formed_dense())(t) : st.zero.y();
-    const DesiredTrajectory::Point d = d_.trajectory(t);
-    c.x[0] = z[0];
-    c.x[1] = z[0] - d.y;
-    c.x[2] = z[1];
-    c.x[3] = z[1] - d.dy;
-    c.x[4] = z[2];
+    const ZeroLift lift{&d_.trajectory};
+    if (st.ahead)
+      lift.into(t, (*st.zero.formed_dense())(t), &c.x);
+    else
+      lift.into(t, st.zero.y(), &c.x);
   } else {
-    const Vec5 e = st.ahead ? (*st.full.formed_dense())(t) : st.full.y();
-    const DesiredTrajectory::Point d = output_reference(model_, d_.trajectory, t);
-    c.x[0] = e[0];
-    c.x[1] = e[0] - d.y - e[1];
-    c.x[2] = e[2];
-    c.x[3] = e[2] - d.dy - e[3];
-    c.x[4] = e[4];
+    const ErrorLift lift{&model_, &d_.trajectory};
+    if (st.ahead)
+      lift.into(t, (*st.full.formed_dense())(t), &c.x);
+    else
+      lift.into(t, st.full.y(), &c.x);
   }
   c.valid = true;
   c.on_zero = st.on_zero;
@@ -517,8 +524,7 @@ bool Walker::advance(double duration, double u_residual, bool exact) {
     // A residual torque leaves the zero dynamics: the full model from here to the impact.
     const double t = phase_time();
     const Vec5 x = current();
-    st.ahead = 0;  // a zero-dynamics step taken past t is given up
-    st.t_event = std::numeric_limits<double>::infinity();
+    st.drop_ahead();  // a zero-dynamics step taken past t is given up
     ClosedLoopEval e0;
     if (options_.stepper == StepperKind::kDop853) {
       ErrorRhs rhs{{&model_, &d_.trajectory, u_residual}};
@@ -558,8 +564,7 @@ bool Walker::integrate(Stepper& stepper, Rhs& rhs, const Lift& lift, double dura
     // f changed: FSAL is void, and a step taken ahead is given up at the walker's time.
     const double t = phase_time();
     const typename Stepper::Vector y = st.ahead ? stepper.dense(rhs)(t) : stepper.y();
-    st.ahead = 0;
-    st.t_event = std::numeric_limits<double>::infinity();
+    st.drop_ahead();
     stepper.reset(rhs, t, y, stepper.h_next());
     ++g.rhs_evaluations;
     d_.residual = u_residual;
@@ -579,8 +584,7 @@ bool Walker::integrate(Stepper& stepper, Rhs& rhs, const Lift& lift, double dura
       st.t_ahead = t_stop;
       return false;
     }
-    st.ahead = 0;  // reached its end or the impact in it: fold it in as if just taken
-    st.t_event = std::numeric_limits<double>::infinity();
+    st.drop_ahead();  // reached its end or the impact in it: fold it in as if just taken
     const ClosedLoopEval e1{Vec4(st.end[0], st.end[1], st.end[2], st.end[3]), st.end[4],
                             Vec2(st.end[5], st.end[6])};
     Geometry g0 = geometry_at(lift(stepper.last_t0(), stepper.last_y0()).template head<4>());

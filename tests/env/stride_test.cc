@@ -11,6 +11,8 @@
 #include <functional>
 #include <random>
 
+#include "wheelgait/environment.h"  // default_env_simulation_options
+
 namespace wheelgait {
 namespace {
 
@@ -481,9 +483,7 @@ TEST(Stride, HeldTicksKeepTheStepWithTheImpactInIt) {
   // by tick: 48 steps against 44 at 1e-8, and the post-impact state differed by 3e-15).
   const Parameters p = table_ii(1.1284205476);
   const Model model(p);
-  SimulationOptions o;
-  o.rtol = o.atol = 1e-8;
-  o.h_max = 0.05;
+  const SimulationOptions o = default_env_simulation_options();  // 1e-8, h_max 0.05
   const State post = eq20_post(p, 1.5);
   const StrideResult whole = simulate_stride(model, o, post);
   ASSERT_EQ(whole.outcome, Outcome::kImpact);
@@ -796,9 +796,7 @@ TEST(Stride, ANewTorqueEveryTickTakesOneStepATick) {
   // end and T_set add. The stride's error is in TicksUnderAResidualFollowTheTolerance.
   const Parameters p = table_ii(1.1284205476);
   const Model model(p);
-  SimulationOptions o;
-  o.rtol = o.atol = 1e-8;
-  o.h_max = 0.05;
+  const SimulationOptions o = default_env_simulation_options();  // 1e-8, h_max 0.05
   Walker w(model, o);
   w.begin_stride(eq20_post(p, 1.5));
   std::mt19937_64 gen(1);
@@ -819,9 +817,7 @@ TEST(Stride, TheZeroDynamicsRejectFewTrialSteps) {
   // post-impact error within 1e-3 of the tolerance (ErrorFollowsTheTolerance bounds the rest).
   const Parameters p = table_ii(1.1284205476);
   const Model model(p);
-  SimulationOptions o;
-  o.rtol = o.atol = 1e-8;
-  o.h_max = 0.05;
+  const SimulationOptions o = default_env_simulation_options();  // 1e-8, h_max 0.05
   SimulationOptions ref;
   ref.rtol = ref.atol = 1e-14;
   ref.path = IntegrationPath::kFull;
@@ -839,9 +835,7 @@ TEST(Stride, EvaluateAtATickEndIsTheClosedLoopsBitForBit) {
   // every tick, for one held, and asked with another torque than the step's.
   const Parameters p = table_ii(1.1284205476);
   const Model model(p);
-  SimulationOptions o;
-  o.rtol = o.atol = 1e-8;
-  o.h_max = 0.05;
+  const SimulationOptions o = default_env_simulation_options();  // 1e-8, h_max 0.05
   for (const bool random : {true, false}) {
     Walker w(model, o);
     w.begin_stride(eq20_post(p, 1.5));

@@ -203,6 +203,11 @@ class Walker {
     /// reaches it folds the step in (the stride ends there), so a step with the impact in it is
     /// not taken again tick by tick.
     double t_event = std::numeric_limits<double>::infinity();
+    /// No step ahead (nor an impact pending in one): what every give-up and fold sets.
+    void drop_ahead() {
+      ahead = 0;
+      t_event = std::numeric_limits<double>::infinity();
+    }
   };
   /// The steppers, plain data (copied as bytes by a state blob): the full model's (one of the
   /// two is used, by SimulationOptions::stepper; DOP853 on [θ1, e, θ̇1, ė, W] with the output
