@@ -46,5 +46,60 @@ TEST(Trig, QuadrantsAndSpecialValues) {
   EXPECT_TRUE(std::isnan(s) && std::isnan(c));
 }
 
+// The tabled path (|x| < 8) against long double libm: absolute error within 1.2e-16 (about an ulp
+// of 1) over the range, at the table's midpoints (|δ| = 1/32, where the polynomials are at their
+// worst) and next to the switch to the reduction at |x| = 8.
+TEST(Trig, TheTabledRangeIsWithinAnUlpOfOneOfLongDouble) {
+  auto worst = [](double x, double* ws, double* wc) {
+    double s, c;
+    sin_cos(x, &s, &c);
+    const long double xl = x;
+    *ws = std::max(*ws, static_cast<double>(std::abs(s - std::sin(xl))));
+    *wc = std::max(*wc, static_cast<double>(std::abs(c - std::cos(xl))));
+  };
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<double> angle(-8.0, 8.0);
+  double ws = 0, wc = 0;
+  for (int i = 0; i < 400000; ++i) worst(angle(rng), &ws, &wc);
+  for (int k = -256; k < 256; ++k) {
+    const double mid = (k + 0.5) / 16;
+    for (double x : {mid, std::nextafter(mid, -9.0), std::nextafter(mid, 9.0)}) worst(x, &ws, &wc);
+  }
+  for (double x : {8.0, -8.0, std::nextafter(8.0, 0.0), std::nextafter(-8.0, 0.0)}) worst(x, &ws, &wc);
+  EXPECT_LT(ws, 1.2e-16);
+  EXPECT_LT(wc, 1.2e-16);
+}
+
+// The table itself: each entry within 0.51 ulp of the long double value.
+TEST(Trig, TableEntriesAreRoundedFromLongDouble) {
+  for (int k = -128; k <= 128; ++k) {
+    const trig_detail::Entry& e = trig_detail::kTable[k + 128];
+    const long double x = k / 16.0L;
+    const long double s = std::sin(x), c = std::cos(x);
+    auto ulp = [](long double v) {
+      const double d = static_cast<double>(std::abs(v));
+      return static_cast<long double>(std::nextafter(d, 2.0) - d);
+    };
+    EXPECT_LE(std::abs(e.s - s), 0.51L * ulp(s)) << k;
+    EXPECT_LE(std::abs(e.c - c), 0.51L * ulp(c)) << k;
+  }
+}
+
+// Angles below 1/32 keep the sine's relative accuracy (the tabled k = 0 is the polynomial alone;
+// beyond it the error is absolute, a few ulps of the sine where it is as small as 1/32).
+TEST(Trig, SmallAnglesKeepTheSinesRelativeAccuracy) {
+  std::mt19937_64 rng(7);
+  std::uniform_real_distribution<double> e(-12.0, -1.51);  // 10^-1.51 < 1/32
+  double worst = 0;
+  for (int i = 0; i < 100000; ++i) {
+    const double x = std::pow(10.0, e(rng)) * (i % 2 ? 1 : -1);
+    double s, c;
+    sin_cos(x, &s, &c);
+    const long double sl = std::sin(static_cast<long double>(x));
+    worst = std::max(worst, static_cast<double>(std::abs((s - sl) / sl)));
+  }
+  EXPECT_LT(worst, 2.5e-16);
+}
+
 }  // namespace
 }  // namespace wheelgait
