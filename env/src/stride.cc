@@ -62,19 +62,25 @@ inline DesiredTrajectory::Point output_reference(const Model& model, const Desir
 // e obeys ë + k_d ė + k_p e = (w0 - w1) u_residual (Eqs. 14-15), so it stays small and smooth,
 // and the steps resolve the slow motion of θ1 instead of the swing leg's whole turn (y_d falls
 // by 2π - α), which cost four times the steps at equal error. Without the baseline controller
-// the reference is 0 (e = y). y_d is evaluated once a stage.
+// the reference is 0 (e = y). y_d is evaluated once a stage. The stages keep nothing; a step's
+// end and a restart (Dop853 calls at_end there) keep their rate in `last`.
 struct ErrorRhs : LeanRhs {
-  Vec5 operator()(double t, const Vec5& x) {
+  Vec5 operator()(double t, const Vec5& x) const {
+    ClosedLoopRate r;
+    return rate(t, x, &r);
+  }
+  Vec5 at_end(double t, const Vec5& x) { return rate(t, x, &last); }
+  [[gnu::always_inline]] Vec5 rate(double t, const Vec5& x, ClosedLoopRate* r) const {
     const DesiredTrajectory::Point d = output_reference(*model, *trajectory, t);
     const State s(x[0], x[0] - d.y - x[1], x[2], x[2] - d.dy - x[3]);
     // ClosedLoop reads d only under the baseline controller, where it is y_d(t).
-    last = ClosedLoop(*model, *trajectory, u_residual).rate(d, s);
+    *r = ClosedLoop(*model, *trajectory, u_residual).rate(d, s);
     Vec5 dx;
-    dx << x[2], x[3], last.ds[2], (last.ds[2] - last.ds[3]) - d.ddy, last.u * (s[2] - s[3]);
+    dx << x[2], x[3], r->ds[2], (r->ds[2] - r->ds[3]) - d.ddy, r->u * (s[2] - s[3]);
     return dx;
   }
 };
-// f at a step's end with u and λ: the full model's last stage is there.
+// f at a step's end with u and λ: the step's end (at_end) kept its rate.
 inline ClosedLoopEval end_eval_of(ErrorRhs& rhs, double, const Vec5&) { return rhs.last_eval(); }
 // [θ1, e, θ̇1, ė, W] -> [θ1, θ2, θ̇1, θ̇2, W], and back (`drop`).
 struct ErrorLift {
@@ -105,18 +111,24 @@ struct ErrorLift {
 };
 
 // The zero dynamics on [θ1, θ̇1, W] (zero_dynamics.h); on them ẏ = ẏ_d. The stages take the
-// lean rate (no λ); end_eval gives the whole evaluation at a step's end.
+// lean rate (no λ) and keep nothing; end_eval gives the whole evaluation at a step's end.
 struct ZeroRhs {
   const Model* model;
   const DesiredTrajectory* trajectory;
-  // The last stage's point and rows: a step's last stage is f(t1, y1), whose λ end_eval needs.
+  // The point and rows of the last at_end (Dop853 calls it for f(t1, y1) at a step's end and
+  // for f(t, y) at a start), whose λ end_eval needs.
   double t_last = std::numeric_limits<double>::quiet_NaN();
   Vec3 z_last = Vec3::Zero();
   DesiredTrajectory::Point d_last{};
   zero_detail::Rows rows_last{};
-  bool end_evaluated = false;  // end_eval had to evaluate (not the last stage's point)
+  bool end_evaluated = false;  // end_eval had to evaluate (not the last at_end's point)
 
-  Vec3 operator()(double t, const Vec3& z) {
+  Vec3 operator()(double t, const Vec3& z) const {
+    const DesiredTrajectory::Point d = (*trajectory)(t);
+    const zero_detail::Rows r = zero_detail::rows(*model, d, z[0], z[1]);
+    return Vec3(z[1], r.ddtheta1, r.u * d.dy);
+  }
+  Vec3 at_end(double t, const Vec3& z) {
     const DesiredTrajectory::Point d = (*trajectory)(t);
     rows_last = zero_detail::rows(*model, d, z[0], z[1]);
     t_last = t;

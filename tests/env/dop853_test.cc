@@ -355,5 +355,50 @@ TEST(Dop853, AStretchedStepReachesItsEndAtTheLooserTolerance) {
   EXPECT_EQ(beyond.h_next(), plain.h_next());
 }
 
+// A right-hand side with at_end is called there for each (re)start and each trial's end point,
+// and only there: after every accepted step its last at_end is at (t(), y()), also after the
+// dense output's stages. The solution is bit for bit that of the same rate without at_end.
+struct KeepsItsEnd {
+  double t_end = -1;
+  V2 y_end = V2::Zero();
+  int at_ends = 0, calls = 0;
+  V2 operator()(double, const V2& y) {
+    ++calls;
+    return V2(y[1], -4.0 * y[0] - 0.3 * y[1] * std::abs(y[1]));
+  }
+  V2 at_end(double t, const V2& y) {
+    ++at_ends;
+    t_end = t;
+    y_end = y;
+    return (*this)(t, y);
+  }
+};
+TEST(Dop853, AtEndIsCalledAtStartsAndStepEndsOnly) {
+  KeepsItsEnd keeps;
+  auto plain = [](double, const V2& y) { return V2(y[1], -4.0 * y[0] - 0.3 * y[1] * std::abs(y[1])); };
+  Dop853<2> a(1e-10, 1e-10, 1.0), b(1e-10, 1e-10, 1.0);
+  a.reset(keeps, 0.0, V2(1, 0));
+  b.reset(plain, 0.0, V2(1, 0));
+  EXPECT_EQ(keeps.at_ends, 1);
+  EXPECT_EQ(keeps.t_end, 0.0);
+  int trials = 0, steps = 0;
+  while (a.t() < 3.0) {
+    const long before = a.evaluations();
+    ASSERT_TRUE(a.step(keeps, 3.0));
+    ASSERT_TRUE(b.step(plain, 3.0));
+    trials += static_cast<int>((a.evaluations() - before) / 12);
+    EXPECT_EQ((a.evaluations() - before) % 12, 0);  // whole trials, 12 evaluations each
+    a.dense(keeps);
+    EXPECT_EQ(keeps.t_end, a.t());  // the dense output's stages are not step ends
+    EXPECT_EQ(keeps.y_end, a.y());
+    EXPECT_EQ(a.y(), b.y());
+    ++steps;
+  }
+  EXPECT_EQ(keeps.at_ends, 1 + trials);
+  EXPECT_EQ(keeps.calls, a.evaluations());
+  EXPECT_EQ(a.evaluations(), b.evaluations() + 3 * steps);  // a's dense outputs
+  EXPECT_GT(trials, steps);  // the controller rejected some (else this tests less)
+}
+
 }  // namespace
 }  // namespace wheelgait

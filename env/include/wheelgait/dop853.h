@@ -8,6 +8,8 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <type_traits>
+#include <utility>
 
 #include "wheelgait/integrator.h"
 
@@ -95,6 +97,16 @@ constexpr double d[4][12] = {
      96.32455395918828, -39.17726167561544, -149.72683625798564}};
 }  // namespace dop853
 
+namespace dop853 {
+// Whether a right-hand side has `at_end(t, y)`: f at a point its caller may ask about again.
+template <class Rhs, class Vector, class = void>
+struct HasAtEnd : std::false_type {};
+template <class Rhs, class Vector>
+struct HasAtEnd<Rhs, Vector,
+                std::void_t<decltype(std::declval<Rhs&>().at_end(0.0, std::declval<const Vector&>()))>>
+    : std::true_type {};
+}  // namespace dop853
+
 /// Adaptive DOP853 stepper: 12 evaluations a step (first same as last), Hairer's error
 /// estimate (the 5th-order estimate corrected by the 3rd-order one) and step-size control: with
 /// `beta` = 0 (the default) DOP853's, h_new = h / clamp(err^(1/8) / 0.9, 1/6, 3); with beta > 0
@@ -104,7 +116,10 @@ constexpr double d[4][12] = {
 /// last accepted step or the one before it (`dense_prev`): the stages of both are kept in two
 /// buffers that the steps alternate between, so accepting a step copies no stages.
 /// Plain data (doubles, fixed-size Eigen vectors of doubles, ints and a long: a copy of its bytes
-/// restores it bit for bit). `rhs` is callable as `Vector rhs(double t, const Vector& y)`.
+/// restores it bit for bit). `rhs` is callable as `Vector rhs(double t, const Vector& y)`; if
+/// it has `Vector at_end(double t, const Vector& y)` too (the same numbers), the stepper calls
+/// that at the points its caller may ask about again: a step's end f(t + h, y1) and a (re)start
+/// f(t, y). A right-hand side may keep what it evaluated there, and its stages keep nothing.
 template <int N>
 class Dop853 {
  public:
@@ -122,7 +137,7 @@ class Dop853 {
   void reset(Rhs& rhs, double t, const Vector& y, double h_guess = 0) {
     t_ = t;
     y_ = y;
-    f_ = eval(rhs, t, y);
+    f_ = eval_end(rhs, t, y);
     h_ = h_guess > 0 ? std::min(h_guess, h_max_) : initial_step(rhs);
     facold_pow_ = beta_ > 0 ? rough_pow(1e-4, beta_) : 1.0;  // PI control starts afresh
   }
@@ -272,6 +287,15 @@ class Dop853 {
     ++evaluations_;
     return rhs(t, y);
   }
+  template <class Rhs>
+  Vector eval_end(Rhs& rhs, double t, const Vector& y) {
+    ++evaluations_;
+    if constexpr (dop853::HasAtEnd<Rhs, Vector>::value) {
+      return rhs.at_end(t, y);
+    } else {
+      return rhs(t, y);
+    }
+  }
 
   // One trial step of size h from (t, y), f = f(t, y), into `b`; returns the scaled error norm.
   template <class Rhs>
@@ -304,7 +328,7 @@ class Dop853 {
     const Vector dy = b1 * k[0] + b6 * k[5] + b7 * k[6] + b8 * k[7] + b9 * k[8] + b10 * k[9] +
                       b11 * k[10] + b12 * k[11];
     b.y1 = y + h * dy;
-    k[12] = eval(rhs, t + h, b.y1);
+    k[12] = eval_end(rhs, t + h, b.y1);
     // Hairer's error estimate: the 5th-order difference, damped where the 3rd-order one is
     // small relative to it.
     const Vector e5 = er1 * k[0] + er6 * k[5] + er7 * k[6] + er8 * k[7] + er9 * k[8] + er10 * k[9] +
