@@ -17,13 +17,12 @@ constexpr double kPi = 3.14159265358979323846;
 // The swing tip counts as off the ground above this height [m] (arms the impact guard).
 constexpr double kArmHeight = 1e-9;
 
-// The guards' geometry at one state (SPEC.md conventions), from one sin_cos per angle.
+// The guards' geometry at one state (SPEC.md conventions), from one sin_cos2 of both angles.
 using Geometry = Walker::Geometry;
 inline Geometry geometry(double r, const State& s) {
   Geometry g;
   double c2;
-  sin_cos(s[0], &g.sin_1, &g.cos_1);
-  sin_cos(s[1], &g.sin_2, &c2);
+  sin_cos2(s[0], s[1], &g.sin_1, &g.cos_1, &g.sin_2, &c2);
   g.z_s = r * (g.cos_1 - c2);
   g.x_s = r * (g.sin_1 - g.sin_2);
   return g;

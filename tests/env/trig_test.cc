@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstring>
 #include <random>
 
 namespace wheelgait {
@@ -99,6 +100,31 @@ TEST(Trig, SmallAnglesKeepTheSinesRelativeAccuracy) {
     worst = std::max(worst, static_cast<double>(std::abs((s - sl) / sl)));
   }
   EXPECT_LT(worst, 2.5e-16);
+}
+
+// sin_cos2 is sin_cos of each angle, bit for bit: both tabled (the SSE2 lanes), one or both
+// beyond |x| = 8 (the scalar path), and NaN.
+TEST(Trig, SinCos2IsSinCosOfEachAngleBitForBit) {
+  std::mt19937_64 rng(11);
+  std::uniform_real_distribution<double> near(-8.5, 8.5), far(-100.0, 100.0);
+  auto same = [](double x0, double x1) {
+    double s0, c0, s1, c1, r0, q0, r1, q1;
+    sin_cos2(x0, x1, &s0, &c0, &s1, &c1);
+    sin_cos(x0, &r0, &q0);
+    sin_cos(x1, &r1, &q1);
+    auto bits_equal = [](double a, double b) {
+      return std::memcmp(&a, &b, sizeof a) == 0 || (std::isnan(a) && std::isnan(b));
+    };
+    return bits_equal(s0, r0) && bits_equal(c0, q0) && bits_equal(s1, r1) && bits_equal(c1, q1);
+  };
+  int differ = 0;
+  for (int i = 0; i < 200000; ++i) {
+    const double x0 = near(rng), x1 = i % 4 == 0 ? far(rng) : near(rng);
+    differ += !same(x0, x1) + !same(x1, x0);
+  }
+  for (int k = -129; k <= 129; ++k) differ += !same((k + 0.5) / 16, -(k + 0.5) / 16);
+  differ += !same(NAN, 1.0) + !same(0.0, -0.0) + !same(8.0, std::nextafter(8.0, 0.0));
+  EXPECT_EQ(differ, 0);
 }
 
 }  // namespace

@@ -21,8 +21,7 @@ struct StanceAngles {
 };
 [[gnu::always_inline]] inline StanceAngles stance_angles(const State& s) {
   StanceAngles a;
-  sin_cos(s[0], &a.s1, &a.c1);
-  sin_cos(s[1], &a.s2, &a.c2);
+  sin_cos2(s[0], s[1], &a.s1, &a.c1, &a.s2, &a.c2);
   return a;
 }
 

@@ -5,6 +5,9 @@
 #include <array>
 #include <cmath>
 #include <cstdint>
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 
 namespace wheelgait {
 
@@ -80,27 +83,74 @@ inline constexpr std::array<Entry, 257> kTable = make_table();
 
 }  // namespace trig_detail
 
+namespace trig_detail {
+// The tabled path's constants: 1.5 · 2^52 (adding and subtracting it rounds to an integer), and
+// the Taylor coefficients of sin δ / δ - 1 and cos δ - 1 in z = δ².
+constexpr double kRound = 6755399441055744.0;
+constexpr double kS1 = -1.66666666666666666667e-01, kS2 = 8.33333333333333333333e-03,
+                 kS3 = -1.98412698412698412698e-04;
+constexpr double kC1 = -0.5, kC2 = 4.16666666666666666667e-02, kC3 = -1.38888888888888888889e-03,
+                 kC4 = 2.48015873015873015873e-05;
+}  // namespace trig_detail
+
 /// sin x and cos x, within about 1.1e-16 of the exact values (absolute; the sine within 2 ulps
 /// near 0). For |x| < 8 (every angle of a stride): x = k/16 + δ with |δ| ≤ 1/32 (δ exact), the
 /// tabled sin and cos of k/16 rotated by δ, whose sine and cosine - 1 are Taylor polynomials of
 /// degree 7 and 8 (truncation below 3e-18 and 3e-20): half the operations of the reduction by π/2
 /// and no quadrant selects on the right-hand side's chain. Elsewhere trig_detail::sin_cos_reduced.
 [[gnu::always_inline]] inline void sin_cos(double x, double* s, double* c) {
-  constexpr double kRound = 6755399441055744.0;  // 1.5 · 2^52: rounds to an integer
+  using namespace trig_detail;
   if (!(std::abs(x) < 8.0)) {
-    trig_detail::sin_cos_reduced(x, s, c);
+    sin_cos_reduced(x, s, c);
     return;
   }
   const double k = (x * 16.0 + kRound) - kRound;  // k/16 nearest x; x·16 is exact
   const double d = x - k * 0.0625;                // exact (Sterbenz)
-  const trig_detail::Entry& e = trig_detail::kTable[static_cast<int>(k) + 128];
+  const Entry& e = kTable[static_cast<int>(k) + 128];
   const double z = d * d;
-  const double sd = d + d * z * (-1.66666666666666666667e-01 +
-                                 z * (8.33333333333333333333e-03 + z * -1.98412698412698412698e-04));
-  const double cm1 = z * (-0.5 + z * (4.16666666666666666667e-02 +
-                                      z * (-1.38888888888888888889e-03 + z * 2.48015873015873015873e-05)));
+  const double sd = d + d * z * (kS1 + z * (kS2 + z * kS3));
+  const double cm1 = z * (kC1 + z * (kC2 + z * (kC3 + z * kC4)));
   *s = e.s + (e.s * cm1 + e.c * sd);
   *c = e.c + (e.c * cm1 - e.s * sd);
+}
+
+/// sin_cos of two angles at once, bit for bit sin_cos(x0) and sin_cos(x1): the same operations in
+/// the two lanes of SSE2 where both are tabled (IEEE arithmetic rounds each lane as a scalar),
+/// half the instructions. The right-hand sides need two angles' a call.
+[[gnu::always_inline]] inline void sin_cos2(double x0, double x1, double* s0, double* c0,
+                                            double* s1, double* c1) {
+#if defined(__SSE2__)
+  using namespace trig_detail;
+  if (std::abs(x0) < 8.0 && std::abs(x1) < 8.0) {
+    const __m128d x = _mm_set_pd(x1, x0), round = _mm_set1_pd(kRound);
+    const __m128d k = _mm_sub_pd(_mm_add_pd(_mm_mul_pd(x, _mm_set1_pd(16.0)), round), round);
+    const __m128d d = _mm_sub_pd(x, _mm_mul_pd(k, _mm_set1_pd(0.0625)));
+    const __m128i ki = _mm_cvttpd_epi32(k);
+    const int i0 = _mm_cvtsi128_si32(ki) + 128;
+    const int i1 = _mm_cvtsi128_si32(_mm_shuffle_epi32(ki, 1)) + 128;
+    const __m128d e0 = _mm_loadu_pd(&kTable[i0].s), e1 = _mm_loadu_pd(&kTable[i1].s);
+    const __m128d es = _mm_unpacklo_pd(e0, e1), ec = _mm_unpackhi_pd(e0, e1);
+    const __m128d z = _mm_mul_pd(d, d);
+    auto madd = [](__m128d a, __m128d b, double c) {  // c + a · b
+      return _mm_add_pd(_mm_set1_pd(c), _mm_mul_pd(a, b));
+    };
+    const __m128d ps = madd(z, madd(z, _mm_set1_pd(kS3), kS2), kS1);
+    const __m128d sd = _mm_add_pd(d, _mm_mul_pd(_mm_mul_pd(d, z), ps));
+    const __m128d pc = madd(z, madd(z, madd(z, _mm_set1_pd(kC4), kC3), kC2), kC1);
+    const __m128d cm1 = _mm_mul_pd(z, pc);
+    const __m128d s =
+        _mm_add_pd(es, _mm_add_pd(_mm_mul_pd(es, cm1), _mm_mul_pd(ec, sd)));
+    const __m128d c =
+        _mm_add_pd(ec, _mm_sub_pd(_mm_mul_pd(ec, cm1), _mm_mul_pd(es, sd)));
+    *s0 = _mm_cvtsd_f64(s);
+    *s1 = _mm_cvtsd_f64(_mm_unpackhi_pd(s, s));
+    *c0 = _mm_cvtsd_f64(c);
+    *c1 = _mm_cvtsd_f64(_mm_unpackhi_pd(c, c));
+    return;
+  }
+#endif
+  sin_cos(x0, s0, c0);
+  sin_cos(x1, s1, c1);
 }
 
 }  // namespace wheelgait

@@ -37,7 +37,7 @@ struct ZeroDynamicsRate {
 namespace zero_detail {
 /// The θ rows of Eq. (1) on the zero dynamics, shared by the rate and the whole evaluation. On
 /// them θ1 - θ2 = y_d(t), so cos(θ1 - θ2), sin(θ1 - θ2), M34 and M33 + 2 M34 + M44 depend on t
-/// alone, and θ2's sine and cosine follow from θ1's and y_d's: one sin_cos of the state per
+/// alone, and θ2's sine and cosine follow from θ1's and y_d's: one sin_cos2 (θ1 and y_d) per
 /// evaluation, and the division is off the state's dependency chain (the stages' latency).
 struct Rows {
   double s1, c1, s2, c2;  ///< sin and cos of θ1, θ2
@@ -48,8 +48,7 @@ struct Rows {
   const Model::Constants& k = model.constants();
   const double dtheta2 = dtheta1 - d.dy;
   double sy, cy, s1, c1;
-  sin_cos(d.y, &sy, &cy);  // y = θ1 - θ2: c12 = cos y, s12 = sin y
-  sin_cos(theta1, &s1, &c1);
+  sin_cos2(d.y, theta1, &sy, &cy, &s1, &c1);  // y = θ1 - θ2: c12 = cos y, s12 = sin y
   const double M33 = k.M33, M34 = -k.mL_r_b * cy, M44 = k.M44;
   const double inv_den = 1.0 / (M33 + 2 * M34 + M44);
   const double sp = model.sin_phi(), cp = model.cos_phi();
