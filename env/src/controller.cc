@@ -19,7 +19,12 @@ DesiredTrajectory DesiredTrajectory::plan(double y_plus, double dy_plus, double 
   d.a_[2] = 0;
   d.a_[1] = dy_plus;
   d.a_[0] = y_plus;
+  d.derive();
   return d;
+}
+
+void DesiredTrajectory::derive() {
+  da_ = {2 * a_[2], 3 * a_[3], 4 * a_[4], 6 * a_[3], 12 * a_[4], 0};
 }
 
 DesiredTrajectory DesiredTrajectory::from_coefficients(const std::array<double, 6>& a, double y_set,
@@ -28,6 +33,7 @@ DesiredTrajectory DesiredTrajectory::from_coefficients(const std::array<double, 
   d.a_ = a;
   d.y_set_ = y_set;
   d.T_set_ = T_set;
+  d.derive();
   return d;
 }
 

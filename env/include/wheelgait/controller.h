@@ -30,7 +30,10 @@ class DesiredTrajectory {
   double T_set() const { return T_set_; }
 
  private:
+  void derive();  // da_ from a_
+
   std::array<double, 6> a_{};
+  std::array<double, 6> da_{};  // 2 a_2, 3 a_3, 4 a_4, 6 a_3, 12 a_4 and 0: ẏ_d's and ÿ_d's
   double y_set_ = 0, T_set_ = 1;
 };
 
@@ -38,10 +41,11 @@ class DesiredTrajectory {
     double t) const {
   if (t >= T_set_) return {y_set_, 0, 0};  // Eq. (16), second case
   const auto& a = a_;
-  // Horner's scheme on Eq. (16) and its derivatives.
+  const auto& b = da_;
+  // Horner's scheme on Eq. (16) and its derivatives (their coefficients' multiples made once).
   const double y = a[0] + t * (a[1] + t * (a[2] + t * (a[3] + t * (a[4] + t * a[5]))));
-  const double dy = a[1] + t * (2 * a[2] + t * (3 * a[3] + t * (4 * a[4] + t * 5 * a[5])));
-  const double ddy = 2 * a[2] + t * (6 * a[3] + t * (12 * a[4] + t * 20 * a[5]));
+  const double dy = a[1] + t * (b[0] + t * (b[1] + t * (b[2] + t * 5 * a[5])));
+  const double ddy = b[0] + t * (b[3] + t * (b[4] + t * 20 * a[5]));
   return {y, dy, ddy};
 }
 

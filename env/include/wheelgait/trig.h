@@ -122,21 +122,27 @@ constexpr double kC1 = -0.5, kC2 = 4.16666666666666666667e-02, kC3 = -1.38888888
 #if defined(__SSE2__)
   using namespace trig_detail;
   if (std::abs(x0) < 8.0 && std::abs(x1) < 8.0) {
-    const __m128d x = _mm_set_pd(x1, x0), round = _mm_set1_pd(kRound);
-    const __m128d k = _mm_sub_pd(_mm_add_pd(_mm_mul_pd(x, _mm_set1_pd(16.0)), round), round);
-    const __m128d d = _mm_sub_pd(x, _mm_mul_pd(k, _mm_set1_pd(0.0625)));
+    // Both lanes' constants in memory, one aligned load each (_mm_set1_pd built each from a
+    // scalar load and a shuffle).
+    alignas(16) static constexpr double kv[10][2] = {
+        {16.0, 16.0}, {kRound, kRound}, {0.0625, 0.0625}, {kS1, kS1}, {kS2, kS2}, {kS3, kS3},
+        {kC1, kC1},   {kC2, kC2},       {kC3, kC3},       {kC4, kC4}};
+    auto v = [](int i) { return _mm_load_pd(kv[i]); };
+    const __m128d x = _mm_set_pd(x1, x0), round = v(1);
+    const __m128d k = _mm_sub_pd(_mm_add_pd(_mm_mul_pd(x, v(0)), round), round);
+    const __m128d d = _mm_sub_pd(x, _mm_mul_pd(k, v(2)));
     const __m128i ki = _mm_cvttpd_epi32(k);
     const int i0 = _mm_cvtsi128_si32(ki) + 128;
     const int i1 = _mm_cvtsi128_si32(_mm_shuffle_epi32(ki, 1)) + 128;
     const __m128d e0 = _mm_loadu_pd(&kTable[i0].s), e1 = _mm_loadu_pd(&kTable[i1].s);
     const __m128d es = _mm_unpacklo_pd(e0, e1), ec = _mm_unpackhi_pd(e0, e1);
     const __m128d z = _mm_mul_pd(d, d);
-    auto madd = [](__m128d a, __m128d b, double c) {  // c + a · b
-      return _mm_add_pd(_mm_set1_pd(c), _mm_mul_pd(a, b));
+    auto madd = [](__m128d a, __m128d b, __m128d c) {  // c + a · b
+      return _mm_add_pd(c, _mm_mul_pd(a, b));
     };
-    const __m128d ps = madd(z, madd(z, _mm_set1_pd(kS3), kS2), kS1);
+    const __m128d ps = madd(z, madd(z, v(5), v(4)), v(3));
     const __m128d sd = _mm_add_pd(d, _mm_mul_pd(_mm_mul_pd(d, z), ps));
-    const __m128d pc = madd(z, madd(z, madd(z, _mm_set1_pd(kC4), kC3), kC2), kC1);
+    const __m128d pc = madd(z, madd(z, madd(z, v(9), v(8)), v(7)), v(6));
     const __m128d cm1 = _mm_mul_pd(z, pc);
     const __m128d s =
         _mm_add_pd(es, _mm_add_pd(_mm_mul_pd(es, cm1), _mm_mul_pd(ec, sd)));
