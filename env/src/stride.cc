@@ -22,6 +22,11 @@ using stride_detail::kPi;
 using Vec3 = Eigen::Matrix<double, 3, 1>;
 using Vec5 = Walker::Vec5;
 
+// The longest Newton correction at a located event [s] that finish() takes by Taylor's first
+// terms instead of a re-step: the terms left out are below dt² |θ⃛| / 2 ≈ 5e-13 there (|θ⃛| up
+// to about 100 rad/s³), far below the integration's tolerances.
+constexpr double kNewtonTaylorStep = 1e-7;
+
 // What the full model's right-hand sides share: their stages take the lean rate (no λ), keeping
 // the last one's; last_eval() completes it with λ.
 struct LeanRhs {
@@ -778,7 +783,8 @@ void Walker::finish(Stepper& stepper, Rhs& rhs, const Lift& lift, const Event& e
       if (event.state_guard && t > t0) {
         const double r = model_.r();
         const State s = x.template head<4>();
-        const Vec4 ds = ClosedLoop(model_, d_.trajectory, d_.residual)(t, s);
+        const ClosedLoopEval e = ClosedLoop(model_, d_.trajectory, d_.residual).evaluate(t, s);
+        const Vec4& ds = e.ds;
         double gv, dg;
         if (event.kind == Event::kContact) {
           gv = stride_detail::swing_height(r, s);
@@ -790,8 +796,20 @@ void Walker::finish(Stepper& stepper, Rhs& rhs, const Lift& lift, const Event& e
         }
         const double dt = dg != 0 ? -gv / dg : 0;
         if (dt != 0 && std::abs(dt) < 1e-3 * h) {
-          t = std::clamp(t + dt, t0, t0 + h);
-          x = step_to(t);
+          const double t_new = std::clamp(t + dt, t0, t0 + h), dtc = t_new - t;
+          if (std::abs(dtc) <= kNewtonTaylorStep) {
+            // A correction this short needs no re-step: x + dt ẋ, with dt²/2 θ̈ on the angles
+            // (left out: dt²/2 of the rates' and W's second derivatives, below 1e-13 here).
+            const double half_dt2 = 0.5 * dtc * dtc;
+            x[0] += dtc * ds[0] + half_dt2 * ds[2];
+            x[1] += dtc * ds[1] + half_dt2 * ds[3];
+            x[2] += dtc * ds[2];
+            x[3] += dtc * ds[3];
+            x[4] += dtc * (e.u * (ds[0] - ds[1]));
+          } else {
+            x = step_to(t_new);
+          }
+          t = t_new;
         }
       }
     } else {

@@ -327,6 +327,23 @@ TEST(Stride, ImpactTimeAgreesWithIndependentBisection) {
   EXPECT_NEAR(r.diagnostics.period, 0.5 * (lo + hi), 1e-10);
 }
 
+// The state at a located impact lies on the guard: finish()'s Newton step along the flow (a
+// re-step, or Taylor's first terms for a correction of at most 1e-7 s) leaves the swing tip's
+// height within 1e-14 m of zero, where the dense output's location alone is off by about 1e-10.
+TEST_P(StridePaths, TheImpactStateLiesOnTheGuard) {
+  const Parameters p = table_ii();
+  const Model model(p);
+  const State post = eq20_post(p, 1.5);
+  for (double tol : {1e-6, 1e-8, 1e-10, 1e-12}) {
+    SimulationOptions o = options();
+    o.rtol = o.atol = tol;
+    const StrideResult r = simulate_stride(model, o, post);
+    ASSERT_EQ(r.outcome, Outcome::kImpact) << tol;
+    const double height = model.r() * (std::cos(r.end[0]) - std::cos(r.end[1]));
+    EXPECT_LT(std::abs(height), 1e-14) << tol;
+  }
+}
+
 TEST_P(StridePaths, TickByTickEqualsOneGo) {
   // Advancing in control ticks gives the same stride as one call, to the tolerance.
   const Parameters p = table_ii();
