@@ -8,6 +8,10 @@ set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
 set(CMAKE_CXX_EXTENSIONS OFF)
 set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+# No contraction of a * b + c into FMA where a -march or a compiler would allow it: sin_cos2's
+# SSE2 lanes equal sin_cos bit for bit only if neither is fused, and the results stay the same
+# numbers on every x86-64.
+add_compile_options(-ffp-contract=off)
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 
 option(WHEELGAIT_WERROR "Treat warnings as errors" OFF)

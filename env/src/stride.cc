@@ -23,12 +23,14 @@ using Vec3 = Eigen::Matrix<double, 3, 1>;
 using Vec5 = Walker::Vec5;
 
 // The longest Newton correction at a located event [s] that finish() takes by Taylor's first
-// terms instead of a re-step: the terms left out are below dt² |θ⃛| / 2 ≈ 5e-13 there (|θ⃛| up
-// to about 100 rad/s³), far below the integration's tolerances.
-constexpr double kNewtonTaylorStep = 1e-7;
+// terms (stride_detail::taylor_step) instead of a re-step: the terms left out are below
+// dt² |θ⃛| / 2 ≈ 5e-17 there (|θ⃛| up to about 100 rad/s³). The corrections measured are at
+// most 3e-10 s (the dense output's 7th-order location); longer ones are re-stepped.
+constexpr double kNewtonTaylorStep = 1e-9;
 
-// What the full model's right-hand sides share: their stages take the lean rate (no λ), keeping
-// the last one's; last_eval() completes it with λ.
+// What the full model's right-hand sides share: their stages take the lean rate (no λ), and
+// `last` holds one (FullRhs: its last call's; ErrorRhs: its last at_end's, a step's end or a
+// restart); last_eval() completes it with λ.
 struct LeanRhs {
   const Model* model;
   const DesiredTrajectory* trajectory;
@@ -87,6 +89,15 @@ struct ErrorRhs : LeanRhs {
 };
 // f at a step's end with u and λ: the step's end (at_end) kept its rate.
 inline ClosedLoopEval end_eval_of(ErrorRhs& rhs, double, const Vec5&) { return rhs.last_eval(); }
+// f with u and λ at a (re)start (t, x) just made by the stepper's reset: ErrorRhs kept it
+// (Dop853 calls at_end there); FullRhs keeps its last call's, which DOPRI5's initial-step
+// heuristic (a reset without a step size) makes a trial point's, so it is evaluated afresh.
+inline ClosedLoopEval restart_eval(ErrorRhs& rhs, double, const Vec5&) { return rhs.last_eval(); }
+inline ClosedLoopEval restart_eval(FullRhs& rhs, double t, const Vec5& x) {
+  return ClosedLoop(*rhs.model, *rhs.trajectory, rhs.u_residual).evaluate(t, x.head<4>());
+}
+constexpr int restart_evaluations(const ErrorRhs&) { return 0; }
+constexpr int restart_evaluations(const FullRhs&) { return 1; }
 // [θ1, e, θ̇1, ė, W] -> [θ1, θ2, θ̇1, θ̇2, W], and back (`drop`).
 struct ErrorLift {
   const Model* model;
@@ -157,6 +168,11 @@ inline ClosedLoopEval end_eval_of(FullRhs& rhs, double, const Vec5&) { return rh
 inline ClosedLoopEval end_eval_of(ZeroRhs& rhs, double t, const Vec3& z) {
   return rhs.end_eval(t, z);
 }
+// Never called: a torque that changes leaves the zero dynamics first (Walker::advance).
+inline ClosedLoopEval restart_eval(ZeroRhs& rhs, double t, const Vec3& z) {
+  return rhs.end_eval(t, z);
+}
+constexpr int restart_evaluations(const ZeroRhs&) { return 0; }
 struct ZeroLift {
   const DesiredTrajectory* trajectory;
   Vec5 operator()(double t, const Vec3& z) const {
@@ -543,16 +559,22 @@ bool Walker::advance(double duration, double u_residual, bool exact) {
     const Vec5 x = current();
     st.drop_ahead();  // a zero-dynamics step taken past t is given up
     ClosedLoopEval e0;
+    long evals = 0;
     if (options_.stepper == StepperKind::kDop853) {
       ErrorRhs rhs{{&model_, &d_.trajectory, u_residual}};
-      st.full.reset(rhs, t, ErrorLift{&model_, &d_.trajectory}.drop(t, x));
-      e0 = rhs.last_eval();
+      const long before = st.full.evaluations();
+      const Vec5 y = ErrorLift{&model_, &d_.trajectory}.drop(t, x);
+      st.full.reset(rhs, t, y);
+      e0 = restart_eval(rhs, t, y);
+      evals = st.full.evaluations() - before;
     } else {
       FullRhs rhs{{&model_, &d_.trajectory, u_residual}};
+      const long before = st.dopri5.evaluations();
       st.dopri5.reset(rhs, t, x);
-      e0 = rhs.last_eval();
+      e0 = restart_eval(rhs, t, x);
+      evals = st.dopri5.evaluations() - before + restart_evaluations(rhs);
     }
-    ++d_.result.diagnostics.rhs_evaluations;
+    d_.result.diagnostics.rhs_evaluations += evals;
     st.on_zero = 0;
     d_.residual = u_residual;
     restart_trackers(t, e0);
@@ -582,10 +604,12 @@ bool Walker::integrate(Stepper& stepper, Rhs& rhs, const Lift& lift, double dura
     const double t = phase_time();
     const typename Stepper::Vector y = st.ahead ? stepper.dense(rhs)(t) : stepper.y();
     st.drop_ahead();
+    const long before = stepper.evaluations();
     stepper.reset(rhs, t, y, stepper.h_next());
-    ++g.rhs_evaluations;
+    const ClosedLoopEval e0 = restart_eval(rhs, t, y);
+    g.rhs_evaluations += stepper.evaluations() - before + restart_evaluations(rhs);
     d_.residual = u_residual;
-    restart_trackers(t, rhs.last_eval());
+    restart_trackers(t, e0);
     exact = true;  // a torque that changes may change again at the end of this advance
     new_torque = true;
   }
@@ -652,7 +676,7 @@ bool Walker::integrate(Stepper& stepper, Rhs& rhs, const Lift& lift, double dura
       return true;
     }
     ++g.steps;
-    // f(t1, y1), with u and λ (before forming the dense output, which overwrites FullRhs::last).
+    // f(t1, y1), with u and λ (FullRhs: its last stage's, before anything else evaluates it).
     const ClosedLoopEval e1 = end_eval_of(rhs, stepper.t(), stepper.y());
     if constexpr (std::is_same_v<Rhs, ZeroRhs>) g.rhs_evaluations += rhs.end_evaluated;
     if constexpr (!std::is_same_v<Stepper, DormandPrince5<5>>) {
@@ -698,7 +722,8 @@ bool Walker::fold_step(Stepper& stepper, Rhs& rhs, const Lift& lift, Geometry* g
   const Geometry g0 = *g, g1 = geometry_at(s1);
   *g = g1;
   if constexpr (std::is_same_v<Stepper, Dop853<5>>) {
-    // e1 is the last stage's: at (t1, s1) when the step ends at its own t0 + h, as evaluate()'s.
+    // e1 is the step end's (at_end): at (t1, s1) when the step ends at its own t0 + h, as
+    // evaluate()'s.
     if (stepper.last_t1() == t1) end_eval_ = {true, t1, d_.residual, s1, e1};
   }
   // The step's dense output, formed only if a guard needs it.
@@ -798,14 +823,7 @@ void Walker::finish(Stepper& stepper, Rhs& rhs, const Lift& lift, const Event& e
         if (dt != 0 && std::abs(dt) < 1e-3 * h) {
           const double t_new = std::clamp(t + dt, t0, t0 + h), dtc = t_new - t;
           if (std::abs(dtc) <= kNewtonTaylorStep) {
-            // A correction this short needs no re-step: x + dt ẋ, with dt²/2 θ̈ on the angles
-            // (left out: dt²/2 of the rates' and W's second derivatives, below 1e-13 here).
-            const double half_dt2 = 0.5 * dtc * dtc;
-            x[0] += dtc * ds[0] + half_dt2 * ds[2];
-            x[1] += dtc * ds[1] + half_dt2 * ds[3];
-            x[2] += dtc * ds[2];
-            x[3] += dtc * ds[3];
-            x[4] += dtc * (e.u * (ds[0] - ds[1]));
+            x = stride_detail::taylor_step(x, e, dtc);  // a correction this short needs no re-step
           } else {
             x = step_to(t_new);
           }

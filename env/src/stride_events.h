@@ -35,6 +35,21 @@ inline double swing_height_rate(double r, const State& s, const Vec4& ds) {
   return r * (-g.sin_1 * ds[0] + g.sin_2 * ds[1]);
 }
 
+// The stance state and hip work x = [θ1, θ2, θ̇1, θ̇2, W] moved by a short dt along the flow
+// whose closed loop at x is e: x + dt ẋ, with dt²/2 θ̈ on the angles (finish()'s Newton step at a
+// located event, where dt is far too short for the terms left out, dt²/2 of θ⃛ and Ẅ, to count).
+inline Walker::Vec5 taylor_step(const Walker::Vec5& x, const ClosedLoopEval& e, double dt) {
+  const Vec4& ds = e.ds;
+  const double half_dt2 = 0.5 * dt * dt;
+  Walker::Vec5 out;
+  out[0] = x[0] + (dt * ds[0] + half_dt2 * ds[2]);
+  out[1] = x[1] + (dt * ds[1] + half_dt2 * ds[3]);
+  out[2] = x[2] + dt * ds[2];
+  out[3] = x[3] + dt * ds[3];
+  out[4] = x[4] + dt * (e.u * (ds[0] - ds[1]));  // Ẇ = u ẏ
+  return out;
+}
+
 // Root of f on [a, b], f(a) and f(b) of opposite sign (or f(b) = 0), by TOMS 748.
 template <class F>
 double locate(F&& f, double a, double b, double fa, double fb) {

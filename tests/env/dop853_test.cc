@@ -356,8 +356,9 @@ TEST(Dop853, AStretchedStepReachesItsEndAtTheLooserTolerance) {
 }
 
 // A right-hand side with at_end is called there for each (re)start and each trial's end point,
-// and only there: after every accepted step its last at_end is at (t(), y()), also after the
-// dense output's stages. The solution is bit for bit that of the same rate without at_end.
+// and only there: after every accepted step its last at_end is at the step's end, also after
+// the dense output's stages, and step_from_last's re-step calls it nowhere. The solution is bit
+// for bit that of the same rate without at_end.
 struct KeepsItsEnd {
   double t_end = -1;
   V2 y_end = V2::Zero();
@@ -375,7 +376,9 @@ struct KeepsItsEnd {
 };
 TEST(Dop853, AtEndIsCalledAtStartsAndStepEndsOnly) {
   KeepsItsEnd keeps;
-  auto plain = [](double, const V2& y) { return V2(y[1], -4.0 * y[0] - 0.3 * y[1] * std::abs(y[1])); };
+  auto plain = [](double, const V2& y) {
+    return V2(y[1], -4.0 * y[0] - 0.3 * y[1] * std::abs(y[1]));
+  };
   Dop853<2> a(1e-10, 1e-10, 1.0), b(1e-10, 1e-10, 1.0);
   a.reset(keeps, 0.0, V2(1, 0));
   b.reset(plain, 0.0, V2(1, 0));
@@ -389,7 +392,7 @@ TEST(Dop853, AtEndIsCalledAtStartsAndStepEndsOnly) {
     trials += static_cast<int>((a.evaluations() - before) / 12);
     EXPECT_EQ((a.evaluations() - before) % 12, 0);  // whole trials, 12 evaluations each
     a.dense(keeps);
-    EXPECT_EQ(keeps.t_end, a.t());  // the dense output's stages are not step ends
+    EXPECT_EQ(keeps.t_end, a.last_t1());  // the dense output's stages are not step ends
     EXPECT_EQ(keeps.y_end, a.y());
     EXPECT_EQ(a.y(), b.y());
     ++steps;
@@ -398,6 +401,11 @@ TEST(Dop853, AtEndIsCalledAtStartsAndStepEndsOnly) {
   EXPECT_EQ(keeps.calls, a.evaluations());
   EXPECT_EQ(a.evaluations(), b.evaluations() + 3 * steps);  // a's dense outputs
   EXPECT_GT(trials, steps);  // the controller rejected some (else this tests less)
+  const long before = a.evaluations();
+  const V2 mid = a.step_from_last(keeps, 0.5 * (a.last_t1() - a.last_t0()));
+  EXPECT_EQ(a.evaluations() - before, 11);  // the stages, not f at the end
+  EXPECT_EQ(keeps.at_ends, 1 + trials);
+  EXPECT_TRUE(mid.allFinite());
 }
 
 }  // namespace

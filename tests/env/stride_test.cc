@@ -11,7 +11,8 @@
 #include <functional>
 #include <random>
 
-#include "wheelgait/environment.h"  // default_env_simulation_options
+#include "../../env/src/stride_events.h"  // stride_detail::taylor_step
+#include "wheelgait/environment.h"        // default_env_simulation_options
 
 namespace wheelgait {
 namespace {
@@ -328,7 +329,7 @@ TEST(Stride, ImpactTimeAgreesWithIndependentBisection) {
 }
 
 // The state at a located impact lies on the guard: finish()'s Newton step along the flow (a
-// re-step, or Taylor's first terms for a correction of at most 1e-7 s) leaves the swing tip's
+// re-step, or Taylor's first terms for a correction of at most 1e-9 s) leaves the swing tip's
 // height within 1e-14 m of zero, where the dense output's location alone is off by about 1e-10.
 TEST_P(StridePaths, TheImpactStateLiesOnTheGuard) {
   const Parameters p = table_ii();
@@ -604,6 +605,63 @@ TEST(Stride, ZeroDynamicsAndFullModelAgreeTo1e12) {
     // The full model on DOP853 steps in output-error coordinates (e = y - y_d stays near 0):
     // no dearer than the zero dynamics (it took 6x their evaluations in θ2, which turns 2π - α).
     EXPECT_LT(a.diagnostics.rhs_evaluations, 1.3 * b.diagnostics.rhs_evaluations);
+  }
+}
+
+// Leaving the zero dynamics under a residual samples the diagnostics at the switch, on either
+// stepper of the full model: their u_max, Fz and |Fx/Fz| extremes agree. (The restart's sample
+// was once the initial-step heuristic's trial point: DOPRI5's u_max was 1.6% off.)
+TEST(Stride, LeavingTheZeroDynamicsSamplesTheSwitchOnEitherStepper) {
+  const Parameters p = table_ii();
+  const Model model(p);
+  const State post = eq20_post(p, 1.5);
+  auto run = [&](StepperKind stepper) {
+    SimulationOptions o;
+    o.stepper = stepper;
+    Walker w(model, o);
+    w.begin_stride(post);
+    for (int i = 0; i < 30; ++i) w.advance(0.01, 0.0, true);
+    EXPECT_TRUE(w.on_zero_dynamics());
+    for (int i = 0; i < 400 && !w.data().finished; ++i) w.advance(0.01, -2.0, true);
+    EXPECT_TRUE(w.data().finished);
+    return w.result();
+  };
+  const StrideResult a = run(StepperKind::kDop853), b = run(StepperKind::kDopri5);
+  ASSERT_EQ(a.outcome, b.outcome);
+  EXPECT_NEAR(a.diagnostics.u_max, b.diagnostics.u_max, 1e-7 * a.diagnostics.u_max);
+  EXPECT_NEAR(a.diagnostics.fz_min, b.diagnostics.fz_min, 1e-7 * std::abs(a.diagnostics.fz_min));
+  EXPECT_NEAR(a.diagnostics.fz_max, b.diagnostics.fz_max, 1e-7 * a.diagnostics.fz_max);
+  EXPECT_NEAR(a.diagnostics.fx_fz_max, b.diagnostics.fx_fz_max, 1e-7 * a.diagnostics.fx_fz_max);
+}
+
+// finish()'s Newton step at a located event takes corrections up to kNewtonTaylorStep by
+// stride_detail::taylor_step: against one RK4 step of the same dt (exact to dt⁵), its error is
+// of the order of the terms it leaves out, dt³ θ⃛ on the angles and dt² on the rates and W,
+// whatever the sign of dt; a wrong or missing term shows at dt = 1e-5.
+TEST(Stride, TaylorStepFollowsTheFlowToItsOrder) {
+  const Parameters p = table_ii();
+  const Model model(p);
+  Walker w(model, SimulationOptions{});
+  w.begin_stride(eq20_post(p, 1.5));
+  w.advance(0.3, 0.0, true);
+  const double t0 = w.phase_time();
+  const ClosedLoop loop(model, w.data().trajectory, 0.7);
+  auto f = [&](double t, const Walker::Vec5& x) {
+    const ClosedLoopEval e = loop.evaluate(t, x.head<4>());
+    Walker::Vec5 dx;
+    dx << e.ds, e.u * (e.ds[0] - e.ds[1]);
+    return dx;
+  };
+  Walker::Vec5 x0;
+  x0 << w.state(), 0.25;
+  for (double dt : {1e-9, -1e-9, 1e-7, 1e-5, -1e-5}) {
+    const Walker::Vec5 k1 = f(t0, x0), k2 = f(t0 + dt / 2, x0 + dt / 2 * k1),
+                       k3 = f(t0 + dt / 2, x0 + dt / 2 * k2), k4 = f(t0 + dt, x0 + dt * k3);
+    const Walker::Vec5 rk4 = x0 + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4);
+    const Walker::Vec5 x = stride_detail::taylor_step(x0, loop.evaluate(t0, x0.head<4>()), dt);
+    const double d2 = dt * dt, d3 = d2 * std::abs(dt);
+    for (int i : {0, 1}) EXPECT_LT(std::abs(x[i] - rk4[i]), 2e-15 + 1e3 * d3) << dt << " " << i;
+    for (int i : {2, 3, 4}) EXPECT_LT(std::abs(x[i] - rk4[i]), 2e-15 + 1e3 * d2) << dt << " " << i;
   }
 }
 

@@ -66,7 +66,8 @@ TEST(Trig, TheTabledRangeIsWithinAnUlpOfOneOfLongDouble) {
     const double mid = (k + 0.5) / 16;
     for (double x : {mid, std::nextafter(mid, -9.0), std::nextafter(mid, 9.0)}) worst(x, &ws, &wc);
   }
-  for (double x : {8.0, -8.0, std::nextafter(8.0, 0.0), std::nextafter(-8.0, 0.0)}) worst(x, &ws, &wc);
+  for (double x : {8.0, -8.0, std::nextafter(8.0, 0.0), std::nextafter(-8.0, 0.0)})
+    worst(x, &ws, &wc);
   EXPECT_LT(ws, 1.2e-16);
   EXPECT_LT(wc, 1.2e-16);
 }

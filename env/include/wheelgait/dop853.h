@@ -102,8 +102,9 @@ namespace dop853 {
 template <class Rhs, class Vector, class = void>
 struct HasAtEnd : std::false_type {};
 template <class Rhs, class Vector>
-struct HasAtEnd<Rhs, Vector,
-                std::void_t<decltype(std::declval<Rhs&>().at_end(0.0, std::declval<const Vector&>()))>>
+struct HasAtEnd<
+    Rhs, Vector,
+    std::void_t<decltype(std::declval<Rhs&>().at_end(0.0, std::declval<const Vector&>()))>>
     : std::true_type {};
 }  // namespace dop853
 
@@ -118,8 +119,9 @@ struct HasAtEnd<Rhs, Vector,
 /// Plain data (doubles, fixed-size Eigen vectors of doubles, ints and a long: a copy of its bytes
 /// restores it bit for bit). `rhs` is callable as `Vector rhs(double t, const Vector& y)`; if
 /// it has `Vector at_end(double t, const Vector& y)` too (the same numbers), the stepper calls
-/// that at the points its caller may ask about again: a step's end f(t + h, y1) and a (re)start
-/// f(t, y). A right-hand side may keep what it evaluated there, and its stages keep nothing.
+/// that at the points its caller may ask about again: a trial step's end f(t + h, y1) and a
+/// (re)start f(t, y). A right-hand side may keep what it evaluated there, and its stages keep
+/// nothing. (step_from_last's re-step evaluates no f at its end.)
 template <int N>
 class Dop853 {
  public:
@@ -226,7 +228,7 @@ class Dop853 {
   Vector step_from_last(Rhs& rhs, double h) {
     const Buffer& b = buf_[last_];
     Buffer scratch;
-    attempt(rhs, b.t0, b.y0, b.k[0], h, &scratch);
+    attempt(rhs, b.t0, b.y0, b.k[0], h, &scratch, false);
     return scratch.y1;
   }
   /// Takes back the last accepted step (requires has_last()): the stepper is at that step's start
@@ -298,8 +300,10 @@ class Dop853 {
   }
 
   // One trial step of size h from (t, y), f = f(t, y), into `b`; returns the scaled error norm.
+  // With `at_end` false, only y1: no f(t + h, y1) and no error (returns 0).
   template <class Rhs>
-  double attempt(Rhs& rhs, double t, const Vector& y, const Vector& f, double h, Buffer* bp) {
+  double attempt(Rhs& rhs, double t, const Vector& y, const Vector& f, double h, Buffer* bp,
+                 bool at_end = true) {
     using namespace dop853;
     Buffer& b = *bp;
     auto& k = b.k;
@@ -328,6 +332,7 @@ class Dop853 {
     const Vector dy = b1 * k[0] + b6 * k[5] + b7 * k[6] + b8 * k[7] + b9 * k[8] + b10 * k[9] +
                       b11 * k[10] + b12 * k[11];
     b.y1 = y + h * dy;
+    if (!at_end) return 0;
     k[12] = eval_end(rhs, t + h, b.y1);
     // Hairer's error estimate: the 5th-order difference, damped where the 3rd-order one is
     // small relative to it.

@@ -125,8 +125,8 @@ constexpr double kC1 = -0.5, kC2 = 4.16666666666666666667e-02, kC3 = -1.38888888
     // Both lanes' constants in memory, one aligned load each (_mm_set1_pd built each from a
     // scalar load and a shuffle).
     alignas(16) static constexpr double kv[10][2] = {
-        {16.0, 16.0}, {kRound, kRound}, {0.0625, 0.0625}, {kS1, kS1}, {kS2, kS2}, {kS3, kS3},
-        {kC1, kC1},   {kC2, kC2},       {kC3, kC3},       {kC4, kC4}};
+        {16.0, 16.0}, {kRound, kRound}, {0.0625, 0.0625}, {kS1, kS1}, {kS2, kS2},
+        {kS3, kS3},   {kC1, kC1},       {kC2, kC2},       {kC3, kC3}, {kC4, kC4}};
     auto v = [](int i) { return _mm_load_pd(kv[i]); };
     const __m128d x = _mm_set_pd(x1, x0), round = v(1);
     const __m128d k = _mm_sub_pd(_mm_add_pd(_mm_mul_pd(x, v(0)), round), round);
@@ -144,10 +144,8 @@ constexpr double kC1 = -0.5, kC2 = 4.16666666666666666667e-02, kC3 = -1.38888888
     const __m128d sd = _mm_add_pd(d, _mm_mul_pd(_mm_mul_pd(d, z), ps));
     const __m128d pc = madd(z, madd(z, madd(z, v(9), v(8)), v(7)), v(6));
     const __m128d cm1 = _mm_mul_pd(z, pc);
-    const __m128d s =
-        _mm_add_pd(es, _mm_add_pd(_mm_mul_pd(es, cm1), _mm_mul_pd(ec, sd)));
-    const __m128d c =
-        _mm_add_pd(ec, _mm_sub_pd(_mm_mul_pd(ec, cm1), _mm_mul_pd(es, sd)));
+    const __m128d s = _mm_add_pd(es, _mm_add_pd(_mm_mul_pd(es, cm1), _mm_mul_pd(ec, sd)));
+    const __m128d c = _mm_add_pd(ec, _mm_sub_pd(_mm_mul_pd(ec, cm1), _mm_mul_pd(es, sd)));
     *s0 = _mm_cvtsd_f64(s);
     *s1 = _mm_cvtsd_f64(_mm_unpackhi_pd(s, s));
     *c0 = _mm_cvtsd_f64(c);
