@@ -1,6 +1,8 @@
 #include "cli/options.h"
 
+#include <charconv>
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <sstream>
 
@@ -155,6 +157,28 @@ void ModelOptions::finish() {
   } catch (const std::invalid_argument& e) {
     throw UsageError(e.what());
   }
+}
+
+void append_fixed(std::string* out, double v, int width, int precision) {
+  char buffer[128];
+  const std::to_chars_result r =
+      std::to_chars(buffer, buffer + sizeof buffer, v, std::chars_format::fixed, precision);
+  if (r.ec != std::errc()) {  // too long for the buffer (|v| beyond about 1e100): printf itself
+    const int n = std::snprintf(nullptr, 0, "%*.*f", width, precision, v);
+    std::string text(static_cast<size_t>(n) + 1, '\0');
+    std::snprintf(text.data(), text.size(), "%*.*f", width, precision, v);
+    text.resize(static_cast<size_t>(n));
+    *out += text;
+    return;
+  }
+  append_padded(out, std::string(buffer, r.ptr), width);
+}
+
+void append_padded(std::string* out, const std::string& s, int width, bool left) {
+  const int pad = width - static_cast<int>(s.size());
+  if (!left && pad > 0) out->append(static_cast<size_t>(pad), ' ');
+  *out += s;
+  if (left && pad > 0) out->append(static_cast<size_t>(pad), ' ');
 }
 
 }  // namespace wheelgait::cli

@@ -68,4 +68,10 @@ struct ModelOptions {
   void finish();
 };
 
+/// Appends printf's "%<width>.<precision>f" of v to *out, the same characters, through
+/// std::to_chars (a tenth of printf's instructions: rollout prints a line a stride).
+void append_fixed(std::string* out, double v, int width, int precision);
+/// Appends s right-aligned in `width` (printf's "%<width>s"), or left-aligned if `left`.
+void append_padded(std::string* out, const std::string& s, int width, bool left = false);
+
 }  // namespace wheelgait::cli

@@ -2,6 +2,7 @@
 #include <cstdio>
 #include <fstream>
 #include <memory>
+#include <string>
 
 #include "cli/commands.h"
 #include "cli/options.h"
@@ -29,9 +30,26 @@ void print_row(int stride, const StrideResult& r) {
   if (stride == 1)
     std::printf("%6s  %-14s %9s %11s %11s %11s %11s %9s %9s %5s\n", "stride", "outcome", "period",
                 "theta1", "theta2", "dtheta1", "dtheta2", "fz_min", "u_max", "early");
-  std::printf("%6d  %-14s %9.6f %11.7f %11.7f %11.7f %11.7f %9.4f %9.4f %5s\n", stride,
-              std::string(to_string(r.outcome)).c_str(), g.period, s[0], s[1], s[2], s[3], g.fz_min,
-              g.u_max, g.early_contact ? "yes" : "no");
+  // "%6d  %-14s %9.6f %11.7f %11.7f %11.7f %11.7f %9.4f %9.4f %5s\n", without printf.
+  std::string line;
+  line.reserve(120);
+  append_padded(&line, std::to_string(stride), 6);
+  line += "  ";
+  append_padded(&line, std::string(to_string(r.outcome)), 14, true);
+  line += ' ';
+  append_fixed(&line, g.period, 9, 6);
+  for (int i = 0; i < 4; ++i) {
+    line += ' ';
+    append_fixed(&line, s[i], 11, 7);
+  }
+  line += ' ';
+  append_fixed(&line, g.fz_min, 9, 4);
+  line += ' ';
+  append_fixed(&line, g.u_max, 9, 4);
+  line += ' ';
+  append_padded(&line, g.early_contact ? "yes" : "no", 5);
+  line += '\n';
+  std::fwrite(line.data(), 1, line.size(), stdout);
 }
 
 }  // namespace

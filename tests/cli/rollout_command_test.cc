@@ -5,10 +5,13 @@
 #include <cmath>
 #include <cstdio>
 #include <fstream>
+#include <limits>
+#include <random>
 #include <regex>
 #include <string>
 #include <vector>
 
+#include "cli/options.h"
 #include "run_cli.h"
 
 namespace {
@@ -36,6 +39,49 @@ std::string text(const std::string& line, const std::string& key) {
   const std::regex re("\"" + key + "\": \"?([a-z_]+)");
   std::smatch m;
   return std::regex_search(line, m, re) ? std::string(m[1]) : "";
+}
+
+// The table's numbers go through append_fixed, which must print printf's characters: random
+// values over 600 decades and the special ones, at the widths and precisions the table takes
+// and beyond (printf's own fallback for the longest).
+TEST(RolloutCommand, AppendFixedPrintsPrintfsCharacters) {
+  std::mt19937_64 rng(13);
+  std::uniform_real_distribution<double> mantissa(-10.0, 10.0), decade(-300.0, 300.0);
+  std::vector<double> values = {0.0,
+                                -0.0,
+                                0.5,
+                                -0.5,
+                                0.125,
+                                2.5,
+                                1e300,
+                                -1e300,
+                                1e-300,
+                                std::numeric_limits<double>::infinity(),
+                                -std::numeric_limits<double>::infinity(),
+                                std::numeric_limits<double>::quiet_NaN(),
+                                -std::numeric_limits<double>::quiet_NaN(),
+                                std::numeric_limits<double>::max(),
+                                std::numeric_limits<double>::denorm_min()};
+  for (int i = 0; i < 20000; ++i)
+    values.push_back(mantissa(rng) * std::pow(10.0, decade(rng) / 100));
+  for (int i = 0; i < 2000; ++i) values.push_back(mantissa(rng) * std::pow(10.0, decade(rng)));
+  int differ = 0;
+  for (double v : values) {
+    for (int precision : {0, 4, 6, 7, 12}) {
+      for (int width : {1, 9, 11}) {
+        std::string got;
+        wheelgait::cli::append_fixed(&got, v, width, precision);
+        std::vector<char> want(std::snprintf(nullptr, 0, "%*.*f", width, precision, v) + 1);
+        std::snprintf(want.data(), want.size(), "%*.*f", width, precision, v);
+        if (got != want.data()) {
+          ++differ;
+          ADD_FAILURE() << got << " != " << want.data();
+          if (differ > 5) return;
+        }
+      }
+    }
+  }
+  EXPECT_EQ(differ, 0);
 }
 
 TEST(RolloutCommand, Vector3DriftsAndFailsInStride10) {
