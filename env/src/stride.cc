@@ -559,22 +559,19 @@ bool Walker::advance(double duration, double u_residual, bool exact) {
     const Vec5 x = current();
     st.drop_ahead();  // a zero-dynamics step taken past t is given up
     ClosedLoopEval e0;
-    long evals = 0;
-    if (options_.stepper == StepperKind::kDop853) {
-      ErrorRhs rhs{{&model_, &d_.trajectory, u_residual}};
-      const long before = st.full.evaluations();
-      const Vec5 y = ErrorLift{&model_, &d_.trajectory}.drop(t, x);
-      st.full.reset(rhs, t, y);
+    auto start = [&](auto& stepper, auto rhs, const Vec5& y) {
+      const long before = stepper.evaluations();
+      stepper.reset(rhs, t, y);
       e0 = restart_eval(rhs, t, y);
-      evals = st.full.evaluations() - before;
+      d_.result.diagnostics.rhs_evaluations +=
+          stepper.evaluations() - before + restart_evaluations(rhs);
+    };
+    if (options_.stepper == StepperKind::kDop853) {
+      start(st.full, ErrorRhs{{&model_, &d_.trajectory, u_residual}},
+            ErrorLift{&model_, &d_.trajectory}.drop(t, x));
     } else {
-      FullRhs rhs{{&model_, &d_.trajectory, u_residual}};
-      const long before = st.dopri5.evaluations();
-      st.dopri5.reset(rhs, t, x);
-      e0 = restart_eval(rhs, t, x);
-      evals = st.dopri5.evaluations() - before + restart_evaluations(rhs);
+      start(st.dopri5, FullRhs{{&model_, &d_.trajectory, u_residual}}, x);
     }
-    d_.result.diagnostics.rhs_evaluations += evals;
     st.on_zero = 0;
     d_.residual = u_residual;
     restart_trackers(t, e0);

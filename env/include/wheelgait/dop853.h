@@ -130,7 +130,7 @@ class Dop853 {
 
   Dop853() = default;
   Dop853(double rtol, double atol, double h_max, double beta = 0)
-      : rtol_(rtol), atol_(atol), h_max_(h_max), beta_(beta), facold_pow_(rough_pow(1e-4, beta)) {}
+      : rtol_(rtol), atol_(atol), h_max_(h_max), beta_(beta), facold_pow_(fresh_facold(beta)) {}
 
   /// Starts (or restarts) at (t, y): evaluates f there and, if `h_guess` ≤ 0, picks the first
   /// step with Hairer's initial-step heuristic. The last accepted step stays available as the
@@ -141,7 +141,7 @@ class Dop853 {
     y_ = y;
     f_ = eval_end(rhs, t, y);
     h_ = h_guess > 0 ? std::min(h_guess, h_max_) : initial_step(rhs);
-    facold_pow_ = beta_ > 0 ? rough_pow(1e-4, beta_) : 1.0;  // PI control starts afresh
+    facold_pow_ = fresh_facold(beta_);  // PI control starts afresh
   }
 
   /// Takes one accepted step that does not pass `t_end`. A trial whose result y1 or f(t + h, y1)
@@ -275,6 +275,9 @@ class Dop853 {
   }
 
  private:
+  // err_old^β before any accepted step: Hairer's err_old = 1e-4 (1 without PI control).
+  static double fresh_facold(double beta) { return beta > 0 ? rough_pow(1e-4, beta) : 1.0; }
+
   struct Buffer {
     Buffer() { k.fill(Vector::Zero()); }
     double t0 = 0, h = 0;

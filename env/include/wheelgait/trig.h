@@ -1,5 +1,5 @@
-// sin and cos of one angle together, branch-free and inlinable: the right-hand side evaluates
-// two of them per call, and libm's sincos was a third of a control tick's cost.
+// sin and cos of one angle together (and of two, in SSE2's lanes), inlinable: the right-hand
+// sides evaluate two angles' a call, and libm's sincos was a third of a control tick's cost.
 #pragma once
 
 #include <array>
@@ -13,6 +13,14 @@ namespace wheelgait {
 
 namespace trig_detail {
 
+// 1.5 · 2^52: adding and subtracting it rounds to an integer. The tabled path's Taylor
+// coefficients of sin δ / δ - 1 and cos δ - 1 in z = δ².
+constexpr double kRound = 6755399441055744.0;
+constexpr double kS1 = -1.66666666666666666667e-01, kS2 = 8.33333333333333333333e-03,
+                 kS3 = -1.98412698412698412698e-04;
+constexpr double kC1 = -0.5, kC2 = 4.16666666666666666667e-02, kC3 = -1.38888888888888888889e-03,
+                 kC4 = 2.48015873015873015873e-05;
+
 /// sin x and cos x to within about 1 ulp of the correctly rounded values, for |x| < 2^20.
 /// Cody-Waite reduction by π/2 (a three-part π/2, the parts of fdlibm), then fdlibm's minimax
 /// polynomials on |r| ≤ π/4 (degree 13 for sin, 14 for cos; error below 2^-58 there). Outside
@@ -22,7 +30,6 @@ namespace trig_detail {
   constexpr double kPiO2a = 1.5707963267341256;      // first 33 bits of π/2
   constexpr double kPiO2b = 6.077100506303966e-11;   // next 33 bits
   constexpr double kPiO2c = 2.0222662487959506e-21;  // the rest
-  constexpr double kRound = 6755399441055744.0;      // 1.5 · 2^52: rounds to an integer
   if (!(std::abs(x) < 1048576.0)) {
     *s = std::sin(x);
     *c = std::cos(x);
@@ -81,16 +88,6 @@ constexpr std::array<Entry, 257> make_table() {
 }
 inline constexpr std::array<Entry, 257> kTable = make_table();
 
-}  // namespace trig_detail
-
-namespace trig_detail {
-// The tabled path's constants: 1.5 · 2^52 (adding and subtracting it rounds to an integer), and
-// the Taylor coefficients of sin δ / δ - 1 and cos δ - 1 in z = δ².
-constexpr double kRound = 6755399441055744.0;
-constexpr double kS1 = -1.66666666666666666667e-01, kS2 = 8.33333333333333333333e-03,
-                 kS3 = -1.98412698412698412698e-04;
-constexpr double kC1 = -0.5, kC2 = 4.16666666666666666667e-02, kC3 = -1.38888888888888888889e-03,
-                 kC4 = 2.48015873015873015873e-05;
 }  // namespace trig_detail
 
 /// sin x and cos x, within about 1.1e-16 of the exact values (absolute; the sine within 2 ulps
