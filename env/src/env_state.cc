@@ -30,13 +30,15 @@ constexpr char kMagic[8] = {'W', 'G', 'E', 'N', 'V', 'S', 'T', '\0'};
 // 6: the full model's DOP853 state in output-error coordinates [θ1, e, θ̇1, ė, W] (stride.cc).
 // 7: DOP853 steppers carry their PI controller (β and the last error's power; the zero dynamics
 //    use it), and the step-ahead flags the time of an impact pending in that step (t_event).
-constexpr std::uint32_t kVersion = 7;
+// 8: the zero dynamics on a Taylor stepper over [θ1, θ̇1] (their hip work is the energy's change:
+//    the walker's stride-start energy e0).
+constexpr std::uint32_t kVersion = 8;
 
 // The steppers are plain data (doubles, Eigen fixed-size vectors of doubles, longs) with private
 // members: they are copied as bytes (Walker::set_data checks them).
 using Steppers = Walker::Steppers;
 static_assert(sizeof(Walker::StepperFlags) % sizeof(double) == 0 &&
-                  sizeof(Dop853<3>) % sizeof(double) == 0 &&
+                  sizeof(TaylorStepper<2>) % sizeof(double) == 0 &&
                   sizeof(Dop853<5>) % sizeof(double) == 0 &&
                   sizeof(DormandPrince5<5>) % sizeof(double) == 0,
               "a stepper has tail padding");
@@ -165,7 +167,7 @@ void io_episode(IO& io, D& d) {
 template <class IO, class T>
 void io_walker_data(IO& io, T& w) {
   // The trajectory through its coefficients; the stepper as bytes (above).
-  io(w.stance_x), io(w.residual), io(w.last_residual), io(w.prev_residual);
+  io(w.stance_x), io(w.e0), io(w.residual), io(w.last_residual), io(w.prev_residual);
   io(w.armed), io(w.finished), io(w.sampled_start), io(w.next_record);
   io_extremum(io, w.fz), io_extremum(io, w.u), io_extremum(io, w.ratio);
   io_result(io, w.result);
@@ -215,7 +217,7 @@ void check_reachable(const EnvData& d, const Parameters& p, const Walker::Data& 
       if (!(std::abs(y) <= bound)) fail("the integrator state is out of bounds");
     };
     const Walker::Steppers& st = wd.steppers;
-    if (st.on_zero) {  // the zero dynamics integrate [θ1, θ̇1, W]
+    if (st.on_zero) {  // the zero dynamics integrate [θ1, θ̇1]
       check(st.zero.y()[0], 0);
       check(st.zero.y()[1], 2);
     } else {

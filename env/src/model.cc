@@ -2,6 +2,8 @@
 
 #include <cmath>
 
+#include "wheelgait/trig.h"
+
 namespace wheelgait {
 
 Model::Model(const Parameters& p) : p_(p) {
@@ -94,6 +96,16 @@ double Model::potential_energy(const Vec4& q) const {
   const Vec2 gvec(p_.g * std::sin(p_.phi), -p_.g * std::cos(p_.phi));
   return -(p_.m_H * gvec.dot(hip(q)) + p_.m_L * gvec.dot(stance_mass(q)) +
            p_.m_L * gvec.dot(swing_mass(q)));
+}
+
+double Model::stance_energy(const State& s) const {
+  double s1, c1, s2, c2;
+  sin_cos2(s[0], s[1], &s1, &c1, &s2, &c2);
+  const double M34 = -k_.mL_r_b * (c1 * c2 + s1 * s2);  // cos(θ1 - θ2)
+  const double kinetic =
+      0.5 * (k_.M33 * s[2] * s[2] + 2 * M34 * s[2] * s[3] + k_.M44 * s[3] * s[3]);
+  return kinetic + k_.m2_g * (c1 * cos_phi_ - s1 * sin_phi_) -
+         k_.mL_b_g * (c2 * cos_phi_ - s2 * sin_phi_);
 }
 
 }  // namespace wheelgait

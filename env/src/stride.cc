@@ -19,7 +19,6 @@ using detail::require;
 using stride_detail::Geometry;
 using stride_detail::geometry;
 using stride_detail::kPi;
-using Vec3 = Eigen::Matrix<double, 3, 1>;
 using Vec5 = Walker::Vec5;
 
 // The longest Newton correction at a located event [s] that finish() takes by Taylor's first
@@ -55,6 +54,7 @@ struct FullRhs : LeanRhs {
 };
 struct FullLift {
   Vec5 operator()(double, const Vec5& x) const { return x; }
+  State state(double, const Vec5& x) const { return x.head<4>(); }
 };
 
 // The output reference of the error coordinates: y_d(t) under the baseline controller, else 0.
@@ -110,13 +110,17 @@ struct ErrorLift {
   // Element by element (a comma initializer compiled to a generic copy loop), into `out`:
   // current() lifts every tick.
   [[gnu::always_inline]] void into(double t, const Vec5& x, Vec5* out) const {
-    const DesiredTrajectory::Point d = output_reference(*model, *trajectory, t);
+    const State s = state(t, x);
     Vec5& o = *out;
-    o[0] = x[0];
-    o[1] = x[0] - d.y - x[1];
-    o[2] = x[2];
-    o[3] = x[2] - d.dy - x[3];
+    o[0] = s[0];
+    o[1] = s[1];
+    o[2] = s[2];
+    o[3] = s[3];
     o[4] = x[4];
+  }
+  [[gnu::always_inline]] State state(double t, const Vec5& x) const {
+    const DesiredTrajectory::Point d = output_reference(*model, *trajectory, t);
+    return State(x[0], x[0] - d.y - x[1], x[2], x[2] - d.dy - x[3]);
   }
   Vec5 drop(double t, const Vec5& x) const {
     const DesiredTrajectory::Point d = output_reference(*model, *trajectory, t);
@@ -126,38 +130,37 @@ struct ErrorLift {
   }
 };
 
-// The zero dynamics on [θ1, θ̇1, W] (zero_dynamics.h); on them ẏ = ẏ_d. The stages take the
-// lean rate (no λ) and keep nothing; end_eval gives the whole evaluation at a step's end.
+// The zero dynamics on [θ1, θ̇1] (zero_dynamics.h), for the Taylor stepper: the series at a
+// step's start, f at its end (at_end), whose rows end_eval completes with u and λ.
 struct ZeroRhs {
   const Model* model;
   const DesiredTrajectory* trajectory;
-  // The point and rows of the last at_end (Dop853 calls it for f(t1, y1) at a step's end and
-  // for f(t, y) at a start), whose λ end_eval needs.
+  // The point and rows of the last at_end (the stepper calls it at a step's end and at a
+  // start), whose λ end_eval needs.
   double t_last = std::numeric_limits<double>::quiet_NaN();
-  Vec3 z_last = Vec3::Zero();
+  Vec2 z_last = Vec2::Zero();
   DesiredTrajectory::Point d_last{};
   zero_detail::Rows rows_last{};
   bool end_evaluated = false;  // end_eval had to evaluate (not the last at_end's point)
 
-  Vec3 operator()(double t, const Vec3& z) const {
-    const DesiredTrajectory::Point d = (*trajectory)(t);
-    const zero_detail::Rows r = zero_detail::rows(*model, d, z[0], z[1]);
-    return Vec3(z[1], r.ddtheta1, r.u * d.dy);
+  int series(double t, const Vec2& z, const TaylorTruncation<2>& truncation,
+             double (*c)[kMaxTaylorOrder + 1]) const {
+    return zero_dynamics_series(*model, *trajectory, t, z[0], z[1], truncation, c);
   }
-  Vec3 at_end(double t, const Vec3& z) {
+  Vec2 at_end(double t, const Vec2& z) {
     const DesiredTrajectory::Point d = (*trajectory)(t);
     rows_last = zero_detail::rows(*model, d, z[0], z[1]);
     t_last = t;
     z_last = z;
     d_last = d;
-    return Vec3(z[1], rows_last.ddtheta1, rows_last.u * d.dy);
+    return Vec2(z[1], rows_last.ddtheta1);
   }
   // Never read: a new torque leaves the zero dynamics (the full model's restarts read theirs).
   ClosedLoopEval last_eval() const { return end_eval_at(t_last, z_last); }
-  ClosedLoopEval end_eval_at(double t, const Vec3& z) const {
+  ClosedLoopEval end_eval_at(double t, const Vec2& z) const {
     return zero_dynamics_evaluate(*model, (*trajectory)(t), z[0], z[1]);
   }
-  ClosedLoopEval end_eval(double t, const Vec3& z) {
+  ClosedLoopEval end_eval(double t, const Vec2& z) {
     end_evaluated = !(t == t_last && z == z_last);
     if (!end_evaluated) return zero_dynamics_evaluate(*model, d_last, z[0], z[1], rows_last);
     return zero_dynamics_evaluate(*model, (*trajectory)(t), z[0], z[1]);
@@ -165,30 +168,35 @@ struct ZeroRhs {
 };
 // f at a step's end with u and λ: the full model's last stage has it, the zero dynamics evaluate.
 inline ClosedLoopEval end_eval_of(FullRhs& rhs, double, const Vec5&) { return rhs.last_eval(); }
-inline ClosedLoopEval end_eval_of(ZeroRhs& rhs, double t, const Vec3& z) {
+inline ClosedLoopEval end_eval_of(ZeroRhs& rhs, double t, const Vec2& z) {
   return rhs.end_eval(t, z);
 }
 // Never called: a torque that changes leaves the zero dynamics first (Walker::advance).
-inline ClosedLoopEval restart_eval(ZeroRhs& rhs, double t, const Vec3& z) {
+inline ClosedLoopEval restart_eval(ZeroRhs& rhs, double t, const Vec2& z) {
   return rhs.end_eval(t, z);
 }
 constexpr int restart_evaluations(const ZeroRhs&) { return 0; }
+// [θ1, θ̇1] -> zero_dynamics_state, and W by the energy balance (Walker::Vec5).
 struct ZeroLift {
+  const Model* model;
   const DesiredTrajectory* trajectory;
-  Vec5 operator()(double t, const Vec3& z) const {
+  double e0;  // Walker::Core::e0
+  Vec5 operator()(double t, const Vec2& z) const {
     Vec5 x;
     into(t, z, &x);
     return x;
   }
-  // zero_dynamics_state and W, element by element (as ErrorLift::into).
-  [[gnu::always_inline]] void into(double t, const Vec3& z, Vec5* out) const {
-    const DesiredTrajectory::Point d = (*trajectory)(t);
+  [[gnu::always_inline]] void into(double t, const Vec2& z, Vec5* out) const {
+    const State s = state(t, z);
     Vec5& x = *out;
-    x[0] = z[0];
-    x[1] = z[0] - d.y;
-    x[2] = z[1];
-    x[3] = z[1] - d.dy;
-    x[4] = z[2];
+    x[0] = s[0];
+    x[1] = s[1];
+    x[2] = s[2];
+    x[3] = s[3];
+    x[4] = model->stance_energy(s) - e0;
+  }
+  [[gnu::always_inline]] State state(double t, const Vec2& z) const {
+    return zero_dynamics_state((*trajectory)(t), z[0], z[1]);
   }
 };
 
@@ -211,13 +219,6 @@ bool dense_at(Stepper& st, const MakeRhs& make_rhs, double last_residual, double
 
 }  // namespace
 
-// The zero dynamics' stepper takes Hairer's PI step-size control with β = 0.04 (DOPRI5's
-// value): over 40 starts near the Table II and Fig. 7 gaits (T_set, α, θ̇ varied), a stride's
-// median error of 1e-11 took 603 evaluations against 651 with DOP853's own control (β = 0), the
-// 90th percentile 650 against 744: its error estimate dips every few steps (its leading terms
-// change sign), and without the memory of the last step's error each dip doubles the next trial
-// step, which is rejected. The full model's steppers keep β = 0 (their factors were measured so).
-constexpr double kZeroDynamicsBeta = 0.04;
 
 // The steppers' own tolerances: SimulationOptions' rtol and atol times the path's factor (see
 // stepper_tolerance_factor in stride.h), no tighter than 1e-14.
@@ -230,7 +231,7 @@ Walker::Steppers Walker::fresh_steppers(const SimulationOptions& o) {
   Walker::Steppers st;
   st.full = Dop853<5>(scaled(o.rtol, k8), scaled(o.atol, k8), o.h_max);
   st.dopri5 = DormandPrince5<5>(scaled(o.rtol, k5), scaled(o.atol, k5), o.h_max);
-  st.zero = Dop853<3>(scaled(o.rtol, kz), scaled(o.atol, kz), o.h_max, kZeroDynamicsBeta);
+  st.zero = TaylorStepper<2>(scaled(o.rtol, kz), scaled(o.atol, kz), o.h_max);
   return st;
 }
 
@@ -242,7 +243,7 @@ double stepper_tolerance_factor(IntegrationPath path, StepperKind stepper) {
   // zero dynamics' PI control (kZeroDynamicsBeta) halves a stride's median error at the same
   // stepper tolerance (40 starts), so they take 1/150: the Fig. 7 stride-20 error stays within
   // 2.5x the tolerance from 1e-4 to 1e-10, with 8-15% fewer evaluations than at 1/300 without it.
-  if (path == IntegrationPath::kZeroDynamics) return 1.0 / 150;
+  if (path == IntegrationPath::kZeroDynamics) return 1.0 / 300;
   if (stepper == StepperKind::kDopri5) return 1.0 / 100;
   // Under kAuto the full model runs only under a residual torque, in ticks (stride.h; stride_test,
   // TicksUnderAResidualFollowTheTolerance holds it): a 20-stride amplification like
@@ -370,7 +371,9 @@ void Walker::begin_stride(const State& post_in, double T_set, double alpha, doub
   st.on_zero = zero ? 1 : 0;
   if (zero) {
     ZeroRhs rhs{&model_, &d_.trajectory};
-    st.zero.reset(rhs, 0.0, Vec3(post[0], post[2], 0.0));
+    st.zero.reset(rhs, 0.0, Vec2(post[0], post[2]));
+    // W = 0 at the start: the energy of the state the lift reads there.
+    d_.e0 = model_.stance_energy(ZeroLift{&model_, &d_.trajectory, 0}.state(0.0, st.zero.y()));
   } else {
     Vec5 x;
     x << post, 0.0;
@@ -416,7 +419,8 @@ void Walker::set_data(const Data& d) {
     fail("bad trajectory T_set or y_set");
   for (const Extremum* x : {&d.fz, &d.u, &d.ratio})
     if (x->n < 0 || x->n > 2) fail("bad extremum tracker");
-  if (!(std::isfinite(d.stance_x) && std::isfinite(d.residual) && std::isfinite(d.prev_residual) &&
+  if (!(std::isfinite(d.stance_x) && std::isfinite(d.e0) && std::isfinite(d.residual) &&
+        std::isfinite(d.prev_residual) &&
         std::isfinite(d.last_residual) && std::isfinite(d.next_record) && d.next_record >= 0))
     fail("non-finite walker fields");
   if (st.on_zero && (d.residual != 0 || d.last_residual != 0 || d.prev_residual != 0))
@@ -463,7 +467,7 @@ Walker::Vec5 Walker::current() const {
   if (c.valid && c.on_zero == st.on_zero && c.ahead == st.ahead && c.evals == evals && c.t == t)
     return c.x;
   if (st.on_zero) {
-    const ZeroLift lift{&d_.trajectory};
+    const ZeroLift lift{&model_, &d_.trajectory, d_.e0};
     if (st.ahead)
       lift.into(t, (*st.zero.formed_dense())(t), &c.x);
     else
@@ -527,7 +531,7 @@ Walker::Vec5 Walker::state_at(double t) {
   }
   // On the zero dynamics, or before the first step after the switch to the full model.
   auto zero_rhs = [this](double) { return ZeroRhs{&model_, &d_.trajectory}; };
-  const ZeroLift lift{&d_.trajectory};
+  const ZeroLift lift{&model_, &d_.trajectory, d_.e0};
   if (dense_at(st.zero, zero_rhs, 0.0, 0.0, lift, t, &x)) return x;
   return current();  // t at the start of the stride, before any step
 }
@@ -580,7 +584,8 @@ bool Walker::advance(double duration, double u_residual, bool exact) {
   }
   if (st.on_zero) {
     ZeroRhs rhs{&model_, &d_.trajectory};
-    return integrate(st.zero, rhs, ZeroLift{&d_.trajectory}, duration, 0.0, exact, false);
+    return integrate(st.zero, rhs, ZeroLift{&model_, &d_.trajectory, d_.e0}, duration, 0.0, exact,
+                     false);
   }
   if (options_.stepper == StepperKind::kDop853) {
     ErrorRhs rhs{{&model_, &d_.trajectory, u_residual}};
@@ -625,7 +630,7 @@ bool Walker::integrate(Stepper& stepper, Rhs& rhs, const Lift& lift, double dura
     st.drop_ahead();  // reached its end or the impact in it: fold it in as if just taken
     const ClosedLoopEval e1{Vec4(st.end[0], st.end[1], st.end[2], st.end[3]), st.end[4],
                             Vec2(st.end[5], st.end[6])};
-    Geometry g0 = geometry_at(lift(stepper.last_t0(), stepper.last_y0()).template head<4>());
+    Geometry g0 = geometry_at(lift.state(stepper.last_t0(), stepper.last_y0()));
     if (fold_step(stepper, rhs, lift, &g0, e1)) return true;
   }
   if constexpr (std::is_same_v<Stepper, DormandPrince5<5>>) exact = true;
@@ -708,70 +713,120 @@ bool Walker::integrate(Stepper& stepper, Rhs& rhs, const Lift& lift, double dura
   return false;
 }
 
-// Folds the last accepted step [t0, t1] into the stride: every guard over it (an event ends the
-// stride there), then the diagnostics sample at t1 (a dip of Fz below zero between the samples
-// ends it too). `*g` is the geometry at t0 on entry, at t1 on return; e1 is f(t1, y1).
+// The parts a step is folded in by: one, but for the Taylor stepper's steps longer than
+// kSampleSpacing, the environment's h_max (DOP853's were 0.028 s on average at 1e-8, and at most
+// h_max), which are cut into parts of at most that: the u and λ extremes come from the samples
+// at the parts' ends (within 0.2% of the located ones), and a guard that changes sign twice
+// within a part goes unseen. One evaluation a cut.
+constexpr double kSampleSpacing = 0.05;
+template <class Stepper>
+int fold_parts(const Stepper& stepper) {
+  if constexpr (std::is_same_v<Stepper, TaylorStepper<2>>) {
+    const double h = stepper.t() - stepper.last_t0();
+    const double parts = std::ceil(h / kSampleSpacing - 1e-9);
+    return parts > 1 ? static_cast<int>(std::min(parts, 1000.0)) : 1;
+  } else {
+    return 1;
+  }
+}
+
+// The end of part i of `parts` of the last step, its state and f there with u and λ (the step's
+// own end for the last part).
+template <class Stepper, class Rhs, class Lift>
+Walker::FoldPoint Walker::fold_point(Stepper& stepper, Rhs& rhs, const Lift& lift, int i,
+                                     int parts, const ClosedLoopEval& e1) {
+  const double t0 = stepper.last_t0(), t1 = stepper.t();
+  if (i == parts) return {t1, lift.state(t1, stepper.y()), e1};
+  const double t = t0 + (t1 - t0) * i / parts;
+  const typename Stepper::Vector y = stepper.dense(rhs)(t);
+  const State s = lift.state(t, y);
+  if constexpr (std::is_same_v<Rhs, ZeroRhs>) {
+    ++d_.result.diagnostics.rhs_evaluations;
+    return {t, s, rhs.end_eval_at(t, y)};
+  } else {
+    return {t, s, evaluate_at(t, s)};
+  }
+}
+
+// Folds the last accepted step [t0, t1] into the stride, part by part (fold_parts): every guard
+// over a part (an event ends the stride there), then the diagnostics sample at its end (a dip of
+// Fz below zero between the samples ends it too). `*g` is the geometry at t0 on entry, at t1 on
+// return; e1 is f(t1, y1).
 template <class Stepper, class Rhs, class Lift>
 bool Walker::fold_step(Stepper& stepper, Rhs& rhs, const Lift& lift, Geometry* g,
                        const ClosedLoopEval& e1) {
-  const double t0 = stepper.last_t0(), t1 = stepper.t();
-  const State s1 = lift(t1, stepper.y()).template head<4>();
-  const Geometry g0 = *g, g1 = geometry_at(s1);
-  *g = g1;
+  const double t1 = stepper.t();
   if constexpr (std::is_same_v<Stepper, Dop853<5>>) {
     // e1 is the step end's (at_end): at (t1, s1) when the step ends at its own t0 + h, as
     // evaluate()'s.
-    if (stepper.last_t1() == t1) end_eval_ = {true, t1, d_.residual, s1, e1};
+    if (stepper.last_t1() == t1) end_eval_ = {true, t1, d_.residual, lift.state(t1, stepper.y()), e1};
   }
   // The step's dense output, formed only if a guard needs it.
-  auto at = [&](double t) -> State { return lift(t, stepper.dense(rhs)(t)).template head<4>(); };
+  auto at = [&](double t) -> State { return lift.state(t, stepper.dense(rhs)(t)); };
   auto lambda_at = [&](double t) { return evaluate_at(t, at(t)).lambda; };
-  bool armed = d_.armed, arm_now = false;
-  Event event = stride_detail::detect(model_, options_, t0, t1, g0, g1, s1, e1, &armed, &arm_now,
-                                      at, lambda_at);
-  d_.armed = armed;
-  if (event.kind == Event::kNone) {
-    if (sample(t1, e1, &event)) {
-      finish(stepper, rhs, lift, event);  // Fz dipped below zero between samples
+  const int parts = fold_parts(stepper);
+  double ta = stepper.last_t0();
+  for (int i = 1; i <= parts; ++i) {
+    const FoldPoint b = fold_point(stepper, rhs, lift, i, parts, e1);
+    const Geometry ga = *g, gb = geometry_at(b.s);
+    *g = gb;
+    bool armed = d_.armed, arm_now = false;
+    Event event = stride_detail::detect(model_, options_, ta, b.t, ga, gb, b.s, b.e, &armed,
+                                        &arm_now, at, lambda_at);
+    d_.armed = armed;
+    if (event.kind != Event::kNone || sample(b.t, b.e, &event)) {
+      finish(stepper, rhs, lift, event);  // a guard, or Fz dipped below zero between samples
       return true;
     }
-    record_until(t1);
+    record_until(b.t);
     if (arm_now) d_.armed = true;
-    return false;
+    ta = b.t;
   }
-  finish(stepper, rhs, lift, event);
-  return true;
+  return false;
 }
 
 // True when folding the last step in would change nothing but the samples: no guard fires in
 // it and Fz does not dip below zero between the samples; or when the one event in it is the
 // impact, after t_stop: then *t_event is its time (else +∞), the time from which a later
 // advance folds the step in. Changes nothing (but counts the evaluations of a located Fz
-// minimum).
+// minimum and of the parts' ends).
 template <class Stepper, class Rhs, class Lift>
 bool Walker::quiet_step(Stepper& stepper, Rhs& rhs, const Lift& lift, const Geometry& g0,
                         const ClosedLoopEval& e1, double t_stop, double* t_event) {
   *t_event = std::numeric_limits<double>::infinity();
-  const double t0 = stepper.last_t0(), t1 = stepper.t();
-  const State s1 = lift(t1, stepper.y()).template head<4>();
-  const Geometry g1 = geometry_at(s1);
-  auto at = [&](double t) -> State { return lift(t, stepper.dense(rhs)(t)).template head<4>(); };
+  auto at = [&](double t) -> State { return lift.state(t, stepper.dense(rhs)(t)); };
   auto lambda_at = [&](double t) { return evaluate_at(t, at(t)).lambda; };
-  bool armed = d_.armed, arm_now = false;
-  const Event event = stride_detail::detect(model_, options_, t0, t1, g0, g1, s1, e1, &armed,
-                                            &arm_now, at, lambda_at);
-  if (event.kind == Event::kContact && event.t > t_stop) {
-    *t_event = event.t;  // detect() finds it again when the step is folded in, at the same time
-    return true;
-  }
-  if (event.kind != Event::kNone) return false;
-  const Extremum& fz = d_.fz;
-  const double Fz = e1.lambda[1];
-  if (options_.lift_off == LiftOffPolicy::kFail && fz.n == 2 && fz.f[1] < fz.f[0] && fz.f[1] < Fz &&
-      fz.f[0] > 0) {
-    Extremum trial = fz;  // the minimum sample() would locate
-    const Refined rf = feed(&trial, t1, Fz, 0);
-    if (rf.found && rf.f <= 0) return false;
+  const int parts = fold_parts(stepper);
+  double ta = stepper.last_t0();
+  Geometry ga = g0;
+  bool armed = d_.armed;
+  Extremum fz = d_.fz, ratio = d_.ratio;  // the samples sample() would take
+  for (int i = 1; i <= parts; ++i) {
+    const FoldPoint b = fold_point(stepper, rhs, lift, i, parts, e1);
+    const Geometry gb = geometry_at(b.s);
+    bool arm_now = false;
+    const Event event = stride_detail::detect(model_, options_, ta, b.t, ga, gb, b.s, b.e, &armed,
+                                              &arm_now, at, lambda_at);
+    if (event.kind == Event::kContact && event.t > t_stop) {
+      *t_event = event.t;  // detect() finds it again when the step is folded in, at the same time
+      return true;
+    }
+    if (event.kind != Event::kNone) return false;
+    const double Fz = b.e.lambda[1];
+    if (options_.lift_off == LiftOffPolicy::kFail && fz.n == 2 && fz.f[1] < fz.f[0] &&
+        fz.f[1] < Fz && fz.f[0] > 0) {
+      const Refined rf = feed(&fz, b.t, Fz, 0);  // the minimum sample() would locate
+      if (rf.found && rf.f <= 0) return false;
+    } else {
+      push_sample(&fz, b.t, Fz);
+    }
+    if (options_.mu > 0) {
+      const Extremum before = ratio;
+      if (slips(before, feed(&ratio, b.t, b.e.lambda[0] / Fz, 2))) return false;
+    }
+    if (arm_now) armed = true;
+    ta = b.t;
+    ga = gb;
   }
   return true;
 }

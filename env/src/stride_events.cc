@@ -50,7 +50,7 @@ Walker::Refined Walker::feed(Extremum* x, double t, double f, int which) {
     const bool is_min = fb < fa && fb<f, is_max = fb> fa && fb > f;
     if (is_min || is_max) {
       const double sign = is_min ? 1.0 : -1.0;
-      if (options_.refine_extremes || (which == 0 && is_min)) {
+      if (options_.refine_extremes || (which == 0 && is_min) || (which == 2 && options_.mu > 0)) {
         auto q = [&](double tq) {
           const State s = state_at(tq).head<4>();
           const ClosedLoopEval e = evaluate_at(tq, s);
@@ -71,6 +71,13 @@ Walker::Refined Walker::feed(Extremum* x, double t, double f, int which) {
       // The located value can only improve on the sample.
       if (!(sign * out.f <= sign * fb)) out = {true, x->t[1], fb};
     }
+  }
+  push_sample(x, t, f);
+  return out;
+}
+
+void Walker::push_sample(Extremum* x, double t, double f) {
+  if (x->n == 2) {
     x->t[0] = x->t[1];
     x->f[0] = x->f[1];
     x->t[1] = t;
@@ -80,11 +87,18 @@ Walker::Refined Walker::feed(Extremum* x, double t, double f, int which) {
     x->f[x->n] = f;
     ++x->n;
   }
-  return out;
+}
+
+// Whether a located extremum `rr` of Fx/Fz, fed to the tracker `before`, slips: |Fx/Fz| > μ (μ
+// configured) there, and not at the window's start (detect() would have seen it).
+bool Walker::slips(const Extremum& before, const Refined& rr) const {
+  const double mu = options_.mu;
+  return mu > 0 && rr.found && std::abs(rr.f) > mu && std::abs(before.f[0]) < mu;
 }
 
 // Folds the sample at (t, e) into the diagnostics. Returns true and sets `lift_off` if a refined
-// minimum of Fz is ≤ 0 under LiftOffPolicy::kFail.
+// minimum of Fz is ≤ 0 under LiftOffPolicy::kFail, or a refined extremum of Fx/Fz slips (μ > 0):
+// the event there.
 bool Walker::sample(double t, const ClosedLoopEval& e, Event* lift_off) {
   StrideDiagnostics& g = d_.result.diagnostics;
   const double Fx = e.lambda[0], Fz = e.lambda[1];
@@ -111,7 +125,20 @@ bool Walker::sample(double t, const ClosedLoopEval& e, Event* lift_off) {
   g.fx_fz_max = std::max(g.fx_fz_max, std::abs(Fx / Fz));
   const Refined ru = feed(&d_.u, t, e.u, 1);
   if (ru.found) g.u_max = std::max(g.u_max, std::abs(ru.f));
+  const Extremum ratio_before = d_.ratio;
   const Refined rr = feed(&d_.ratio, t, Fx / Fz, 2);
+  if (slips(ratio_before, rr)) {
+    // |Fx/Fz| peaks above μ between samples: the root lies in [t_a, t_peak].
+    auto slack = [&](double tq) {
+      const Vec2 l = evaluate_at(tq, state_at(tq).head<4>()).lambda;
+      return options_.mu * l[1] - std::abs(l[0]);
+    };
+    const double ta = ratio_before.t[0];
+    lift_off->offer(Event::kSlip, stride_detail::locate(slack, ta, rr.t, slack(ta), slack(rr.t)),
+                    false);
+    d_.ratio = ratio_before;
+    return true;
+  }
   if (rr.found) g.fx_fz_max = std::max(g.fx_fz_max, std::abs(rr.f));
   return false;
 }

@@ -232,7 +232,7 @@ TEST(EnvironmentTest, StrideModeBlobsFitAFullBatchInOneMessage) {
   tick.reset(7);
   for (int k = 0; k < 20; ++k) tick.step({0.0});
   const std::size_t zero = tick.get_state().size();
-  EXPECT_EQ(zero, largest + sizeof(Walker::StepperFlags) + sizeof(Dop853<3>));
+  EXPECT_EQ(zero, largest + sizeof(Walker::StepperFlags) + sizeof(TaylorStepper<2>));
   for (int k = 0; k < 3; ++k) tick.step({0.2});
   const std::size_t full = tick.get_state().size();
   EXPECT_EQ(full, largest + sizeof(Walker::StepperFlags) + sizeof(Dop853<5>));

@@ -497,11 +497,14 @@ TEST(Stride, HeldTicksKeepTheStepWithTheImpactInIt) {
   // Ticks of 0.01 s with the torque held: the step in which the impact lies after the tick's end
   // is kept (its tick ends read from the dense output) and the tick that reaches the impact
   // ends the stride there. So the ticks take the steps of the stride in one go: the same steps
-  // and the same post-impact state, bit for bit (the step with the impact was taken again tick
-  // by tick: 48 steps against 44 at 1e-8, and the post-impact state differed by 3e-15).
+  // and the same post-impact state, bit for bit (on DOP853 the step with the impact was taken
+  // again tick by tick: 48 steps against 44 at 1e-8, and the post-impact state differed by
+  // 3e-15). h_max 0.04: at the environment's 0.05 the Taylor steps after T_set end 47 µs before
+  // the impact (at T_set + 0.1 s), and no step holds it after a tick's end.
   const Parameters p = table_ii(1.1284205476);
   const Model model(p);
-  const SimulationOptions o = default_env_simulation_options();  // 1e-8, h_max 0.05
+  SimulationOptions o = default_env_simulation_options();  // 1e-8
+  o.h_max = 0.04;
   const State post = eq20_post(p, 1.5);
   const StrideResult whole = simulate_stride(model, o, post);
   ASSERT_EQ(whole.outcome, Outcome::kImpact);
@@ -603,8 +606,10 @@ TEST(Stride, ZeroDynamicsAndFullModelAgreeTo1e12) {
     EXPECT_NEAR(a.diagnostics.u_max, b.diagnostics.u_max, 1e-9);
     EXPECT_EQ(a.diagnostics.early_contact, b.diagnostics.early_contact);
     // The full model on DOP853 steps in output-error coordinates (e = y - y_d stays near 0):
-    // no dearer than the zero dynamics (it took 6x their evaluations in θ2, which turns 2π - α).
-    EXPECT_LT(a.diagnostics.rhs_evaluations, 1.3 * b.diagnostics.rhs_evaluations);
+    // 1,370-1,600 evaluations at 1e-10 (it took 6x as many in θ2, which turns 2π - α); the
+    // zero dynamics' Taylor steps 690-780 orders of their series and step-end evaluations.
+    EXPECT_LT(a.diagnostics.rhs_evaluations, 1700);
+    EXPECT_LT(b.diagnostics.rhs_evaluations, 850);
   }
 }
 
@@ -884,24 +889,30 @@ TEST(Stride, ANewTorqueEveryTickTakesOneStepATick) {
   EXPECT_LE(w.result().diagnostics.rhs_evaluations, 14 * ticks);
 }
 
-TEST(Stride, TheZeroDynamicsRejectFewTrialSteps) {
-  // A Table II stride at the environment's options (1e-8, h_max 0.05) on the zero dynamics:
-  // DOP853's own step-size control rejected about one trial in six there (its error estimate
-  // dips every few steps and the doubled trial after a dip fails): 670 evaluations for 43 steps.
-  // With PI control (β = 0.04) and the stepper at 1/150 of the tolerance, 610 for 44, at a
-  // post-impact error within 1e-3 of the tolerance (ErrorFollowsTheTolerance bounds the rest).
+TEST(Stride, TheZeroDynamicsTakeFewTaylorSteps) {
+  // A Table II stride on the zero dynamics' Taylor stepper at the environment's options (1e-8,
+  // h_max 0.05): DOP853 took 44 steps and 610 evaluations there. The Taylor steps run to h_max
+  // (25 and the stop at T_set; measured 26), each to the order whose last terms are within the
+  // tolerance (450 orders and step-end evaluations in all); with h_max 1, 19 steps. The
+  // post-impact error against the full model at 1e-14 is 9.5e-12 (ErrorFollowsTheTolerance
+  // bounds the rest).
   const Parameters p = table_ii(1.1284205476);
   const Model model(p);
-  const SimulationOptions o = default_env_simulation_options();  // 1e-8, h_max 0.05
+  SimulationOptions o = default_env_simulation_options();  // 1e-8, h_max 0.05
   SimulationOptions ref;
   ref.rtol = ref.atol = 1e-14;
   ref.path = IntegrationPath::kFull;
   const State post = eq20_post(p, 1.5);
   const StrideResult r = simulate_stride(model, o, post), r_ref = simulate_stride(model, ref, post);
   ASSERT_EQ(r.outcome, Outcome::kImpact);
-  EXPECT_LE(r.diagnostics.rhs_evaluations, 630);
-  EXPECT_LE(r.diagnostics.rhs_evaluations, 12 * r.diagnostics.steps + 100);
-  EXPECT_LE((r.post - r_ref.post).cwiseAbs().maxCoeff(), 1e-11);
+  EXPECT_LE(r.diagnostics.steps, 27);
+  EXPECT_LE(r.diagnostics.rhs_evaluations, 480);
+  EXPECT_LE((r.post - r_ref.post).cwiseAbs().maxCoeff(), 2e-11);
+  o.h_max = 1;
+  const StrideResult longer = simulate_stride(model, o, post);
+  ASSERT_EQ(longer.outcome, Outcome::kImpact);
+  EXPECT_LE(longer.diagnostics.steps, 21);
+  EXPECT_LE((longer.post - r_ref.post).cwiseAbs().maxCoeff(), 2e-11);
 }
 
 TEST(Stride, EvaluateAtATickEndIsTheClosedLoopsBitForBit) {

@@ -73,6 +73,12 @@ class Model {
 
   double kinetic_energy(const Vec4& q, const Vec4& dq) const;  ///< ½ q̇ᵀ M q̇ [J]
   double potential_energy(const Vec4& q) const;                ///< gravity g(sin φ, -cos φ) [J]
+  /// The energy of a stance state with the tip pinned [J]: kinetic_energy + potential_energy of
+  /// coordinates(s) and velocities(s) but for a constant, from the θ rows of Appendix A alone,
+  ///   E = ½ (M33 θ̇1² + 2 M34 θ̇1 θ̇2 + M44 θ̇2²) + m2 g cos(θ1 + φ) - m_L b g cos(θ2 + φ).
+  /// Along the stance phase dE/dt = q̇ᵀ S u = u ẏ (Eq. 1: J_c q̇ = 0, so λ does no work): the hip
+  /// work since the stride's start is E - E(start), whatever the torque (Walker's W).
+  double stance_energy(const State& s) const;
 
  private:
   Parameters p_;

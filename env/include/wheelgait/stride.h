@@ -14,6 +14,7 @@
 #include "wheelgait/dop853.h"
 #include "wheelgait/impact.h"
 #include "wheelgait/integrator.h"
+#include "wheelgait/taylor.h"
 
 namespace wheelgait {
 
@@ -141,7 +142,10 @@ struct StrideResult {
 /// result when it ends. Holds its model by value; all mutable state is in `Walker::Data`.
 class Walker {
  public:
-  using Vec5 = Eigen::Matrix<double, 5, 1>;  ///< [θ1, θ2, θ̇1, θ̇2, hip work]
+  /// [θ1, θ2, θ̇1, θ̇2, hip work W = ∫ u ẏ dt since the stride's start]. The full model's steppers
+  /// integrate W; on the zero dynamics it is the energy balance W = Model::stance_energy(state)
+  /// - Core::e0 (dE/dt = u ẏ).
+  using Vec5 = Eigen::Matrix<double, 5, 1>;
 
   Walker(const Model& model, const SimulationOptions& options);
 
@@ -211,8 +215,8 @@ class Walker {
   };
   /// The steppers, plain data (copied as bytes by a state blob): the full model's (one of the
   /// two is used, by SimulationOptions::stepper; DOP853 on [θ1, e, θ̇1, ė, W] with the output
-  /// error e = θ1 - θ2 - y_d(t), DOPRI5 on [θ1, θ2, θ̇1, θ̇2, W]) and the zero dynamics' on
-  /// [θ1, θ̇1, W]. A stride
+  /// error e = θ1 - θ2 - y_d(t), DOPRI5 on [θ1, θ2, θ̇1, θ̇2, W]) and the zero dynamics' Taylor
+  /// stepper on [θ1, θ̇1]. A stride
   /// reads only the active one (active_stepper): the zero dynamics' while on them, else the
   /// full model's. The others are as begin_stride made them (fresh, for these options), but for
   /// the zero dynamics' once a residual torque has left them, which is never read again; so a
@@ -220,7 +224,7 @@ class Walker {
   struct Steppers : StepperFlags {
     Dop853<5> full;
     DormandPrince5<5> dopri5;
-    Dop853<3> zero;
+    TaylorStepper<2> zero;
   };
   /// The steppers a stride begins with, for these options (what a snapshot or a state blob
   /// restores the inactive ones to).
@@ -237,11 +241,12 @@ class Walker {
   }
   /// The most bytes active_stepper gives.
   static constexpr std::size_t kMaxStepperBytes =
-      std::max({sizeof(Dop853<5>), sizeof(DormandPrince5<5>), sizeof(Dop853<3>)});
+      std::max({sizeof(Dop853<5>), sizeof(DormandPrince5<5>), sizeof(TaylorStepper<2>)});
   /// Everything but the steppers (a snapshot copies this whole and only the stepper in use).
   struct Core {
     DesiredTrajectory trajectory;
     double stance_x = 0;
+    double e0 = 0;             ///< Model::stance_energy at the stride's start (Vec5's W)
     double residual = 0;       ///< residual torque of the steps to come
     double last_residual = 0;  ///< residual torque of the last accepted step
     double prev_residual = 0;  ///< residual torque of the step before it
@@ -283,6 +288,17 @@ class Walker {
   template <class Stepper, class Rhs, class Lift>
   bool integrate(Stepper& stepper, Rhs& rhs, const Lift& lift, double duration, double u_residual,
                  bool exact, bool new_torque);
+  struct FoldPoint {
+    double t;
+    State s;
+    ClosedLoopEval e;
+  };
+  template <class Stepper, class Rhs, class Lift>
+  FoldPoint fold_point(Stepper& stepper, Rhs& rhs, const Lift& lift, int i, int parts,
+                       const ClosedLoopEval& e1);
+  /// Moves the window of an extremum tracker on by the sample (t, f), as feed() without locating.
+  static void push_sample(Extremum* x, double t, double f);
+  bool slips(const Extremum& before, const Refined& rr) const;
   template <class Stepper, class Rhs, class Lift>
   bool fold_step(Stepper& stepper, Rhs& rhs, const Lift& lift, Geometry* g,
                  const ClosedLoopEval& e1);

@@ -5,6 +5,7 @@
 #pragma once
 
 #include "wheelgait/controller.h"
+#include "wheelgait/taylor.h"
 #include "wheelgait/trig.h"
 
 namespace wheelgait {
@@ -79,5 +80,18 @@ ClosedLoopEval zero_dynamics_evaluate(const Model& model, const DesiredTrajector
   const zero_detail::Rows r = zero_detail::rows(model, d, theta1, dtheta1);
   return {r.ddtheta1, r.u};
 }
+
+/// The Taylor coefficients at t0 of the zero dynamics' solution through (θ1, θ̇1): θ1(t0 + τ) =
+/// Σ c[0][k] τ^k, θ̇1(t0 + τ) = Σ c[1][k] τ^k, to the order `truncation` stops at (returned). The
+/// recurrences of automatic differentiation on zero_dynamics_evaluate's θ̈1, the sum of the θ rows:
+///   θ̈1 D = A + m2 g sin(θ1 + φ) - m_L b g sin(θ2 + φ) - m_L r b sin(y_d) ẏ_d (2 θ̇1 - ẏ_d),
+/// θ2 = θ1 - y_d, with t alone in D = M33 + M44 - 2 m_L r b cos y_d and A = (M44 - m_L r b cos
+/// y_d) ÿ_d (h3 + h4 of Appendix A, with θ̇1² - θ̇2² = ẏ_d (2 θ̇1 - ẏ_d)). y_d is Eq. (16)'s
+/// quintic shifted to t0 (its constant y_set from T_set on: a series never spans T_set). The
+/// coefficient of order n costs about 3n products of two lanes (the sines and cosines of θ1 + φ
+/// and θ2 + φ, the products with 1/D and with sin(y_d) ẏ_d) and n of one (1/D itself).
+int zero_dynamics_series(const Model& model, const DesiredTrajectory& trajectory, double t0,
+                         double theta1, double dtheta1, const TaylorTruncation<2>& truncation,
+                         double (*c)[kMaxTaylorOrder + 1]);
 
 }  // namespace wheelgait
