@@ -238,11 +238,9 @@ Walker::Steppers Walker::fresh_steppers(const SimulationOptions& o) {
 double stepper_tolerance_factor(IntegrationPath path, StepperKind stepper) {
   // Measured by work_precision_bench over 1e-4 ... 1e-11 (stride_test's ErrorFollowsTheTolerance
   // holds it). A Fig. 7 stride-20 error is 100-1100x the DOP853 stepper's tolerance, erratically
-  // (a stride's error, 0.02-0.2x, amplified x5000), on the zero dynamics and, in output-error
-  // coordinates (ErrorRhs), on the full model alike: 1/300 keeps it within 4x the tolerance. The
-  // zero dynamics' PI control (kZeroDynamicsBeta) halves a stride's median error at the same
-  // stepper tolerance (40 starts), so they take 1/150: the Fig. 7 stride-20 error stays within
-  // 2.5x the tolerance from 1e-4 to 1e-10, with 8-15% fewer evaluations than at 1/300 without it.
+  // (a stride's error, 0.02-0.2x, amplified x5000), in output-error coordinates (ErrorRhs) on the
+  // full model: 1/300 keeps it within 4x the tolerance. The zero dynamics' Taylor stepper at 1/300
+  // keeps it within 3.3x from 1e-4 to 1e-12 (at 1/150 11x at 1e-5, at 1/30 114x).
   if (path == IntegrationPath::kZeroDynamics) return 1.0 / 300;
   if (stepper == StepperKind::kDopri5) return 1.0 / 100;
   // Under kAuto the full model runs only under a residual torque, in ticks (stride.h; stride_test,

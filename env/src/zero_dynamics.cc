@@ -54,8 +54,9 @@ int zero_dynamics_series(const Model& model, const DesiredTrajectory& trajectory
                          double (*c)[kMaxTaylorOrder + 1]) {
   constexpr int M = kMaxTaylorOrder + 1;
   const Model::Constants& k = model.constants();
-  const int p_max = std::clamp(truncation.max_order, 1, kMaxTaylorOrder);
-  const int p_min = std::clamp(truncation.min_order, 1, p_max);
+  // At least order 2: the truncation tests two terms, of orders 1 and up.
+  const int p_max = std::clamp(truncation.max_order, 2, kMaxTaylorOrder);
+  const int p_min = std::clamp(truncation.min_order, 2, p_max);
   // y_d(t0 + τ) (Eq. 16): the quintic's coefficients shifted to t0 (repeated synthetic
   // division), or y_set from T_set on.
   double Y[6] = {trajectory.y_set(), 0, 0, 0, 0, 0};

@@ -1,12 +1,17 @@
 // Tests of the model (model.cc): M symmetric positive definite; M and h equal to those derived
-// from the kinetic and potential energy by finite differences; J_I the swing tip's Jacobian.
+// from the kinetic and potential energy by finite differences; J_I the swing tip's Jacobian; the
+// stance energy the total energy but for a constant, whose change along a stride is the hip work.
 #include "wheelgait/model.h"
 
 #include <gtest/gtest.h>
 
 #include <Eigen/Eigenvalues>
+#include <algorithm>
 #include <cmath>
 #include <random>
+
+#include "wheelgait/impact.h"
+#include "wheelgait/stride.h"
 
 namespace wheelgait {
 namespace {
@@ -105,6 +110,74 @@ TEST(Model, BadParametersThrow) {
   Parameters p;
   p.b = -0.1;
   EXPECT_THROW(Model{p}, std::invalid_argument);
+}
+
+TEST(Model, StanceEnergyIsTheEnergyButForAConstant) {
+  // E = ½ θ̇ᵀ M_θθ θ̇ + m2 g cos(θ1 + φ) - m_L b g cos(θ2 + φ) against kinetic_energy +
+  // potential_energy at the tip (0, 0) and rest: one constant for 1000 seeded states (angles in
+  // ±7 rad, rates in ±4 rad/s), on Table II and on other parameters. Measured: the constant is 0
+  // and -3.6e-15 (round-off: it is 0), the states' deviation from it 7.1e-15 and 1.8e-14.
+  Parameters other;
+  other.m_H = 1.3;
+  other.m_L = 0.4;
+  other.a = 0.45;
+  other.b = 0.6;
+  other.phi = 0.07;
+  for (const Parameters& p : {Parameters{}, other}) {
+    const Model model(p);
+    std::mt19937_64 rng(3);
+    std::uniform_real_distribution<double> angle(-7, 7), rate(-4, 4);
+    const State s0(0.1, -0.2, 0.3, 0.4);
+    const double offset =
+        model.stance_energy(s0) - (model.kinetic_energy(coordinates(s0), velocities(s0)) +
+                                   model.potential_energy(coordinates(s0)));
+    double worst = 0;
+    for (int trial = 0; trial < 1000; ++trial) {
+      const State s(angle(rng), angle(rng), rate(rng), rate(rng));
+      const double total = model.kinetic_energy(coordinates(s), velocities(s)) +
+                           model.potential_energy(coordinates(s));
+      const double d = model.stance_energy(s) - total - offset;
+      worst = std::max(worst, std::abs(d));
+      EXPECT_NEAR(d, 0, 1e-12) << trial;
+    }
+    EXPECT_NEAR(offset, 0, 1e-13);  // the constant is 0: both put the tip at height 0
+    EXPECT_LT(worst, 1e-12);
+  }
+}
+
+TEST(Model, StanceEnergyChangesByTheHipWork) {
+  // dE/dt = u ẏ (λ does no work on the pinned tip): along a Table II stride on the full model at
+  // 1e-12, under a residual torque of 0.3 N·m from 0.2 s on, advanced in 0.05 s steps, E - E(start)
+  // is the hip work the walker integrates at every advance's end and at the impact. Measured: 25
+  // advances, the work up to 6.9 J, E - E(start) - W within 1.5e-14 (bound 1e-12).
+  Parameters p;
+  p.T_set = 1.1284205476;
+  const Model model(p);
+  SimulationOptions o;
+  o.rtol = o.atol = 1e-12;
+  o.path = IntegrationPath::kFull;
+  Walker walker(model, o);
+  const State post = apply_impact(model, paper_initial_state(p, 1.5)).post;
+  walker.begin_stride(post);
+  const double e0 = model.stance_energy(post);
+  double worst = 0, largest_work = 0;
+  int k = 0;
+  bool done = false;
+  while (!done && k < 100) {
+    done = walker.advance(0.05, k >= 4 ? 0.3 : 0.0);
+    ++k;
+    const State s = done ? walker.result().end : walker.state();
+    const double work = done ? walker.result().diagnostics.hip_work : walker.hip_work();
+    const double d = model.stance_energy(s) - e0 - work;
+    worst = std::max(worst, std::abs(d));
+    largest_work = std::max(largest_work, std::abs(work));
+    EXPECT_NEAR(d, 0, 1e-12) << "t " << walker.phase_time();
+  }
+  ASSERT_TRUE(done);
+  EXPECT_EQ(walker.result().outcome, Outcome::kImpact);
+  EXPECT_GT(k, 15);
+  EXPECT_GT(largest_work, 0.1);  // the balance is of a real amount of work
+  EXPECT_LT(worst, 1e-12);
 }
 
 }  // namespace

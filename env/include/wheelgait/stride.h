@@ -46,7 +46,8 @@ LiftOffPolicy parse_lift_off_policy(std::string_view name);            ///< "fai
 /// switches to the full model for the rest of the stride the moment a residual torque is
 /// applied (and uses the full model throughout without the baseline controller).
 enum class IntegrationPath { kAuto, kFull, kZeroDynamics };
-/// The stepper of the full model: DOP853 (default) or DOPRI5. The zero dynamics use DOP853.
+/// The stepper of the full model: DOP853 (default) or DOPRI5. The zero dynamics use a Taylor
+/// stepper (taylor.h).
 enum class StepperKind { kDop853, kDopri5 };
 IntegrationPath parse_integration_path(
     std::string_view name);                        ///< "auto" | "full" | "zero_dynamics"
@@ -59,8 +60,8 @@ std::string_view to_string(StepperKind stepper);
 /// stride-20 post-impact errors are within 10x rtol = atol from 1e-4 to 1e-10 (the Fig. 7
 /// transient amplifies a stride's error about x5000 in 20 strides; below 1e-10 double precision
 /// sets a floor of 1e-10 to 4e-10 there). DOP853 takes 1/300 on the full model (which it steps
-/// in output-error coordinates), 1/150 on the zero dynamics (whose stepper takes PI step-size
-/// control, which halves a stride's error at equal tolerance), DOPRI5 1/100. Under
+/// in output-error coordinates), the zero dynamics' Taylor stepper 1/300 (its Fig. 7 stride-20
+/// error within 3.3x the tolerance, 11x at 1/150), DOPRI5 1/100. Under
 /// `kAuto` the full model runs only under a residual torque, in ticks (the stride starts on the
 /// zero dynamics): there DOP853 takes 1/40, which keeps a stride's error within 0.01x the
 /// tolerance from 1e-4 to 1e-12 (steps end at the ticks where the torque changes) and the tick
@@ -81,13 +82,16 @@ struct SimulationOptions {
   double t_max = 10.0;  ///< stride time after which the stride times out [s]
   EarlyContactPolicy early_contact = EarlyContactPolicy::kImpact;
   LiftOffPolicy lift_off = LiftOffPolicy::kFail;
-  double mu = 0;               ///< friction coefficient for the slip check; 0 disables it
+  /// Friction coefficient for the slip check (|Fx| > μ Fz at a sample, or at a located Fx/Fz
+  /// extremum between samples); 0 disables it.
+  double mu = 0;
   double record_interval = 0;  ///< trace sampling interval [s]; 0 records nothing
   /// Locate the maxima of |u|, |Fx/Fz| and Fz by Brent's method on the dense output (about 30%
   /// of a stride's cost at 1e-8). Off (the default), they are the vertex of the parabola through
-  /// the three samples around each extremum (the step ends: no evaluations); the Fz minima, on
-  /// which the lift-off outcome depends, are always located. Outcomes, states and fz_min do not
-  /// depend on this option.
+  /// the three samples around each extremum (the step ends, or the ends of a Taylor step's parts:
+  /// no evaluations); the Fz minima, on which the lift-off outcome depends, are always located,
+  /// and with μ > 0 the Fx/Fz extremes (a peak of |Fx/Fz| above μ slips). Outcomes, states and
+  /// fz_min do not depend on this option.
   bool refine_extremes = false;
   /// Accepted integration steps one stride may take before it ends with Outcome::kStepLimit:
   /// a cap on the work of a stride. The default is about 15x the longest stride measured at

@@ -21,7 +21,9 @@ constexpr int kMaxTaylorOrder = 24;
 
 /// Where a right-hand side's series may stop: at the first order n ≥ min_order whose last two
 /// terms, |c_i[k]| w_i (h / 0.9)^k for k = n - 1 and n, are at most 1 (w_i = 1 / (atol + rtol
-/// |y_i|): the step h is then within the tolerance), else at max_order.
+/// |y_i|): the step h is then within the tolerance), else at max_order (orders below 2 are
+/// raised to 2). A series starting before a point where the equations stop being analytic (the
+/// zero dynamics' T_set) is valid only up to it: the caller stops its steps there.
 template <int N>
 struct TaylorTruncation {
   double h;
@@ -36,6 +38,7 @@ struct TaylorSegment {
   double t0 = 0, h = 0;
   long order = 0;  // long: no padding bytes in a copy
   double c[N][kMaxTaylorOrder + 1] = {};
+  Vector f0 = Vector::Zero();  // f(t0) as the stepper had it (at_end's; c[i][1] up to round-off)
 
   double t1() const { return t0 + h; }
   Vector operator()(double t) const {
@@ -99,24 +102,30 @@ class TaylorStepper {
   /// Dop853::step, the step overwrites the buffer of the step before the last one.
   template <class Rhs>
   bool step(Rhs& rhs, double t_end, double /*stretch*/ = 1) {
-    Segment& s = buf_[1 - last_];
-    have_prev_ = 0;  // `s` is about to hold this step, not that one
-    s.t0 = t_;
     const double reach = t_end - 1e-14 * std::max(1.0, std::abs(t_end));
     TaylorTruncation<N> trunc{t_ + h_max_ >= reach ? t_end - t_ : h_max_, {}, kMinOrder,
                               static_cast<int>(order_)};
+    const double h_min = 1e-14 * std::max(1.0, std::abs(t_));
+    if (!(trunc.h > h_min)) return false;  // as Dop853: the steps before are kept
     for (int i = 0; i < N; ++i) trunc.w[i] = 1.0 / (atol_ + rtol_ * std::abs(y_[i]));
+    Segment& s = buf_[1 - last_];
+    have_prev_ = 0;  // `s` is about to hold this step, not that one
+    s.t0 = t_;
+    s.f0 = f_;
     s.order = rhs.series(t_, y_, trunc, s.c);
     evaluations_ += s.order;  // an order of the series costs about an evaluation of f
-    double h = std::min(step_size(s, trunc.w), trunc.h);
-    if (!(h > 0)) return false;  // a non-finite series
+    // The series stops at the lowest order that reaches trunc.h; Jorba and Zou's step from its
+    // last terms (through rough_pow, 1e-4 relative) is then at least trunc.h but for round-off.
+    const double h_series = step_size(s, trunc.w);
+    if (!(h_series > 0)) return false;  // a non-finite series
+    double h = h_series >= 0.999 * trunc.h ? trunc.h : h_series;
     for (;;) {
       bool last = false;
       if (t_ + h >= reach) {
         h = t_end - t_;
         last = true;
       }
-      if (!(h > 1e-14 * std::max(1.0, std::abs(t_)))) return false;
+      if (!(h > h_min)) return false;
       s.h = h;
       const double t1 = last ? t_end : t_ + h;
       const Vector y1 = s(t1);
@@ -162,7 +171,7 @@ class TaylorStepper {
     const Segment& s = buf_[last_];
     t_ = s.t0;
     for (int i = 0; i < N; ++i) y_[i] = s.c[i][0];
-    f_ = start_f_of(s);
+    f_ = s.f0;
     last_ = 1 - last_;
     have_last_ = have_prev_;
     have_prev_ = 0;
@@ -206,12 +215,6 @@ class TaylorStepper {
   Vector eval_end(Rhs& rhs, double t, const Vector& y) {
     ++evaluations_;
     return rhs.at_end(t, y);
-  }
-  // f at a segment's start from its series: y'(t0) = c[1].
-  static Vector start_f_of(const Segment& s) {
-    Vector f;
-    for (int i = 0; i < N; ++i) f[i] = s.c[i][1];
-    return f;
   }
   static constexpr int kMinOrder = 6;
   // 0.9 min over k = p - 1, p of (1 / ‖c_k‖)^(1/k), the norm scaled by w = 1 / (atol + rtol |y|);
