@@ -200,16 +200,19 @@ struct ZeroLift {
   }
 };
 
-// The dense output of a stepper's last two steps at t, if they cover it.
+// The dense output of a stepper's last two steps at t, if they cover it. A step retaken to a tick
+// end that snap_time moved by round-off starts up to 1e-16 s after the step before ended: a time
+// in that gap is read on the step after it (a sample at the earlier step's end).
 template <class Stepper, class MakeRhs, class Lift>
 bool dense_at(Stepper& st, const MakeRhs& make_rhs, double last_residual, double prev_residual,
               const Lift& lift, double t, Vec5* out) {
+  const double gap = 1e-13 * std::max(1.0, std::abs(t));
   if (st.has_last() && t >= st.last_t0()) {
     auto rhs = make_rhs(last_residual);
     *out = lift(t, st.dense(rhs)(t));
     return true;
   }
-  if (st.has_prev() && t >= st.prev_t0()) {
+  if (st.has_prev() && t >= st.prev_t0() - gap) {
     auto rhs = make_rhs(prev_residual);
     *out = lift(t, st.dense_prev(rhs)(t));
     return true;
@@ -425,6 +428,11 @@ void Walker::set_data(const Data& d) {
     fail("a residual torque on the zero dynamics");
   constexpr double kNoEvent = std::numeric_limits<double>::infinity();
   if (st.ahead == 0 && st.t_event != kNoEvent) fail("an impact pending without a step ahead");
+  if (st.ahead_n < 0 || st.ahead_n > 2 || (st.ahead == 0 && st.ahead_n != 0))
+    fail("bad step-ahead Fz window");
+  for (int i = 0; i < 2; ++i)
+    if (!(std::isfinite(st.ahead_t[i]) && std::isfinite(st.ahead_f[i])))
+      fail("non-finite step-ahead Fz window");
   if (st.ahead != 0) {
     // A step taken ahead: on a DOP853 stepper, with its dense output, past the walker's time.
     if (st.ahead != 1 || d.finished) fail("bad step-ahead flag");
@@ -622,6 +630,7 @@ bool Walker::integrate(Stepper& stepper, Rhs& rhs, const Lift& lift, double dura
   const double t_stop = phase_time() + duration;
   if (st.ahead) {
     if (t_stop < stepper.t() && t_stop < st.t_event) {  // still inside the step taken ahead
+      if (ends_early(stepper, rhs, lift, t_stop, st.end[5], st.end[6])) return true;
       st.t_ahead = t_stop;
       return false;
     }
@@ -690,6 +699,15 @@ bool Walker::integrate(Stepper& stepper, Rhs& rhs, const Lift& lift, double dura
         if (quiet) stepper.dense(rhs);
         g.rhs_evaluations += stepper.evaluations() - evals1;
         if (quiet) {
+          // The window of Fz samples the advances' ends inside the step continue.
+          st.ahead_n = d_.fz.n;
+          for (int i = 0; i < 2; ++i) {
+            st.ahead_t[i] = d_.fz.t[i];
+            st.ahead_f[i] = d_.fz.f[i];
+          }
+        }
+        if (quiet && ends_early(stepper, rhs, lift, t_stop, e1.lambda[0], e1.lambda[1])) return true;
+        if (quiet) {
           st.ahead = 1;
           st.t_ahead = t_stop;
           st.t_event = t_event;
@@ -707,6 +725,17 @@ bool Walker::integrate(Stepper& stepper, Rhs& rhs, const Lift& lift, double dura
       }
     }
     if (fold_step(stepper, rhs, lift, &g_prev, e1)) return true;
+  }
+  // The advance ends at a sample: a dip of Fz below zero in the last interval that no sample
+  // shows yet ends the stride now (ends_early does so inside a step taken ahead).
+  if (d_.fz.n == 2 && std::abs(d_.fz.t[1] - stepper.t()) <= 1e-12 * std::max(1.0, stepper.t())) {
+    const double t_hidden = hidden_lift_off(d_.fz);
+    if (t_hidden < stepper.t()) {
+      Event e;
+      e.offer(Event::kLiftOff, t_hidden, false);
+      finish(stepper, rhs, lift, e);
+      return true;
+    }
   }
   return false;
 }
@@ -744,6 +773,93 @@ Walker::FoldPoint Walker::fold_point(Stepper& stepper, Rhs& rhs, const Lift& lif
   } else {
     return {t, s, evaluate_at(t, s)};
   }
+}
+
+// An advance that ends at t_stop inside a step taken ahead reports the stride walking there. A
+// lift-off or a slip between the samples is located only once a sample after it shows the
+// extremum (up to two parts later, past several ticks), so Fz and |Fx/Fz| at t_stop are checked
+// (one evaluation): Fz ≤ 0 or |Fx| > μ Fz there ends the stride in this advance, at the event
+// located after the last sample (the step's start; the step ahead has no guard in it), and so
+// does a dip of Fz below zero that the advances' ends show as a local minimum (located by Brent,
+// as sample() does; StepperFlags::ahead_t). Returns true when the stride has ended. (A dip that
+// shows in no advance end's window, or a slip that recovers within an advance, is still located
+// when the step is folded in.)
+template <class Stepper, class Rhs, class Lift>
+bool Walker::ends_early(Stepper& stepper, Rhs& rhs, const Lift& lift, double t_stop, double fx1,
+                        double fz1) {
+  const double mu = options_.mu;
+  // Only where the samples around the step (its start's, the one before, and its end's Fx and Fz)
+  // leave room: Fz below twice its change between them or a quarter of the stride's largest Fz
+  // so far (hidden_lift_off), or |Fx/Fz| within twice its change of μ. Elsewhere neither event
+  // can happen inside the step, and no evaluation is spent.
+  const Extremum &wf = d_.fz, &wr = d_.ratio;
+  auto room = [](const Extremum& w, double f1) {
+    const double f0 = w.n > 0 ? w.f[w.n - 1] : f1, fa = w.n == 2 ? w.f[0] : f0;
+    return 2 * std::max(std::abs(f1 - f0), std::abs(f0 - fa));
+  };
+  const bool lift_off = options_.lift_off == LiftOffPolicy::kFail &&
+                        std::min(wf.n > 0 ? wf.f[wf.n - 1] : fz1, fz1) <
+                            std::max(room(wf, fz1), 0.25 * d_.result.diagnostics.fz_max);
+  const double ratio1 = fx1 / fz1;
+  const bool slip_check =
+      mu > 0 && !(std::max(std::abs(wr.n > 0 ? wr.f[wr.n - 1] : ratio1), std::abs(ratio1)) +
+                      room(wr, ratio1) <
+                  mu);
+  if (!lift_off && !slip_check) return false;
+  auto lambda_at = [&](double t) -> Vec2 {
+    const typename Stepper::Vector y = stepper.dense(rhs)(t);
+    if constexpr (std::is_same_v<Rhs, ZeroRhs>) {
+      ++d_.result.diagnostics.rhs_evaluations;
+      return rhs.end_eval_at(t, y).lambda;
+    } else {
+      return evaluate_at(t, lift.state(t, y)).lambda;
+    }
+  };
+  const Vec2 l = lambda_at(t_stop);
+  const bool lifted = lift_off && l[1] <= 0;
+  const bool slipped = slip_check && mu * l[1] - std::abs(l[0]) < 0;
+  const double t0 = stepper.last_t0();
+  auto fz = [&](double t) { return lambda_at(t)[1]; };
+  Event event;
+  StepperFlags& st = d_.steppers;
+  if (lift_off && !lifted) {
+    Extremum w;
+    w.n = static_cast<int>(st.ahead_n);
+    for (int i = 0; i < 2; ++i) {
+      w.t[i] = st.ahead_t[i];
+      w.f[i] = st.ahead_f[i];
+    }
+    const Extremum before = w;
+    const Refined rf = feed(&w, t_stop, l[1], 0);
+    if (rf.found && rf.f <= 0 && before.f[0] > 0) {
+      // Fz dips to zero between the advances' ends: the root lies in [t_a, t_min].
+      const double ta = before.t[0];
+      event.offer(Event::kLiftOff, stride_detail::locate(fz, ta, rf.t, fz(ta), rf.f), false);
+    } else {
+      st.ahead_n = w.n;
+      for (int i = 0; i < 2; ++i) {
+        st.ahead_t[i] = w.t[i];
+        st.ahead_f[i] = w.f[i];
+      }
+      const double t_hidden = hidden_lift_off(w);
+      if (t_hidden < t_stop) event.offer(Event::kLiftOff, t_hidden, false);
+    }
+  }
+  if (lifted)
+    event.offer(Event::kLiftOff, stride_detail::locate(fz, t0, t_stop, fz(t0), l[1]), false);
+  if (!lifted && !slipped && event.kind == Event::kNone) return false;
+  if (slipped) {
+    auto slack = [&](double t) {
+      const Vec2 lt = lambda_at(t);
+      return mu * lt[1] - std::abs(lt[0]);
+    };
+    event.offer(Event::kSlip,
+                stride_detail::locate(slack, t0, t_stop, slack(t0), mu * l[1] - std::abs(l[0])),
+                false);
+  }
+  d_.steppers.drop_ahead();
+  finish(stepper, rhs, lift, event);
+  return true;
 }
 
 // Folds the last accepted step [t0, t1] into the stride, part by part (fold_parts): every guard

@@ -89,6 +89,28 @@ void Walker::push_sample(Extremum* x, double t, double f) {
   }
 }
 
+// A window of Fz samples whose last, t_b, is an advance's end, falling into it: Fz may have dipped
+// below zero inside (t_a, t_b) and risen again, which the samples show only once a later one
+// comes, after the advance has reported the stride walking. Where Fz is near enough to zero
+// (f_b below twice the last fall f_a - f_b, or below a quarter of the stride's largest Fz so far:
+// the stride's Fz is smooth over a sample interval, and farther from zero no dip reaches it
+// between two positive samples) and rises into t_b (one evaluation just before it), its minimum
+// on [t_a, t_b] is located by Brent's method, as feed's; returns the lift-off's time if that
+// minimum is ≤ 0, else +∞.
+double Walker::hidden_lift_off(const Extremum& w) {
+  constexpr double kNone = std::numeric_limits<double>::infinity();
+  if (options_.lift_off != LiftOffPolicy::kFail || w.n != 2) return kNone;
+  const double ta = w.t[0], tb = w.t[1], fa = w.f[0], fb = w.f[1];
+  const double near = std::max(2 * (fa - fb), 0.25 * d_.result.diagnostics.fz_max);
+  if (!(fb < fa && fa > 0 && fb > 0 && fb < near && tb > ta)) return kNone;
+  auto fz = [&](double tq) { return evaluate_at(tq, state_at(tq).head<4>()).lambda[1]; };
+  if (!(fz(tb - 1e-4 * (tb - ta)) < fb)) return kNone;
+  std::uintmax_t iterations = 60;
+  const auto r = boost::math::tools::brent_find_minima(fz, ta, tb, 40, iterations);
+  if (!(r.second <= 0)) return kNone;
+  return stride_detail::locate(fz, ta, r.first, fa, r.second);
+}
+
 // Whether a located extremum `rr` of Fx/Fz, fed to the tracker `before`, slips: |Fx/Fz| > μ (μ
 // configured) there, and not at the window's start (detect() would have seen it).
 bool Walker::slips(const Extremum& before, const Refined& rr) const {
@@ -102,7 +124,8 @@ bool Walker::slips(const Extremum& before, const Refined& rr) const {
 bool Walker::sample(double t, const ClosedLoopEval& e, Event* lift_off) {
   StrideDiagnostics& g = d_.result.diagnostics;
   const double Fx = e.lambda[0], Fz = e.lambda[1];
-  const Extremum fz_before = d_.fz;
+  const Extremum fz_before = d_.fz, u_before = d_.u;
+  const StrideDiagnostics g_before = g;  // its extremes, restored if a slip ends the stride first
   const Refined rf = feed(&d_.fz, t, Fz, 0);
   if (options_.lift_off == LiftOffPolicy::kFail && rf.found && rf.f <= 0 && fz_before.f[0] > 0) {
     // Fz dips to zero between samples: the root lies in [t_a, t_min], t_a the window's start.
@@ -136,7 +159,15 @@ bool Walker::sample(double t, const ClosedLoopEval& e, Event* lift_off) {
     const double ta = ratio_before.t[0];
     lift_off->offer(Event::kSlip, stride_detail::locate(slack, ta, rr.t, slack(ta), slack(rr.t)),
                     false);
+    // The stride ends before t: this sample is not its own.
+    d_.fz = fz_before;
+    d_.u = u_before;
     d_.ratio = ratio_before;
+    g.fz_min = g_before.fz_min;
+    g.t_fz_min = g_before.t_fz_min;
+    g.fz_max = g_before.fz_max;
+    g.u_max = g_before.u_max;
+    g.fx_fz_max = g_before.fx_fz_max;
     return true;
   }
   if (rr.found) g.fx_fz_max = std::max(g.fx_fz_max, std::abs(rr.f));

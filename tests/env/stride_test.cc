@@ -493,6 +493,84 @@ TEST(Stride, ARestoredSnapshotIsReadAfreshInsideAStepTakenAhead) {
   EXPECT_EQ(c.state(), a.state());
 }
 
+TEST(Stride, TicksEndTheStrideNoLaterThanItsEvent) {
+  // A lift-off (or a slip) between the samples is located once a later sample shows the extremum
+  // of Fz (or Fx/Fz): up to two Taylor steps of 0.05 s, several ticks. Tick mode must not have
+  // reported the stride walking at a tick end after the event: each advance ends the stride if
+  // the event has happened by its end (Walker::ends_early inside a step taken ahead, and
+  // hidden_lift_off at a step's end). 160 starts near the two gaits (T_set within ±5%, θ̇⁻ in
+  // [1.3, 1.7]), ticks of 0.01 and 0.037 s, the environment's options: every stride ends at a
+  // time no earlier than the last tick reported walking, with stride mode's outcome and time
+  // (within 1e-7 s). Before the checks 30 of 400 such strides ended before their last tick.
+  std::mt19937_64 gen(11);
+  std::uniform_real_distribution<double> U(0, 1);
+  int lift_offs = 0;
+  for (int trial = 0; trial < 160; ++trial) {
+    Parameters p = table_ii(1.1284205476);
+    if (trial % 2) {
+      p.alpha = 0.55;
+      p.T_set = 1.08752;
+    }
+    p.T_set *= 0.95 + 0.1 * U(gen);
+    const double dtheta_minus = 1.3 + 0.4 * U(gen);
+    const double dt = U(gen) < 0.5 ? 0.01 : 0.037;
+    const Model model(p);
+    const State post = eq20_post(p, dtheta_minus);
+    const SimulationOptions o = default_env_simulation_options();
+    const StrideResult whole = simulate_stride(model, o, post);
+    Walker w(model, o);
+    w.begin_stride(post);
+    double last = 0;
+    while (!w.advance(dt)) last = w.phase_time();
+    EXPECT_GE(w.result().diagnostics.period, last) << trial;
+    EXPECT_EQ(w.result().outcome, whole.outcome) << trial;
+    EXPECT_NEAR(w.result().diagnostics.period, whole.diagnostics.period, 1e-7) << trial;
+    lift_offs += whole.outcome == Outcome::kLiftOff;
+  }
+  EXPECT_GT(lift_offs, 50);  // the case is exercised (measured: about 60%)
+  // The reviewer's case: the ticks at 0.54 and 0.55 s came back walking with Fz < 0 there, and
+  // the tick from 0.56 s ended the stride at 0.5357 s.
+  Parameters p = table_ii(1.0639496223036273);
+  p.alpha = 0.55;
+  const Model model(p);
+  const State post = eq20_post(p, 1.6541218227002028);
+  Walker w(model, default_env_simulation_options());
+  w.begin_stride(post);
+  int ticks = 0;
+  while (!w.advance(0.01)) {
+    ++ticks;
+    EXPECT_GT(w.evaluate().lambda[1], 0) << w.phase_time();
+  }
+  EXPECT_EQ(w.result().outcome, Outcome::kLiftOff);
+  EXPECT_NEAR(w.result().diagnostics.period, 0.535706, 1e-6);
+  EXPECT_EQ(ticks, 53);
+}
+
+TEST(Stride, ASlipBetweenSamplesEndsTheStrideThere) {
+  // Table II with μ just below the stride's |Fx/Fz| peak (0.311 near 0.03 s, between the samples
+  // of the 0.05 s Taylor steps): the located Fx/Fz maximum slips, at the slack's root, with the
+  // extremum reported at μ; the sample that showed it is not the stride's (sample() restores the
+  // trackers and extremes it had taken: fz_max 20.7 N, 25.9 before; over [0, 0.0313] it is 17.1:
+  // an earlier sample after the slip stays in). Tick mode ends it at the same time.
+  const Parameters p = table_ii(1.1284205476);
+  const Model model(p);
+  SimulationOptions o = default_env_simulation_options();
+  o.mu = 0.3109532;
+  const StrideResult r = simulate_stride(model, o, eq20_post(p, 1.5));
+  ASSERT_EQ(r.outcome, Outcome::kSlip);
+  EXPECT_GT(r.diagnostics.period, 0.02);
+  EXPECT_LT(r.diagnostics.period, 0.04);
+  EXPECT_NEAR(r.diagnostics.fx_fz_max, o.mu, 1e-6);
+  EXPECT_LT(r.diagnostics.fz_max, 21.0);
+  Walker w(model, o);
+  w.begin_stride(eq20_post(p, 1.5));
+  double last = 0;
+  while (!w.advance(0.01)) last = w.phase_time();
+  EXPECT_EQ(w.result().outcome, Outcome::kSlip);
+  EXPECT_GE(w.result().diagnostics.period, last);
+  EXPECT_NEAR(w.result().diagnostics.period, r.diagnostics.period, 1e-9);
+}
+
 TEST(Stride, HeldTicksKeepTheStepWithTheImpactInIt) {
   // Ticks of 0.01 s with the torque held: the step in which the impact lies after the tick's end
   // is kept (its tick ends read from the dense output) and the tick that reaches the impact

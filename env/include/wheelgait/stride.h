@@ -211,10 +211,16 @@ class Walker {
     /// reaches it folds the step in (the stride ends there), so a step with the impact in it is
     /// not taken again tick by tick.
     double t_event = std::numeric_limits<double>::infinity();
+    /// The Fz samples of the advances' ends inside the step ahead, after the walker's own (the
+    /// window of Extremum, as doubles and a long): a dip of Fz below zero between them is a
+    /// lift-off by the advance that shows it (Walker::ends_early), not one located ticks later.
+    double ahead_t[2] = {0, 0}, ahead_f[2] = {0, 0};
+    long ahead_n = 0;
     /// No step ahead (nor an impact pending in one): what every give-up and fold sets.
     void drop_ahead() {
       ahead = 0;
       t_event = std::numeric_limits<double>::infinity();
+      ahead_n = 0;
     }
   };
   /// The steppers, plain data (copied as bytes by a state blob): the full model's (one of the
@@ -303,9 +309,13 @@ class Walker {
   /// Moves the window of an extremum tracker on by the sample (t, f), as feed() without locating.
   static void push_sample(Extremum* x, double t, double f);
   bool slips(const Extremum& before, const Refined& rr) const;
+  double hidden_lift_off(const Extremum& w);
   template <class Stepper, class Rhs, class Lift>
   bool fold_step(Stepper& stepper, Rhs& rhs, const Lift& lift, Geometry* g,
                  const ClosedLoopEval& e1);
+  template <class Stepper, class Rhs, class Lift>
+  bool ends_early(Stepper& stepper, Rhs& rhs, const Lift& lift, double t_stop, double fx1,
+                  double fz1);
   template <class Stepper, class Rhs, class Lift>
   bool quiet_step(Stepper& stepper, Rhs& rhs, const Lift& lift, const Geometry& g0,
                   const ClosedLoopEval& e1, double t_stop, double* t_event);

@@ -38,10 +38,11 @@ struct TaylorSegment {
   double t0 = 0, h = 0;
   long order = 0;  // long: no padding bytes in a copy
   double c[N][kMaxTaylorOrder + 1] = {};
-  Vector f0 = Vector::Zero();  // f(t0) as the stepper had it (at_end's; c[i][1] up to round-off)
+  double f0[N] = {};  // f(t0) as the stepper had it (at_end's; c[i][1] up to round-off)
 
   double t1() const { return t0 + h; }
   Vector operator()(double t) const {
+    static_assert(sizeof(long) == sizeof(double));
     const double tau = t - t0;
     Vector y;
     for (int i = 0; i < N; ++i) {
@@ -73,6 +74,10 @@ struct TaylorSegment {
 /// bytes restores it).
 template <int N>
 class TaylorStepper {
+  // Plain doubles and longs without padding: a copy of the bytes (a state blob) is deterministic.
+  static_assert(sizeof(TaylorSegment<N>) == sizeof(double) * (3 + N * (kMaxTaylorOrder + 2)),
+                "TaylorSegment has padding");
+
  public:
   using Vector = Eigen::Matrix<double, N, 1>;
   using Segment = TaylorSegment<N>;
@@ -111,7 +116,7 @@ class TaylorStepper {
     Segment& s = buf_[1 - last_];
     have_prev_ = 0;  // `s` is about to hold this step, not that one
     s.t0 = t_;
-    s.f0 = f_;
+    for (int i = 0; i < N; ++i) s.f0[i] = f_[i];
     s.order = rhs.series(t_, y_, trunc, s.c);
     evaluations_ += s.order;  // an order of the series costs about an evaluation of f
     // The series stops at the lowest order that reaches trunc.h; Jorba and Zou's step from its
@@ -171,7 +176,7 @@ class TaylorStepper {
     const Segment& s = buf_[last_];
     t_ = s.t0;
     for (int i = 0; i < N; ++i) y_[i] = s.c[i][0];
-    f_ = s.f0;
+    for (int i = 0; i < N; ++i) f_[i] = s.f0[i];
     last_ = 1 - last_;
     have_last_ = have_prev_;
     have_prev_ = 0;
