@@ -243,7 +243,8 @@ double stepper_tolerance_factor(IntegrationPath path, StepperKind stepper) {
   // holds it). A Fig. 7 stride-20 error is 100-1100x the DOP853 stepper's tolerance, erratically
   // (a stride's error, 0.02-0.2x, amplified x5000), in output-error coordinates (ErrorRhs) on the
   // full model: 1/300 keeps it within 4x the tolerance. The zero dynamics' Taylor stepper at 1/300
-  // keeps it within 3.3x from 1e-4 to 1e-12 (at 1/150 11x at 1e-5, at 1/30 114x).
+  // keeps it within 3.3x from 1e-4 to 1e-10, and at the floor below (8.8e-11 at 1e-11; at 1/150
+  // 11x at 1e-5, at 1/30 114x).
   if (path == IntegrationPath::kZeroDynamics) return 1.0 / 300;
   if (stepper == StepperKind::kDopri5) return 1.0 / 100;
   // Under kAuto the full model runs only under a residual torque, in ticks (stride.h; stride_test,

@@ -971,7 +971,7 @@ TEST(Stride, TheZeroDynamicsTakeFewTaylorSteps) {
   // A Table II stride on the zero dynamics' Taylor stepper at the environment's options (1e-8,
   // h_max 0.05): DOP853 took 44 steps and 610 evaluations there. The Taylor steps run to h_max
   // (25 and the stop at T_set; measured 26), each to the order whose last terms are within the
-  // tolerance (450 orders and step-end evaluations in all); with h_max 1, 19 steps. The
+  // tolerance (411 orders and step-end evaluations in all); with h_max 1, 19 steps. The
   // post-impact error against the full model at 1e-14 is 9.5e-12 (ErrorFollowsTheTolerance
   // bounds the rest).
   const Parameters p = table_ii(1.1284205476);

@@ -61,7 +61,7 @@ std::string_view to_string(StepperKind stepper);
 /// transient amplifies a stride's error about x5000 in 20 strides; below 1e-10 double precision
 /// sets a floor of 1e-10 to 4e-10 there). DOP853 takes 1/300 on the full model (which it steps
 /// in output-error coordinates), the zero dynamics' Taylor stepper 1/300 (its Fig. 7 stride-20
-/// error within 3.3x the tolerance, 11x at 1/150), DOPRI5 1/100. Under
+/// error within 3.3x the tolerance to 1e-10, 11x at 1/150), DOPRI5 1/100. Under
 /// `kAuto` the full model runs only under a residual torque, in ticks (the stride starts on the
 /// zero dynamics): there DOP853 takes 1/40, which keeps a stride's error within 0.01x the
 /// tolerance from 1e-4 to 1e-12 (steps end at the ticks where the torque changes) and the tick
