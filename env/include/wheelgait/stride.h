@@ -165,15 +165,17 @@ class Walker {
   /// controller's torque (held constant). Returns true when the stride has ended.
   ///
   /// Held torques step across the ends of advances: when u_residual is the torque in force (the
-  /// last advance's, or 0 at the start of a stride), the DOP853 steppers take their steps as in
-  /// one call, and an advance that ends inside a step reads the state there from the step's 7th-
-  /// order dense output (phase_time(), state() and hip_work() are then those of the end of the
-  /// advance, to the tolerance in force), leaving the step to be finished by the next advance
-  /// with the same torque; a new torque starts again from there. A step with the impact after
-  /// the advance's end is kept so too, and the advance that reaches the impact ends the stride
-  /// there; a step in which another event or a lift-off happens, or the impact before the
-  /// advance's end, is taken again to end at the advance's end. With `exact`, or a new
-  /// torque, or DOPRI5, or record_interval > 0, steps end exactly at the end of the advance.
+  /// last advance's, or 0 at the start of a stride), the DOP853 and Taylor steppers take their
+  /// steps as in one call, and an advance that ends inside a step reads the state there from the
+  /// step's dense output (DOP853's of 7th order, the Taylor step's series; phase_time(), state()
+  /// and hip_work() are then those of the end of the advance, to the tolerance in force), leaving
+  /// the step to be finished by the next advance with the same torque; a new torque starts again
+  /// from there. A step with the impact after the advance's end is kept so too, and the advance
+  /// that reaches the impact ends the stride there; a step in which another event or a lift-off
+  /// happens, or the impact before the advance's end, is taken again to end at the advance's end.
+  /// An advance never ends walking past a lift-off or slip it can see (Walker::ends_early). With
+  /// `exact`, or a new torque, or DOPRI5, or record_interval > 0, steps end exactly at the end of
+  /// the advance.
   bool advance(double duration, double u_residual = 0, bool exact = false);
 
   bool finished() const { return d_.finished; }
