@@ -222,7 +222,6 @@ bool dense_at(Stepper& st, const MakeRhs& make_rhs, double last_residual, double
 
 }  // namespace
 
-
 // The steppers' own tolerances: SimulationOptions' rtol and atol times the path's factor (see
 // stepper_tolerance_factor in stride.h), no tighter than 1e-14.
 Walker::Steppers Walker::fresh_steppers(const SimulationOptions& o) {
@@ -422,8 +421,8 @@ void Walker::set_data(const Data& d) {
   for (const Extremum* x : {&d.fz, &d.u, &d.ratio})
     if (x->n < 0 || x->n > 2) fail("bad extremum tracker");
   if (!(std::isfinite(d.stance_x) && std::isfinite(d.e0) && std::isfinite(d.residual) &&
-        std::isfinite(d.prev_residual) &&
-        std::isfinite(d.last_residual) && std::isfinite(d.next_record) && d.next_record >= 0))
+        std::isfinite(d.prev_residual) && std::isfinite(d.last_residual) &&
+        std::isfinite(d.next_record) && d.next_record >= 0))
     fail("non-finite walker fields");
   if (st.on_zero && (d.residual != 0 || d.last_residual != 0 || d.prev_residual != 0))
     fail("a residual torque on the zero dynamics");
@@ -707,7 +706,8 @@ bool Walker::integrate(Stepper& stepper, Rhs& rhs, const Lift& lift, double dura
             st.ahead_f[i] = d_.fz.f[i];
           }
         }
-        if (quiet && ends_early(stepper, rhs, lift, t_stop, e1.lambda[0], e1.lambda[1])) return true;
+        if (quiet && ends_early(stepper, rhs, lift, t_stop, e1.lambda[0], e1.lambda[1]))
+          return true;
         if (quiet) {
           st.ahead = 1;
           st.t_ahead = t_stop;
@@ -761,8 +761,8 @@ int fold_parts(const Stepper& stepper) {
 // The end of part i of `parts` of the last step, its state and f there with u and λ (the step's
 // own end for the last part).
 template <class Stepper, class Rhs, class Lift>
-Walker::FoldPoint Walker::fold_point(Stepper& stepper, Rhs& rhs, const Lift& lift, int i,
-                                     int parts, const ClosedLoopEval& e1) {
+Walker::FoldPoint Walker::fold_point(Stepper& stepper, Rhs& rhs, const Lift& lift, int i, int parts,
+                                     const ClosedLoopEval& e1) {
   const double t0 = stepper.last_t0(), t1 = stepper.t();
   if (i == parts) return {t1, lift.state(t1, stepper.y()), e1};
   const double t = t0 + (t1 - t0) * i / parts;
@@ -874,7 +874,8 @@ bool Walker::fold_step(Stepper& stepper, Rhs& rhs, const Lift& lift, Geometry* g
   if constexpr (std::is_same_v<Stepper, Dop853<5>>) {
     // e1 is the step end's (at_end): at (t1, s1) when the step ends at its own t0 + h, as
     // evaluate()'s.
-    if (stepper.last_t1() == t1) end_eval_ = {true, t1, d_.residual, lift.state(t1, stepper.y()), e1};
+    if (stepper.last_t1() == t1)
+      end_eval_ = {true, t1, d_.residual, lift.state(t1, stepper.y()), e1};
   }
   // The step's dense output, formed only if a guard needs it.
   auto at = [&](double t) -> State { return lift.state(t, stepper.dense(rhs)(t)); };

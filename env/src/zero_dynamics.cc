@@ -132,8 +132,7 @@ int zero_dynamics_series(const Model& model, const DesiredTrajectory& trajectory
     // Truncation: the last two terms at the step h within the tolerance (taylor.h).
     pw *= hs;
     const double norm =
-        std::max(std::abs(Th[n + 1]) * truncation.w[0], std::abs(Om[n + 1]) * truncation.w[1]) *
-        pw;
+        std::max(std::abs(Th[n + 1]) * truncation.w[0], std::abs(Om[n + 1]) * truncation.w[1]) * pw;
     if (n + 1 >= p_max || (n + 1 >= p_min && norm <= 1 && last_norm <= 1)) return n + 1;
     last_norm = norm;
   }

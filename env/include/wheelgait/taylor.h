@@ -108,8 +108,8 @@ class TaylorStepper {
   template <class Rhs>
   bool step(Rhs& rhs, double t_end, double /*stretch*/ = 1) {
     const double reach = t_end - 1e-14 * std::max(1.0, std::abs(t_end));
-    TaylorTruncation<N> trunc{t_ + h_max_ >= reach ? t_end - t_ : h_max_, {}, kMinOrder,
-                              static_cast<int>(order_)};
+    TaylorTruncation<N> trunc{
+        t_ + h_max_ >= reach ? t_end - t_ : h_max_, {}, kMinOrder, static_cast<int>(order_)};
     const double h_min = 1e-14 * std::max(1.0, std::abs(t_));
     if (!(trunc.h > h_min)) return false;  // as Dop853: the steps before are kept
     for (int i = 0; i < N; ++i) trunc.w[i] = 1.0 / (atol_ + rtol_ * std::abs(y_[i]));
