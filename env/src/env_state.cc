@@ -31,7 +31,8 @@ constexpr char kMagic[8] = {'W', 'G', 'E', 'N', 'V', 'S', 'T', '\0'};
 // 7: DOP853 steppers carry their PI controller (β and the last error's power; the zero dynamics
 //    use it), and the step-ahead flags the time of an impact pending in that step (t_event).
 // 8: the zero dynamics on a Taylor stepper over [θ1, θ̇1] (their hip work is the energy's change:
-//    the walker's stride-start energy e0).
+//    the walker's stride-start energy e0); the step-ahead flags carry the Fz window of the
+//    advances' ends; an extremum tracker's count is 8 bytes.
 constexpr std::uint32_t kVersion = 8;
 
 // The steppers are plain data (doubles, Eigen fixed-size vectors of doubles, longs) with private

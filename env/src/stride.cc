@@ -200,21 +200,31 @@ struct ZeroLift {
   }
 };
 
+// A stepper's state y at t lifted: with W (Vec5) or the stance state alone.
+template <class Lift, class Vector>
+void lift_to(const Lift& lift, double t, const Vector& y, Vec5* out) {
+  *out = lift(t, y);
+}
+template <class Lift, class Vector>
+void lift_to(const Lift& lift, double t, const Vector& y, State* out) {
+  *out = lift.state(t, y);
+}
+
 // The dense output of a stepper's last two steps at t, if they cover it. A step retaken to a tick
 // end that snap_time moved by round-off starts up to 1e-16 s after the step before ended: a time
 // in that gap is read on the step after it (a sample at the earlier step's end).
-template <class Stepper, class MakeRhs, class Lift>
+template <class Stepper, class MakeRhs, class Lift, class Out>
 bool dense_at(Stepper& st, const MakeRhs& make_rhs, double last_residual, double prev_residual,
-              const Lift& lift, double t, Vec5* out) {
+              const Lift& lift, double t, Out* out) {
   const double gap = 1e-13 * std::max(1.0, std::abs(t));
   if (st.has_last() && t >= st.last_t0()) {
     auto rhs = make_rhs(last_residual);
-    *out = lift(t, st.dense(rhs)(t));
+    lift_to(lift, t, st.dense(rhs)(t), out);
     return true;
   }
   if (st.has_prev() && t >= st.prev_t0() - gap) {
     auto rhs = make_rhs(prev_residual);
-    *out = lift(t, st.dense_prev(rhs)(t));
+    lift_to(lift, t, st.dense_prev(rhs)(t), out);
     return true;
   }
   return false;
@@ -428,11 +438,10 @@ void Walker::set_data(const Data& d) {
     fail("a residual torque on the zero dynamics");
   constexpr double kNoEvent = std::numeric_limits<double>::infinity();
   if (st.ahead == 0 && st.t_event != kNoEvent) fail("an impact pending without a step ahead");
-  if (st.ahead_n < 0 || st.ahead_n > 2 || (st.ahead == 0 && st.ahead_n != 0))
-    fail("bad step-ahead Fz window");
+  const Extremum& w = st.ahead_fz;
+  if (w.n < 0 || w.n > 2 || (st.ahead == 0 && w.n != 0)) fail("bad step-ahead Fz window");
   for (int i = 0; i < 2; ++i)
-    if (!(std::isfinite(st.ahead_t[i]) && std::isfinite(st.ahead_f[i])))
-      fail("non-finite step-ahead Fz window");
+    if (!(std::isfinite(w.t[i]) && std::isfinite(w.f[i]))) fail("non-finite step-ahead Fz window");
   if (st.ahead != 0) {
     // A step taken ahead: on a DOP853 stepper, with its dense output, past the walker's time.
     if (st.ahead != 1 || d.finished) fail("bad step-ahead flag");
@@ -522,9 +531,15 @@ void Walker::restart_trackers(double t, const ClosedLoopEval& e) {
   sample(t, e, &unused);
 }
 
-Walker::Vec5 Walker::state_at(double t) {
+Walker::Vec5 Walker::state_at(double t) { return dense_state_at<Vec5>(t); }
+State Walker::stance_at(double t) { return dense_state_at<State>(t); }
+
+// On the dense output: the lifted state (Out = Vec5, with W, whose energy costs a sin_cos2) or the
+// stance state alone (State).
+template <class Out>
+Out Walker::dense_state_at(double t) {
   Steppers& st = d_.steppers;
-  Vec5 x;
+  Out x;
   auto full_rhs = [this](double u) { return FullRhs{{&model_, &d_.trajectory, u}}; };
   auto error_rhs = [this](double u) { return ErrorRhs{{&model_, &d_.trajectory, u}}; };
   if (!st.on_zero) {
@@ -539,7 +554,12 @@ Walker::Vec5 Walker::state_at(double t) {
   auto zero_rhs = [this](double) { return ZeroRhs{&model_, &d_.trajectory}; };
   const ZeroLift lift{&model_, &d_.trajectory, d_.e0};
   if (dense_at(st.zero, zero_rhs, 0.0, 0.0, lift, t, &x)) return x;
-  return current();  // t at the start of the stride, before any step
+  // t at the start of the stride, before any step.
+  if constexpr (std::is_same_v<Out, State>) {
+    return current().head<4>();
+  } else {
+    return current();
+  }
 }
 
 ClosedLoopEval Walker::evaluate(double u_residual) const {
@@ -698,14 +718,7 @@ bool Walker::integrate(Stepper& stepper, Rhs& rhs, const Lift& lift, double dura
         const bool quiet = quiet_step(stepper, rhs, lift, g_prev, e1, t_stop, &t_event);
         if (quiet) stepper.dense(rhs);
         g.rhs_evaluations += stepper.evaluations() - evals1;
-        if (quiet) {
-          // The window of Fz samples the advances' ends inside the step continue.
-          st.ahead_n = d_.fz.n;
-          for (int i = 0; i < 2; ++i) {
-            st.ahead_t[i] = d_.fz.t[i];
-            st.ahead_f[i] = d_.fz.f[i];
-          }
-        }
+        if (quiet) st.ahead_fz = d_.fz;  // the advances' ends inside the step continue it
         if (quiet && ends_early(stepper, rhs, lift, t_stop, e1.lambda[0], e1.lambda[1]))
           return true;
         if (quiet) {
@@ -758,14 +771,10 @@ int fold_parts(const Stepper& stepper) {
   }
 }
 
-// The end of part i of `parts` of the last step, its state and f there with u and λ (the step's
-// own end for the last part).
+// The state at t on the last step's dense output and f there with u and λ (one evaluation, the
+// zero dynamics' own where they run).
 template <class Stepper, class Rhs, class Lift>
-Walker::FoldPoint Walker::fold_point(Stepper& stepper, Rhs& rhs, const Lift& lift, int i, int parts,
-                                     const ClosedLoopEval& e1) {
-  const double t0 = stepper.last_t0(), t1 = stepper.t();
-  if (i == parts) return {t1, lift.state(t1, stepper.y()), e1};
-  const double t = t0 + (t1 - t0) * i / parts;
+Walker::FoldPoint Walker::dense_point(Stepper& stepper, Rhs& rhs, const Lift& lift, double t) {
   const typename Stepper::Vector y = stepper.dense(rhs)(t);
   const State s = lift.state(t, y);
   if constexpr (std::is_same_v<Rhs, ZeroRhs>) {
@@ -774,6 +783,16 @@ Walker::FoldPoint Walker::fold_point(Stepper& stepper, Rhs& rhs, const Lift& lif
   } else {
     return {t, s, evaluate_at(t, s)};
   }
+}
+
+// The end of part i of `parts` of the last step, its state and f there with u and λ (the step's
+// own end for the last part).
+template <class Stepper, class Rhs, class Lift>
+Walker::FoldPoint Walker::fold_point(Stepper& stepper, Rhs& rhs, const Lift& lift, int i, int parts,
+                                     const ClosedLoopEval& e1) {
+  const double t0 = stepper.last_t0(), t1 = stepper.t();
+  if (i == parts) return {t1, lift.state(t1, stepper.y()), e1};
+  return dense_point(stepper, rhs, lift, t0 + (t1 - t0) * i / parts);
 }
 
 // An advance that ends at t_stop inside a step taken ahead reports the stride walking there. A
@@ -807,15 +826,7 @@ bool Walker::ends_early(Stepper& stepper, Rhs& rhs, const Lift& lift, double t_s
                       room(wr, ratio1) <
                   mu);
   if (!lift_off && !slip_check) return false;
-  auto lambda_at = [&](double t) -> Vec2 {
-    const typename Stepper::Vector y = stepper.dense(rhs)(t);
-    if constexpr (std::is_same_v<Rhs, ZeroRhs>) {
-      ++d_.result.diagnostics.rhs_evaluations;
-      return rhs.end_eval_at(t, y).lambda;
-    } else {
-      return evaluate_at(t, lift.state(t, y)).lambda;
-    }
-  };
+  auto lambda_at = [&](double t) { return dense_point(stepper, rhs, lift, t).e.lambda; };
   const Vec2 l = lambda_at(t_stop);
   const bool lifted = lift_off && l[1] <= 0;
   const bool slipped = slip_check && mu * l[1] - std::abs(l[0]) < 0;
@@ -824,24 +835,15 @@ bool Walker::ends_early(Stepper& stepper, Rhs& rhs, const Lift& lift, double t_s
   Event event;
   StepperFlags& st = d_.steppers;
   if (lift_off && !lifted) {
-    Extremum w;
-    w.n = static_cast<int>(st.ahead_n);
-    for (int i = 0; i < 2; ++i) {
-      w.t[i] = st.ahead_t[i];
-      w.f[i] = st.ahead_f[i];
-    }
+    Extremum& w = st.ahead_fz;
     const Extremum before = w;
     const Refined rf = feed(&w, t_stop, l[1], 0);
     if (rf.found && rf.f <= 0 && before.f[0] > 0) {
       // Fz dips to zero between the advances' ends: the root lies in [t_a, t_min].
+      w = before;
       const double ta = before.t[0];
       event.offer(Event::kLiftOff, stride_detail::locate(fz, ta, rf.t, fz(ta), rf.f), false);
     } else {
-      st.ahead_n = w.n;
-      for (int i = 0; i < 2; ++i) {
-        st.ahead_t[i] = w.t[i];
-        st.ahead_f[i] = w.f[i];
-      }
       const double t_hidden = hidden_lift_off(w);
       if (t_hidden < t_stop) event.offer(Event::kLiftOff, t_hidden, false);
     }

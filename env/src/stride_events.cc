@@ -32,6 +32,8 @@ std::string_view to_string(Outcome outcome) {
   return "unknown";
 }
 
+ClosedLoopEval Walker::evaluate_on_dense(double t) { return evaluate_at(t, stance_at(t)); }
+
 ClosedLoopEval Walker::evaluate_at(double t, const State& s) {
   ++d_.result.diagnostics.rhs_evaluations;
   const bool in_prev = t < last_step_t0();
@@ -52,8 +54,7 @@ Walker::Refined Walker::feed(Extremum* x, double t, double f, int which) {
       const double sign = is_min ? 1.0 : -1.0;
       if (options_.refine_extremes || (which == 0 && is_min) || (which == 2 && options_.mu > 0)) {
         auto q = [&](double tq) {
-          const State s = state_at(tq).head<4>();
-          const ClosedLoopEval e = evaluate_at(tq, s);
+          const ClosedLoopEval e = evaluate_on_dense(tq);
           const double v = which == 0 ? e.lambda[1] : which == 1 ? e.u : e.lambda[0] / e.lambda[1];
           return sign * v;
         };
@@ -103,7 +104,7 @@ double Walker::hidden_lift_off(const Extremum& w) {
   const double ta = w.t[0], tb = w.t[1], fa = w.f[0], fb = w.f[1];
   const double near = std::max(2 * (fa - fb), 0.25 * d_.result.diagnostics.fz_max);
   if (!(fb < fa && fa > 0 && fb > 0 && fb < near && tb > ta)) return kNone;
-  auto fz = [&](double tq) { return evaluate_at(tq, state_at(tq).head<4>()).lambda[1]; };
+  auto fz = [&](double tq) { return evaluate_on_dense(tq).lambda[1]; };
   if (!(fz(tb - 1e-4 * (tb - ta)) < fb)) return kNone;
   std::uintmax_t iterations = 60;
   const auto r = boost::math::tools::brent_find_minima(fz, ta, tb, 40, iterations);
@@ -124,15 +125,30 @@ bool Walker::slips(const Extremum& before, const Refined& rr) const {
 bool Walker::sample(double t, const ClosedLoopEval& e, Event* lift_off) {
   StrideDiagnostics& g = d_.result.diagnostics;
   const double Fx = e.lambda[0], Fz = e.lambda[1];
-  const Extremum fz_before = d_.fz, u_before = d_.u;
-  const StrideDiagnostics g_before = g;  // its extremes, restored if a slip ends the stride first
+  const Extremum fz_before = d_.fz;
   const Refined rf = feed(&d_.fz, t, Fz, 0);
   if (options_.lift_off == LiftOffPolicy::kFail && rf.found && rf.f <= 0 && fz_before.f[0] > 0) {
     // Fz dips to zero between samples: the root lies in [t_a, t_min], t_a the window's start.
-    auto fz = [&](double tq) { return evaluate_at(tq, state_at(tq).head<4>()).lambda[1]; };
+    auto fz = [&](double tq) { return evaluate_on_dense(tq).lambda[1]; };
     const double ta = fz_before.t[0];
     lift_off->offer(Event::kLiftOff, stride_detail::locate(fz, ta, rf.t, fz(ta), rf.f), false);
     d_.fz = fz_before;
+    return true;
+  }
+  const Extremum ratio_before = d_.ratio;
+  const Refined rr = feed(&d_.ratio, t, Fx / Fz, 2);
+  if (slips(ratio_before, rr)) {
+    // |Fx/Fz| peaks above μ between samples: the root lies in [t_a, t_peak]. The stride ends
+    // before t: this sample is not its own.
+    auto slack = [&](double tq) {
+      const Vec2 l = evaluate_on_dense(tq).lambda;
+      return options_.mu * l[1] - std::abs(l[0]);
+    };
+    const double ta = ratio_before.t[0];
+    lift_off->offer(Event::kSlip, stride_detail::locate(slack, ta, rr.t, slack(ta), slack(rr.t)),
+                    false);
+    d_.fz = fz_before;
+    d_.ratio = ratio_before;
     return true;
   }
   auto fz_point = [&](double tq, double v) {
@@ -148,28 +164,6 @@ bool Walker::sample(double t, const ClosedLoopEval& e, Event* lift_off) {
   g.fx_fz_max = std::max(g.fx_fz_max, std::abs(Fx / Fz));
   const Refined ru = feed(&d_.u, t, e.u, 1);
   if (ru.found) g.u_max = std::max(g.u_max, std::abs(ru.f));
-  const Extremum ratio_before = d_.ratio;
-  const Refined rr = feed(&d_.ratio, t, Fx / Fz, 2);
-  if (slips(ratio_before, rr)) {
-    // |Fx/Fz| peaks above μ between samples: the root lies in [t_a, t_peak].
-    auto slack = [&](double tq) {
-      const Vec2 l = evaluate_at(tq, state_at(tq).head<4>()).lambda;
-      return options_.mu * l[1] - std::abs(l[0]);
-    };
-    const double ta = ratio_before.t[0];
-    lift_off->offer(Event::kSlip, stride_detail::locate(slack, ta, rr.t, slack(ta), slack(rr.t)),
-                    false);
-    // The stride ends before t: this sample is not its own.
-    d_.fz = fz_before;
-    d_.u = u_before;
-    d_.ratio = ratio_before;
-    g.fz_min = g_before.fz_min;
-    g.t_fz_min = g_before.t_fz_min;
-    g.fz_max = g_before.fz_max;
-    g.u_max = g_before.u_max;
-    g.fx_fz_max = g_before.fx_fz_max;
-    return true;
-  }
   if (rr.found) g.fx_fz_max = std::max(g.fx_fz_max, std::abs(rr.f));
   return false;
 }
@@ -178,7 +172,7 @@ void Walker::record_until(double t_end) {
   if (options_.record_interval <= 0) return;
   while (d_.next_record <= t_end) {
     const double t = d_.next_record;
-    const State s = t == phase_time() ? state() : State(state_at(t).head<4>());
+    const State s = t == phase_time() ? state() : stance_at(t);
     const ClosedLoopEval e = evaluate_at(t, s);
     trace_.push_back(
         {t, coordinates(s, d_.stance_x), velocities(s), e.u, e.lambda[0], e.lambda[1]});

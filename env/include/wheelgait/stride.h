@@ -198,7 +198,7 @@ class Walker {
   /// The mutable state, a snapshot of which restores the continuation bit for bit.
   struct Extremum {
     double t[2] = {0, 0}, f[2] = {0, 0};  ///< the last two samples
-    int n = 0;                            ///< samples seen (capped at 2)
+    long n = 0;                           ///< samples seen (capped at 2; long: no padding)
   };
   /// Which stepper is in use, and its step ahead (plain data).
   struct StepperFlags {
@@ -213,16 +213,15 @@ class Walker {
     /// reaches it folds the step in (the stride ends there), so a step with the impact in it is
     /// not taken again tick by tick.
     double t_event = std::numeric_limits<double>::infinity();
-    /// The Fz samples of the advances' ends inside the step ahead, after the walker's own (the
-    /// window of Extremum, as doubles and a long): a dip of Fz below zero between them is a
-    /// lift-off by the advance that shows it (Walker::ends_early), not one located ticks later.
-    double ahead_t[2] = {0, 0}, ahead_f[2] = {0, 0};
-    long ahead_n = 0;
+    /// The Fz samples of the advances' ends inside the step ahead, after the walker's own: a dip
+    /// of Fz below zero between them is a lift-off by the advance that shows it
+    /// (Walker::ends_early), not one located ticks later.
+    Extremum ahead_fz;
     /// No step ahead (nor an impact pending in one): what every give-up and fold sets.
     void drop_ahead() {
       ahead = 0;
       t_event = std::numeric_limits<double>::infinity();
-      ahead_n = 0;
+      ahead_fz = Extremum{};
     }
   };
   /// The steppers, plain data (copied as bytes by a state blob): the full model's (one of the
@@ -288,12 +287,16 @@ class Walker {
  private:
   struct Refined;
   Vec5 current() const;
-  Vec5 state_at(double t);
+  Vec5 state_at(double t);    ///< on the last two steps' dense output, with W
+  State stance_at(double t);  ///< state_at without W (for the searches of guards and extremes)
+  template <class Out>
+  Out dense_state_at(double t);
   double last_step_t0() const;
   void restart_trackers(
       double t,
       const ClosedLoopEval& e);  ///< start of the active stepper's last step, -∞ without one before
   ClosedLoopEval evaluate_at(double t, const State& s);
+  ClosedLoopEval evaluate_on_dense(double t);  ///< evaluate_at(t, stance_at(t))
   Refined feed(Extremum* x, double t, double f, int which);
   bool sample(double t, const ClosedLoopEval& e, Event* lift_off);
   void record_until(double t_end);
@@ -305,6 +308,8 @@ class Walker {
     State s;
     ClosedLoopEval e;
   };
+  template <class Stepper, class Rhs, class Lift>
+  FoldPoint dense_point(Stepper& stepper, Rhs& rhs, const Lift& lift, double t);
   template <class Stepper, class Rhs, class Lift>
   FoldPoint fold_point(Stepper& stepper, Rhs& rhs, const Lift& lift, int i, int parts,
                        const ClosedLoopEval& e1);
