@@ -107,6 +107,12 @@ SimulationOptions decode(const v1::SimulationOptions& m, SimulationOptions s) {
     case v1::STEPPER_DOPRI5:
       s.stepper = StepperKind::kDopri5;
       break;
+    case v1::STEPPER_TAYLOR:
+      s.stepper = StepperKind::kTaylor;
+      break;
+    case v1::STEPPER_AUTO:
+      s.stepper = StepperKind::kAuto;
+      break;
     default:
       invalid("simulation.stepper = " + std::to_string(m.stepper()));
   }
@@ -253,7 +259,10 @@ void encode(const EnvConfig& c, v1::EnvConfig* out) {
   s->set_path(c.sim.path == IntegrationPath::kAuto   ? v1::INTEGRATION_PATH_AUTO
               : c.sim.path == IntegrationPath::kFull ? v1::INTEGRATION_PATH_FULL
                                                      : v1::INTEGRATION_PATH_ZERO_DYNAMICS);
-  s->set_stepper(c.sim.stepper == StepperKind::kDop853 ? v1::STEPPER_DOP853 : v1::STEPPER_DOPRI5);
+  s->set_stepper(c.sim.stepper == StepperKind::kDop853   ? v1::STEPPER_DOP853
+                 : c.sim.stepper == StepperKind::kDopri5 ? v1::STEPPER_DOPRI5
+                 : c.sim.stepper == StepperKind::kTaylor ? v1::STEPPER_TAYLOR
+                                                         : v1::STEPPER_AUTO);
   out->set_stride_action_alpha(c.stride_action_alpha);
   set_range(c.T_set_bounds, out->mutable_t_set_bounds());
   set_range(c.alpha_bounds, out->mutable_alpha_bounds());

@@ -33,13 +33,16 @@ constexpr char kMagic[8] = {'W', 'G', 'E', 'N', 'V', 'S', 'T', '\0'};
 // 8: the zero dynamics on a Taylor stepper over [θ1, θ̇1] (their hip work is the energy's change:
 //    the walker's stride-start energy e0); the step-ahead flags carry the Fz window of the
 //    advances' ends; an extremum tracker's count is 8 bytes.
-constexpr std::uint32_t kVersion = 8;
+// 9: the full model's Taylor stepper over [θ1, e, θ̇1, ė] (the default under the baseline
+//    controller; hip work by the energy balance, as on the zero dynamics).
+constexpr std::uint32_t kVersion = 9;
 
 // The steppers are plain data (doubles, Eigen fixed-size vectors of doubles, longs) with private
 // members: they are copied as bytes (Walker::set_data checks them).
 using Steppers = Walker::Steppers;
 static_assert(sizeof(Walker::StepperFlags) % sizeof(double) == 0 &&
                   sizeof(TaylorStepper<2>) % sizeof(double) == 0 &&
+                  sizeof(TaylorStepper<4>) % sizeof(double) == 0 &&
                   sizeof(Dop853<5>) % sizeof(double) == 0 &&
                   sizeof(DormandPrince5<5>) % sizeof(double) == 0,
               "a stepper has tail padding");
@@ -222,10 +225,15 @@ void check_reachable(const EnvData& d, const Parameters& p, const Walker::Data& 
       check(st.zero.y()[0], 0);
       check(st.zero.y()[1], 2);
     } else {
-      // DOP853's state is [θ1, e, θ̇1, ė, W] (e = θ1 - θ2 - y_d, tiny on any reachable state):
-      // e and ė are held to θ2's and θ̇2's bounds, which no reachable state comes near.
-      const bool dop853 = d.config.sim.stepper == StepperKind::kDop853;
-      for (int k = 0; k < 4; ++k) check(dop853 ? st.full.y()[k] : st.dopri5.y()[k], k);
+      // DOP853's and the Taylor stepper's state is [θ1, e, θ̇1, ė, (W)] (e = θ1 - θ2 - y_d, tiny
+      // on any reachable state): e and ė are held to θ2's and θ̇2's bounds, which no reachable
+      // state comes near.
+      const StepperKind kind = d.walker.full_stepper();
+      for (int k = 0; k < 4; ++k)
+        check(kind == StepperKind::kTaylor   ? st.series.y()[k]
+              : kind == StepperKind::kDop853 ? st.full.y()[k]
+                                             : st.dopri5.y()[k],
+              k);
     }
   }
 }
@@ -249,7 +257,7 @@ std::string serialize(const EnvData& d) {
   out(steppers);
   if (steppers) {
     w.raw(static_cast<const Walker::StepperFlags*>(&wd.steppers), sizeof(Walker::StepperFlags));
-    const auto a = Walker::active_stepper(wd.steppers, d.config.sim.stepper);
+    const auto a = Walker::active_stepper(wd.steppers, d.walker.full_stepper());
     w.raw(a.first, a.second);
   }
   const auto& a = wd.trajectory.coefficients();
@@ -305,7 +313,7 @@ void deserialize(std::string_view blob, EnvData* d) {
     r.raw(static_cast<Walker::StepperFlags*>(&wd.steppers), sizeof(Walker::StepperFlags));
     if (wd.steppers.on_zero != 0 && wd.steppers.on_zero != 1)
       throw std::invalid_argument("invalid environment state: bad path flag");
-    const auto a = Walker::active_stepper(wd.steppers, d->config.sim.stepper);
+    const auto a = Walker::active_stepper(wd.steppers, d->walker.full_stepper());
     r.raw(a.first, a.second);
   }
   std::array<double, 6> a;

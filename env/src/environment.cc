@@ -445,7 +445,7 @@ void Environment::save(EnvSnapshot* s) const {
   s->walker = w;          // the Core part
   s->flags = w.steppers;  // the StepperFlags part
   if (!w.finished) {
-    const auto a = Walker::active_stepper(w.steppers, d.config.sim.stepper);
+    const auto a = Walker::active_stepper(w.steppers, d.walker.full_stepper());
     std::memcpy(s->stepper, a.first, a.second);
   }
   s->rng = d.rng.s;
@@ -464,7 +464,7 @@ void Environment::restore(const EnvSnapshot& s) {
   w.steppers = Walker::fresh_steppers(d.walker.options());
   static_cast<Walker::StepperFlags&>(w.steppers) = s.flags;
   if (!w.finished) {
-    const auto a = Walker::active_stepper(w.steppers, d.config.sim.stepper);
+    const auto a = Walker::active_stepper(w.steppers, d.walker.full_stepper());
     std::memcpy(a.first, s.stepper, a.second);
   }
   d.walker.set_data(w);

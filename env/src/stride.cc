@@ -9,6 +9,7 @@
 
 #include "invalid_value.h"
 #include "stride_events.h"
+#include "wheelgait/error_series.h"
 #include "wheelgait/zero_dynamics.h"
 
 namespace wheelgait {
@@ -130,6 +131,54 @@ struct ErrorLift {
   }
 };
 
+// The full model under the baseline controller on [θ1, e, θ̇1, ė] (error_series.h), for the
+// Taylor stepper: the series at a step's start, f at its end and at a restart (at_end, which
+// keeps its rate in `last`, as ErrorRhs's). W is the energy balance (SeriesLift).
+struct SeriesRhs : LeanRhs {
+  int series(double t, const Vec4& x, const TaylorTruncation<4>& truncation,
+             double (*c)[kMaxTaylorOrder + 1]) const {
+    return error_series(*model, *trajectory, u_residual, t, x, truncation, c);
+  }
+  Vec4 at_end(double t, const Vec4& x) {
+    const DesiredTrajectory::Point d = (*trajectory)(t);
+    const State s(x[0], x[0] - d.y - x[1], x[2], x[2] - d.dy - x[3]);
+    last = ClosedLoop(*model, *trajectory, u_residual).rate(d, s);
+    return Vec4(x[2], x[3], last.ds[2], (last.ds[2] - last.ds[3]) - d.ddy);
+  }
+};
+inline ClosedLoopEval end_eval_of(SeriesRhs& rhs, double, const Vec4&) { return rhs.last_eval(); }
+inline ClosedLoopEval restart_eval(SeriesRhs& rhs, double, const Vec4&) { return rhs.last_eval(); }
+constexpr int restart_evaluations(const SeriesRhs&) { return 0; }
+// [θ1, e, θ̇1, ė] -> [θ1, θ2, θ̇1, θ̇2, W] with W by the energy balance (Walker::Vec5), and back
+// (`drop`).
+struct SeriesLift {
+  const Model* model;
+  const DesiredTrajectory* trajectory;
+  double e0;  // Walker::Core::e0
+  Vec5 operator()(double t, const Vec4& x) const {
+    Vec5 out;
+    into(t, x, &out);
+    return out;
+  }
+  [[gnu::always_inline]] void into(double t, const Vec4& x, Vec5* out) const {
+    const State s = state(t, x);
+    Vec5& o = *out;
+    o[0] = s[0];
+    o[1] = s[1];
+    o[2] = s[2];
+    o[3] = s[3];
+    o[4] = model->stance_energy(s) - e0;
+  }
+  [[gnu::always_inline]] State state(double t, const Vec4& x) const {
+    const DesiredTrajectory::Point d = (*trajectory)(t);
+    return State(x[0], x[0] - d.y - x[1], x[2], x[2] - d.dy - x[3]);
+  }
+  Vec4 drop(double t, const State& s) const {
+    const DesiredTrajectory::Point d = (*trajectory)(t);
+    return Vec4(s[0], (s[0] - s[1]) - d.y, s[2], (s[2] - s[3]) - d.dy);
+  }
+};
+
 // The zero dynamics on [θ1, θ̇1] (zero_dynamics.h), for the Taylor stepper: the series at a
 // step's start, f at its end (at_end), whose rows end_eval completes with u and λ.
 struct ZeroRhs {
@@ -240,10 +289,12 @@ Walker::Steppers Walker::fresh_steppers(const SimulationOptions& o) {
   const IntegrationPath full = o.path == IntegrationPath::kAuto ? o.path : IntegrationPath::kFull;
   const double k8 = stepper_tolerance_factor(full, StepperKind::kDop853);
   const double k5 = stepper_tolerance_factor(full, StepperKind::kDopri5);
+  const double kt = stepper_tolerance_factor(full, StepperKind::kTaylor);
   Walker::Steppers st;
   st.full = Dop853<5>(scaled(o.rtol, k8), scaled(o.atol, k8), o.h_max);
   st.dopri5 = DormandPrince5<5>(scaled(o.rtol, k5), scaled(o.atol, k5), o.h_max);
   st.zero = TaylorStepper<2>(scaled(o.rtol, kz), scaled(o.atol, kz), o.h_max);
+  st.series = TaylorStepper<4>(scaled(o.rtol, kt), scaled(o.atol, kt), o.h_max);
   return st;
 }
 
@@ -256,9 +307,14 @@ double stepper_tolerance_factor(IntegrationPath path, StepperKind stepper) {
   // 11x at 1e-5, at 1/30 114x).
   if (path == IntegrationPath::kZeroDynamics) return 1.0 / 300;
   if (stepper == StepperKind::kDopri5) return 1.0 / 100;
+  // The full model's series is the zero dynamics' but for the output error (error_series.h):
+  // 1/300 as theirs on the full path.
+  if (stepper == StepperKind::kTaylor || stepper == StepperKind::kAuto)
+    return path == IntegrationPath::kAuto ? 1.0 / 10 : 1.0 / 300;
   // Under kAuto the full model runs only under a residual torque, in ticks (stride.h; stride_test,
   // TicksUnderAResidualFollowTheTolerance holds it): a 20-stride amplification like
-  // Fig. 7's has no residual torque.
+  // Fig. 7's has no residual torque. So the Taylor stepper (above) takes 1/10 there: a stride's
+  // error in ticks of 0.01 s within 0.003x the tolerance, one order a tick fewer than at 1/300.
   return path == IntegrationPath::kAuto ? 1.0 / 40 : 1.0 / 300;
 }
 
@@ -287,8 +343,15 @@ IntegrationPath parse_integration_path(std::string_view name) {
 StepperKind parse_stepper(std::string_view name) {
   if (name == "dop853") return StepperKind::kDop853;
   if (name == "dopri5") return StepperKind::kDopri5;
+  if (name == "taylor") return StepperKind::kTaylor;
+  if (name == "auto") return StepperKind::kAuto;
   throw std::invalid_argument("unknown stepper '" + std::string(name) +
-                              "' (expected dop853|dopri5)");
+                              "' (expected dop853|dopri5|taylor|auto)");
+}
+
+StepperKind resolve_stepper(StepperKind kind, ControllerKind controller) {
+  if (kind != StepperKind::kAuto) return kind;
+  return controller == ControllerKind::kBaseline ? StepperKind::kTaylor : StepperKind::kDop853;
 }
 
 std::string_view to_string(IntegrationPath path) {
@@ -304,7 +367,17 @@ std::string_view to_string(IntegrationPath path) {
 }
 
 std::string_view to_string(StepperKind stepper) {
-  return stepper == StepperKind::kDop853 ? "dop853" : "dopri5";
+  switch (stepper) {
+    case StepperKind::kDop853:
+      return "dop853";
+    case StepperKind::kDopri5:
+      return "dopri5";
+    case StepperKind::kTaylor:
+      return "taylor";
+    case StepperKind::kAuto:
+      return "auto";
+  }
+  return "unknown";
 }
 
 void SimulationOptions::validate() const {
@@ -320,8 +393,8 @@ void SimulationOptions::validate() const {
   const int path_value = static_cast<int>(path), stepper_value = static_cast<int>(stepper);
   require(path_value >= 0 && path_value <= 2, "path", path_value,
           "must be auto, full or zero_dynamics");
-  require(stepper_value >= 0 && stepper_value <= 1, "stepper", stepper_value,
-          "must be dop853 or dopri5");
+  require(stepper_value >= 0 && stepper_value <= 3, "stepper", stepper_value,
+          "must be dop853, dopri5, taylor or auto");
 }
 
 Walker::Walker(const Model& model, const SimulationOptions& options)
@@ -331,6 +404,10 @@ Walker::Walker(const Model& model, const SimulationOptions& options)
       model_.parameters().controller != ControllerKind::kBaseline)
     throw std::invalid_argument(
         "invalid path 'zero_dynamics': the zero dynamics need the baseline controller");
+  full_ = resolve_stepper(options_.stepper, model_.parameters().controller);
+  if (full_ == StepperKind::kTaylor && model_.parameters().controller != ControllerKind::kBaseline)
+    throw std::invalid_argument(
+        "invalid stepper 'taylor': the full model's series needs the baseline controller");
   d_.steppers = fresh_steppers(options_);
   // Under kAuto the full model's DOP853 runs at 1/40 of the tolerance so that tick ends read from
   // a held torque's dense output stay within it of stepping to them (stepper_tolerance_factor).
@@ -341,7 +418,7 @@ Walker::Walker(const Model& model, const SimulationOptions& options)
   // a tick of 0.01 s at 1e-8, where the stepper's proposal, 0.008-0.009 s, took two. The stride
   // error stays within 0.02x the tolerance from 1e-4 to 1e-12 (stride_test,
   // TicksUnderAResidualFollowTheTolerance).
-  if (options_.path == IntegrationPath::kAuto) {
+  if (options_.path == IntegrationPath::kAuto && full_ == StepperKind::kDop853) {
     const Dop853<5>& full = d_.steppers.full;
     const double ratio = std::min(options_.rtol / full.rtol(), options_.atol / full.atol());
     new_torque_stretch_ = std::max(1.0, std::pow(ratio, 0.125));
@@ -385,10 +462,15 @@ void Walker::begin_stride(const State& post_in, double T_set, double alpha, doub
     st.zero.reset(rhs, 0.0, Vec2(post[0], post[2]));
     // W = 0 at the start: the energy of the state the lift reads there.
     d_.e0 = model_.stance_energy(ZeroLift{&model_, &d_.trajectory, 0}.state(0.0, st.zero.y()));
+  } else if (full_ == StepperKind::kTaylor) {
+    SeriesRhs rhs{{&model_, &d_.trajectory, 0.0}};
+    const SeriesLift lift{&model_, &d_.trajectory, 0};
+    st.series.reset(rhs, 0.0, lift.drop(0.0, post));
+    d_.e0 = model_.stance_energy(lift.state(0.0, st.series.y()));
   } else {
     Vec5 x;
     x << post, 0.0;
-    if (options_.stepper == StepperKind::kDop853) {
+    if (full_ == StepperKind::kDop853) {
       ErrorRhs rhs{{&model_, &d_.trajectory, 0.0}};
       st.full.reset(rhs, 0.0, ErrorLift{&model_, &d_.trajectory}.drop(0.0, x));
     } else {
@@ -419,6 +501,7 @@ void Walker::set_data(const Data& d) {
   check(st.full, fresh.full);
   check(st.dopri5, fresh.dopri5);
   check(st.zero, fresh.zero);
+  check(st.series, fresh.series);
   if (st.on_zero != 0 && st.on_zero != 1) fail("bad path flag");
   if (st.on_zero && (options_.path == IntegrationPath::kFull ||
                      model_.parameters().controller != ControllerKind::kBaseline))
@@ -445,11 +528,15 @@ void Walker::set_data(const Data& d) {
   if (st.ahead != 0) {
     // A step taken ahead: on a DOP853 stepper, with its dense output, past the walker's time.
     if (st.ahead != 1 || d.finished) fail("bad step-ahead flag");
-    if (!st.on_zero && options_.stepper != StepperKind::kDop853) fail("a DOPRI5 step ahead");
+    if (!st.on_zero && full_ == StepperKind::kDopri5) fail("a DOPRI5 step ahead");
+    const bool series = full_ == StepperKind::kTaylor;
     const bool formed = st.on_zero ? st.zero.has_last() && st.zero.formed_dense() != nullptr
+                        : series   ? st.series.has_last() && st.series.formed_dense() != nullptr
                                    : st.full.has_last() && st.full.formed_dense() != nullptr;
-    const double t0 = st.on_zero ? st.zero.last_t0() : st.full.last_t0();
-    const double t1 = st.on_zero ? st.zero.t() : st.full.t();
+    const double t0 = st.on_zero ? st.zero.last_t0()
+                      : series   ? st.series.last_t0()
+                                 : st.full.last_t0();
+    const double t1 = st.on_zero ? st.zero.t() : series ? st.series.t() : st.full.t();
     if (!formed || !(st.t_ahead >= t0 && st.t_ahead < t1)) fail("inconsistent step ahead");
     if (!(st.t_event > st.t_ahead && (st.t_event <= t1 || st.t_event == kNoEvent)))
       fail("inconsistent impact in the step ahead");
@@ -465,19 +552,23 @@ double Walker::phase_time() const {
   const Steppers& st = d_.steppers;
   if (st.ahead) return st.t_ahead;
   if (st.on_zero) return st.zero.t();
-  return options_.stepper == StepperKind::kDop853 ? st.full.t() : st.dopri5.t();
+  if (full_ == StepperKind::kTaylor) return st.series.t();
+  return full_ == StepperKind::kDop853 ? st.full.t() : st.dopri5.t();
 }
 
 Walker::Vec5 Walker::current() const {
   const Steppers& st = d_.steppers;
-  if (!st.on_zero && options_.stepper == StepperKind::kDopri5) return st.dopri5.y();
+  if (!st.on_zero && full_ == StepperKind::kDopri5) return st.dopri5.y();
+  const bool series = !st.on_zero && full_ == StepperKind::kTaylor;
   // On the dense output inside a step taken ahead (formed when the step was taken), else at the
   // stepper's point; both lifted to [θ1, θ2, θ̇1, θ̇2, W]. Remembered, keyed by the active
   // stepper's evaluation count, which every step, restart and formed dense output moves on, and
   // the time (begin_stride and set_data clear it): a tick reads the state, the hip work and u
   // several times.
-  const long evals = st.on_zero ? st.zero.evaluations() : st.full.evaluations();
-  const double t = st.ahead ? st.t_ahead : st.on_zero ? st.zero.t() : st.full.t();
+  const long evals = st.on_zero ? st.zero.evaluations()
+                     : series   ? st.series.evaluations()
+                                : st.full.evaluations();
+  const double t = st.ahead ? st.t_ahead : phase_time();
   auto& c = current_point_;
   if (c.valid && c.on_zero == st.on_zero && c.ahead == st.ahead && c.evals == evals && c.t == t)
     return c.x;
@@ -487,6 +578,12 @@ Walker::Vec5 Walker::current() const {
       lift.into(t, (*st.zero.formed_dense())(t), &c.x);
     else
       lift.into(t, st.zero.y(), &c.x);
+  } else if (series) {
+    const SeriesLift lift{&model_, &d_.trajectory, d_.e0};
+    if (st.ahead)
+      lift.into(t, (*st.series.formed_dense())(t), &c.x);
+    else
+      lift.into(t, st.series.y(), &c.x);
   } else {
     const ErrorLift lift{&model_, &d_.trajectory};
     if (st.ahead)
@@ -517,8 +614,8 @@ double Walker::last_step_t0() const {
   const Steppers& st = d_.steppers;
   constexpr double kNone = -std::numeric_limits<double>::infinity();
   if (st.on_zero) return st.zero.has_prev() ? st.zero.last_t0() : kNone;
-  if (options_.stepper == StepperKind::kDop853)
-    return st.full.has_prev() ? st.full.last_t0() : kNone;
+  if (full_ == StepperKind::kTaylor) return st.series.has_prev() ? st.series.last_t0() : kNone;
+  if (full_ == StepperKind::kDop853) return st.full.has_prev() ? st.full.last_t0() : kNone;
   return st.dopri5.has_prev() ? st.dopri5.last_t0() : kNone;
 }
 
@@ -542,12 +639,17 @@ Out Walker::dense_state_at(double t) {
   Out x;
   auto full_rhs = [this](double u) { return FullRhs{{&model_, &d_.trajectory, u}}; };
   auto error_rhs = [this](double u) { return ErrorRhs{{&model_, &d_.trajectory, u}}; };
+  auto series_rhs = [this](double u) { return SeriesRhs{{&model_, &d_.trajectory, u}}; };
   if (!st.on_zero) {
-    const bool found =
-        options_.stepper == StepperKind::kDop853
-            ? dense_at(st.full, error_rhs, d_.last_residual, d_.prev_residual,
-                       ErrorLift{&model_, &d_.trajectory}, t, &x)
-            : dense_at(st.dopri5, full_rhs, d_.last_residual, d_.prev_residual, FullLift{}, t, &x);
+    bool found;
+    if (full_ == StepperKind::kTaylor)
+      found = dense_at(st.series, series_rhs, d_.last_residual, d_.prev_residual,
+                       SeriesLift{&model_, &d_.trajectory, d_.e0}, t, &x);
+    else if (full_ == StepperKind::kDop853)
+      found = dense_at(st.full, error_rhs, d_.last_residual, d_.prev_residual,
+                       ErrorLift{&model_, &d_.trajectory}, t, &x);
+    else
+      found = dense_at(st.dopri5, full_rhs, d_.last_residual, d_.prev_residual, FullLift{}, t, &x);
     if (found) return x;
   }
   // On the zero dynamics, or before the first step after the switch to the full model.
@@ -589,14 +691,18 @@ bool Walker::advance(double duration, double u_residual, bool exact) {
     const Vec5 x = current();
     st.drop_ahead();  // a zero-dynamics step taken past t is given up
     ClosedLoopEval e0;
-    auto start = [&](auto& stepper, auto rhs, const Vec5& y) {
+    auto start = [&](auto& stepper, auto rhs, const auto& y) {
       const long before = stepper.evaluations();
       stepper.reset(rhs, t, y);
       e0 = restart_eval(rhs, t, y);
       d_.result.diagnostics.rhs_evaluations +=
           stepper.evaluations() - before + restart_evaluations(rhs);
     };
-    if (options_.stepper == StepperKind::kDop853) {
+    if (full_ == StepperKind::kTaylor) {
+      // W goes on by the energy balance from the same e0 (the zero dynamics' own).
+      start(st.series, SeriesRhs{{&model_, &d_.trajectory, u_residual}},
+            SeriesLift{&model_, &d_.trajectory, d_.e0}.drop(t, x.head<4>()));
+    } else if (full_ == StepperKind::kDop853) {
       start(st.full, ErrorRhs{{&model_, &d_.trajectory, u_residual}},
             ErrorLift{&model_, &d_.trajectory}.drop(t, x));
     } else {
@@ -613,7 +719,12 @@ bool Walker::advance(double duration, double u_residual, bool exact) {
     return integrate(st.zero, rhs, ZeroLift{&model_, &d_.trajectory, d_.e0}, duration, 0.0, exact,
                      false);
   }
-  if (options_.stepper == StepperKind::kDop853) {
+  if (full_ == StepperKind::kTaylor) {
+    SeriesRhs rhs{{&model_, &d_.trajectory, u_residual}};
+    return integrate(st.series, rhs, SeriesLift{&model_, &d_.trajectory, d_.e0}, duration,
+                     u_residual, exact, new_torque);
+  }
+  if (full_ == StepperKind::kDop853) {
     ErrorRhs rhs{{&model_, &d_.trajectory, u_residual}};
     return integrate(st.full, rhs, ErrorLift{&model_, &d_.trajectory}, duration, u_residual, exact,
                      new_torque);
@@ -762,7 +873,8 @@ bool Walker::integrate(Stepper& stepper, Rhs& rhs, const Lift& lift, double dura
 constexpr double kSampleSpacing = 0.05;
 template <class Stepper>
 int fold_parts(const Stepper& stepper) {
-  if constexpr (std::is_same_v<Stepper, TaylorStepper<2>>) {
+  if constexpr (std::is_same_v<Stepper, TaylorStepper<2>> ||
+                std::is_same_v<Stepper, TaylorStepper<4>>) {
     const double h = stepper.t() - stepper.last_t0();
     const double parts = std::ceil(h / kSampleSpacing - 1e-9);
     return parts > 1 ? static_cast<int>(std::min(parts, 1000.0)) : 1;
@@ -873,7 +985,7 @@ template <class Stepper, class Rhs, class Lift>
 bool Walker::fold_step(Stepper& stepper, Rhs& rhs, const Lift& lift, Geometry* g,
                        const ClosedLoopEval& e1) {
   const double t1 = stepper.t();
-  if constexpr (std::is_same_v<Stepper, Dop853<5>>) {
+  if constexpr (std::is_same_v<Stepper, Dop853<5>> || std::is_same_v<Stepper, TaylorStepper<4>>) {
     // e1 is the step end's (at_end): at (t1, s1) when the step ends at its own t0 + h, as
     // evaluate()'s.
     if (stepper.last_t1() == t1)

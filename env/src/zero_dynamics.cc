@@ -2,6 +2,8 @@
 
 #include <algorithm>
 
+#include "series_lanes.h"
+
 namespace wheelgait {
 
 ClosedLoopEval zero_dynamics_evaluate(const Model& model, const DesiredTrajectory::Point& d,
@@ -27,27 +29,9 @@ ClosedLoopEval zero_dynamics_evaluate(const Model& model, const DesiredTrajector
 }  // namespace wheelgait
 
 namespace wheelgait {
-namespace {
-// Two lanes (GCC's and Clang's vector extension: SSE2's registers where there are some); each
-// lane rounds as a scalar.
-typedef double Lanes __attribute__((vector_size(16)));
-
-// 1/n, and (-1/n, 1/n): a sine's and cosine's recurrence gives (n sin_n, -n cos_n) swapped.
-struct Reciprocals {
-  double v[kMaxTaylorOrder + 2];
-  constexpr Reciprocals() : v() {
-    for (int n = 1; n < kMaxTaylorOrder + 2; ++n) v[n] = 1.0 / n;
-  }
-};
-constexpr Reciprocals kInv;
-struct ReciprocalPairs {
-  Lanes v[kMaxTaylorOrder + 1];
-  ReciprocalPairs() {
-    for (int n = 1; n <= kMaxTaylorOrder; ++n) v[n] = Lanes{-1.0 / n, 1.0 / n};
-  }
-};
-const ReciprocalPairs kInvPair;
-}  // namespace
+using series_detail::kInv;
+using series_detail::kInvPair;
+using series_detail::Lanes;
 
 int zero_dynamics_series(const Model& model, const DesiredTrajectory& trajectory, double t0,
                          double theta1, double dtheta1, const TaylorTruncation<2>& truncation,

@@ -235,7 +235,8 @@ TEST(EnvironmentTest, StrideModeBlobsFitAFullBatchInOneMessage) {
   EXPECT_EQ(zero, largest + sizeof(Walker::StepperFlags) + sizeof(TaylorStepper<2>));
   for (int k = 0; k < 3; ++k) tick.step({0.2});
   const std::size_t full = tick.get_state().size();
-  EXPECT_EQ(full, largest + sizeof(Walker::StepperFlags) + sizeof(Dop853<5>));
+  // The full model's default stepper under the baseline controller: the Taylor stepper.
+  EXPECT_EQ(full, largest + sizeof(Walker::StepperFlags) + sizeof(TaylorStepper<4>));
   EXPECT_LT(4096 * (full + 32 + 4), std::size_t{16} << 20);
 }
 

@@ -53,6 +53,7 @@ INSTANTIATE_TEST_SUITE_P(
     EveryPath, StridePaths,
     ::testing::Values(PathCase{"dopri5", IntegrationPath::kFull, StepperKind::kDopri5},
                       PathCase{"dop853", IntegrationPath::kFull, StepperKind::kDop853},
+                      PathCase{"taylor", IntegrationPath::kFull, StepperKind::kTaylor},
                       PathCase{"zero_dynamics", IntegrationPath::kZeroDynamics,
                                StepperKind::kDop853}),
     [](const auto& p) { return std::string(p.param.name); });
@@ -1061,7 +1062,7 @@ TEST_P(StridePaths, HeldTorqueTickEndsFromTheDenseOutputEqualSteppingToThem) {
                         std::abs(ahead.hip_work() - exact.hip_work())});
     }
     EXPECT_LT(worst, 1e-8) << "u " << u;
-    if (GetParam().stepper == StepperKind::kDop853) {
+    if (GetParam().stepper != StepperKind::kDopri5) {
       EXPECT_GT(worst, 0) << "u " << u;  // two computations
     }
     const StrideResult &a = ahead.result(), &b = exact.result();
@@ -1070,7 +1071,7 @@ TEST_P(StridePaths, HeldTorqueTickEndsFromTheDenseOutputEqualSteppingToThem) {
     EXPECT_LT((a.post - b.post).cwiseAbs().maxCoeff(), 1e-8) << "u " << u;
     EXPECT_NEAR(a.diagnostics.period, b.diagnostics.period, 1e-9);
     EXPECT_NEAR(a.diagnostics.fz_min, b.diagnostics.fz_min, 1e-6);
-    if (GetParam().stepper == StepperKind::kDop853) {
+    if (GetParam().stepper != StepperKind::kDopri5) {
       // About the steps of one advance over the stride (with the torque from 0.2 s on).
       Walker whole(model, o);
       whole.begin_stride(eq20_post(p, 1.5));

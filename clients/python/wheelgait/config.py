@@ -23,7 +23,7 @@ CONTROLLERS = ("baseline", "none")
 EARLY_CONTACT = ("impact", "fail")
 LIFT_OFF = ("fail", "ignore")
 PATHS = ("auto", "full", "zero_dynamics")
-STEPPERS = ("dop853", "dopri5")
+STEPPERS = ("auto", "dop853", "dopri5", "taylor")
 INFO_DETAILS = ("full", "events")
 ACTION_MODES = ("stride", "tick")
 AUTORESET_MODES = ("next_step", "same_step", "disabled")
@@ -60,7 +60,9 @@ class Simulation:
     mu: Optional[float] = None  #: friction coefficient of the slip check; 0 (default) disables
     #: "auto" (default: zero dynamics until a residual torque), "full" or "zero_dynamics"
     path: Optional[str] = None
-    stepper: Optional[str] = None  #: the full model's stepper: "dop853" (default) or "dopri5"
+    #: the full model's stepper: "auto" (default: "taylor" under the baseline controller, else
+    #: "dop853"), "dop853", "dopri5" or "taylor"
+    stepper: Optional[str] = None
 
 
 @dataclass
@@ -147,7 +149,7 @@ DEFAULTS = {
                    "gait": "wheel", "controller": "baseline"},
     "simulation": {"rtol": 1e-8, "atol": 1e-8, "h_max": 0.05, "t_max": 10.0,
                    "early_contact": "impact", "lift_off": "fail", "mu": 0.0, "path": "auto",
-                   "stepper": "dop853"},
+                   "stepper": "auto"},
     "stride_action_alpha": False, "T_set_bounds": (0.5, 2.0), "alpha_bounds": (0.2, 1.2),
     "dt": 0.01, "u_max": 5.0, "dtheta_minus": 1.5,
     "start_noise": {"dtheta_minus": 0.0, "dtheta": 0.0},

@@ -3,6 +3,7 @@
 #pragma once
 
 #include <algorithm>
+#include <cassert>
 #include <cstddef>
 #include <limits>
 #include <string>
@@ -46,12 +47,17 @@ LiftOffPolicy parse_lift_off_policy(std::string_view name);            ///< "fai
 /// switches to the full model for the rest of the stride the moment a residual torque is
 /// applied (and uses the full model throughout without the baseline controller).
 enum class IntegrationPath { kAuto, kFull, kZeroDynamics };
-/// The stepper of the full model: DOP853 (default) or DOPRI5. The zero dynamics use a Taylor
-/// stepper (taylor.h).
-enum class StepperKind { kDop853, kDopri5 };
+/// The stepper of the full model: DOP853 or DOPRI5, or the Taylor stepper (taylor.h) on the full
+/// model's series in output-error coordinates (error_series.h), which needs the baseline
+/// controller. `kAuto` (the default) is the Taylor stepper under the baseline controller and
+/// DOP853 without it. The zero dynamics always use a Taylor stepper.
+enum class StepperKind { kDop853, kDopri5, kTaylor, kAuto };
 IntegrationPath parse_integration_path(
-    std::string_view name);                        ///< "auto" | "full" | "zero_dynamics"
-StepperKind parse_stepper(std::string_view name);  ///< "dop853" | "dopri5"
+    std::string_view name);  ///< "auto" | "full" | "zero_dynamics"
+/// "dop853" | "dopri5" | "taylor" | "auto"
+StepperKind parse_stepper(std::string_view name);
+/// The stepper `kind` is under the controller: kAuto made kTaylor or kDop853.
+StepperKind resolve_stepper(StepperKind kind, ControllerKind controller);
 std::string_view to_string(IntegrationPath path);
 std::string_view to_string(StepperKind stepper);
 
@@ -69,7 +75,8 @@ std::string_view to_string(StepperKind stepper);
 /// The last step of an advance under a torque new at it (a tick whose torque changed) needs only
 /// the tolerance itself: it is stretched to the tick end and accepted at 40x the stepper's
 /// tolerance (Dop853::step's stretch), one step a tick of 0.01 s at 1e-8 where there were two.
-/// A stepper tolerance is never below 1e-14.
+/// The full model's Taylor stepper takes 1/300 as the zero dynamics' does (the same series but
+/// for the output error). A stepper tolerance is never below 1e-14.
 double stepper_tolerance_factor(IntegrationPath path, StepperKind stepper);
 
 /// Integration and event options.
@@ -99,7 +106,7 @@ struct SimulationOptions {
   /// rtol = atol = 1e-14 (3,000 steps a second of stride: a whole 10 s t_max is 30,000).
   long max_steps = 100000;
   IntegrationPath path = IntegrationPath::kAuto;
-  StepperKind stepper = StepperKind::kDop853;
+  StepperKind stepper = StepperKind::kAuto;
   /// Throws std::invalid_argument naming the offending value: tolerances outside [1e-14, 1),
   /// h_max outside [1e-6, 1] s, t_max outside (0, 1000] s, μ < 0, a negative record interval,
   /// max_steps outside [1, 1e8], an unknown path or stepper.
@@ -189,6 +196,8 @@ class Walker {
   const DesiredTrajectory& trajectory() const { return d_.trajectory; }
   const Model& model() const { return model_; }
   const SimulationOptions& options() const { return options_; }
+  /// The full model's stepper: options().stepper resolved for the model's controller.
+  StepperKind full_stepper() const { return full_; }
   /// Closed-loop evaluation (u, λ) at the current point with the given residual.
   ClosedLoopEval evaluate(double u_residual = 0) const;
 
@@ -225,9 +234,10 @@ class Walker {
     }
   };
   /// The steppers, plain data (copied as bytes by a state blob): the full model's (one of the
-  /// two is used, by SimulationOptions::stepper; DOP853 on [θ1, e, θ̇1, ė, W] with the output
-  /// error e = θ1 - θ2 - y_d(t), DOPRI5 on [θ1, θ2, θ̇1, θ̇2, W]) and the zero dynamics' Taylor
-  /// stepper on [θ1, θ̇1]. A stride
+  /// three is used, by SimulationOptions::stepper resolved (resolve_stepper); DOP853 on [θ1, e,
+  /// θ̇1, ė, W] with the output error e = θ1 - θ2 - y_d(t), DOPRI5 on [θ1, θ2, θ̇1, θ̇2, W], the
+  /// Taylor stepper on [θ1, e, θ̇1, ė] with W by the energy balance) and the zero dynamics'
+  /// Taylor stepper on [θ1, θ̇1]. A stride
   /// reads only the active one (active_stepper): the zero dynamics' while on them, else the
   /// full model's. The others are as begin_stride made them (fresh, for these options), but for
   /// the zero dynamics' once a residual torque has left them, which is never read again; so a
@@ -236,14 +246,18 @@ class Walker {
     Dop853<5> full;
     DormandPrince5<5> dopri5;
     TaylorStepper<2> zero;
+    TaylorStepper<4> series;
   };
   /// The steppers a stride begins with, for these options (what a snapshot or a state blob
   /// restores the inactive ones to).
   static Steppers fresh_steppers(const SimulationOptions& options);
-  /// The active stepper's bytes in `st` (see Steppers), for the options' stepper kind.
+  /// The active stepper's bytes in `st` (see Steppers), for the full model's stepper kind `k`
+  /// (resolved: full_stepper()).
   static std::pair<const void*, std::size_t> active_stepper(const Steppers& st, StepperKind k) {
+    assert(k != StepperKind::kAuto);  // resolved
     if (st.on_zero) return {&st.zero, sizeof st.zero};
     if (k == StepperKind::kDop853) return {&st.full, sizeof st.full};
+    if (k == StepperKind::kTaylor) return {&st.series, sizeof st.series};
     return {&st.dopri5, sizeof st.dopri5};
   }
   static std::pair<void*, std::size_t> active_stepper(Steppers& st, StepperKind k) {
@@ -252,7 +266,8 @@ class Walker {
   }
   /// The most bytes active_stepper gives.
   static constexpr std::size_t kMaxStepperBytes =
-      std::max({sizeof(Dop853<5>), sizeof(DormandPrince5<5>), sizeof(TaylorStepper<2>)});
+      std::max({sizeof(Dop853<5>), sizeof(DormandPrince5<5>), sizeof(TaylorStepper<2>),
+                sizeof(TaylorStepper<4>)});
   /// Everything but the steppers (a snapshot copies this whole and only the stepper in use).
   struct Core {
     DesiredTrajectory trajectory;
@@ -335,6 +350,7 @@ class Walker {
 
   Model model_;
   SimulationOptions options_;
+  StepperKind full_ = StepperKind::kDop853;  // options_.stepper resolved
   /// Dop853::step's stretch for the full model's steps under a torque new at this advance
   /// (kAuto): their trials accept the error of SimulationOptions' own tolerance (stride.cc).
   double new_torque_stretch_ = 1;
