@@ -801,10 +801,35 @@ TEST(Stride, ParsesPathsAndSteppers) {
   EXPECT_THROW(parse_integration_path("zero"), std::invalid_argument);
   EXPECT_EQ(parse_stepper("dop853"), StepperKind::kDop853);
   EXPECT_EQ(parse_stepper("dopri5"), StepperKind::kDopri5);
+  EXPECT_EQ(parse_stepper("taylor"), StepperKind::kTaylor);
+  EXPECT_EQ(parse_stepper("auto"), StepperKind::kAuto);
   EXPECT_THROW(parse_stepper("rk4"), std::invalid_argument);
   for (IntegrationPath path :
        {IntegrationPath::kAuto, IntegrationPath::kFull, IntegrationPath::kZeroDynamics})
     EXPECT_EQ(parse_integration_path(to_string(path)), path);
+  for (StepperKind k :
+       {StepperKind::kDop853, StepperKind::kDopri5, StepperKind::kTaylor, StepperKind::kAuto})
+    EXPECT_EQ(parse_stepper(to_string(k)), k);
+}
+
+TEST(Stride, TheAutoStepperIsTaylorUnderTheBaselineControllerAndDop853Without) {
+  // The full model's series needs the output error's linear dynamics (error_series.h): `auto`
+  // (the default) resolves to it under the baseline controller and to DOP853 without; `taylor`
+  // without the baseline controller is refused. Both walkers walk the Table II stride.
+  Parameters p = table_ii();
+  SimulationOptions o;
+  EXPECT_EQ(o.stepper, StepperKind::kAuto);
+  EXPECT_EQ(Walker(Model(p), o).full_stepper(), StepperKind::kTaylor);
+  o.stepper = StepperKind::kDop853;
+  EXPECT_EQ(Walker(Model(p), o).full_stepper(), StepperKind::kDop853);
+  p.controller = ControllerKind::kNone;
+  o.stepper = StepperKind::kAuto;
+  EXPECT_EQ(Walker(Model(p), o).full_stepper(), StepperKind::kDop853);
+  o.stepper = StepperKind::kTaylor;
+  EXPECT_THROW(Walker(Model(p), o), std::invalid_argument);
+  EXPECT_EQ(resolve_stepper(StepperKind::kAuto, ControllerKind::kBaseline), StepperKind::kTaylor);
+  EXPECT_EQ(resolve_stepper(StepperKind::kDopri5, ControllerKind::kBaseline),
+            StepperKind::kDopri5);
 }
 
 }  // namespace
@@ -917,9 +942,10 @@ TEST(Stride, TicksUnderAResidualFollowTheTolerance) {
   // Tick mode under a residual torque, on the auto path (the environment's): one Table II stride
   // in ticks of 0.01 s, with 0.3 N·m held from 0.2 s on and with a new seeded residual in
   // ±0.2 N·m every tick. The post-impact error against the full model at 1e-14 stepped to every
-  // tick end is within the tolerance for 1e-4 ... 1e-12 (measured: at most 0.006x; the full
-  // model's DOP853 runs at 1/40 of it under kAuto, stepper_tolerance_factor, but for the step to
-  // the end of a tick whose torque is new, accepted at the tolerance itself).
+  // tick end is within 0.05x the tolerance for 1e-4 ... 1e-12, on the full model's default Taylor
+  // stepper (at 1/10 of it under kAuto, stepper_tolerance_factor; measured: at most 0.0092x) and
+  // on DOP853 (at 1/40 of it, but for the step to the end of a tick whose torque is new,
+  // accepted at the tolerance itself; measured: at most 0.0081x).
   const Parameters p = table_ii(1.1284205476);
   const Model model(p);
   auto stride = [&](const SimulationOptions& o, bool random, bool exact) {
@@ -936,36 +962,48 @@ TEST(Stride, TicksUnderAResidualFollowTheTolerance) {
     SimulationOptions ref;
     ref.rtol = ref.atol = 1e-14;
     ref.path = IntegrationPath::kFull;
+    ref.stepper = StepperKind::kDop853;
     const State r = stride(ref, random, true);
-    for (int k = 4; k <= 12; ++k) {
-      SimulationOptions o;
-      o.rtol = o.atol = std::pow(10.0, -k);
-      o.h_max = 0.05;  // the environment's
-      const State s = stride(o, random, false);
-      EXPECT_LE((s - r).cwiseAbs().maxCoeff(), o.rtol) << "random " << random << " tol " << o.rtol;
+    for (const StepperKind kind : {StepperKind::kAuto, StepperKind::kDop853}) {
+      for (int k = 4; k <= 12; ++k) {
+        SimulationOptions o;
+        o.rtol = o.atol = std::pow(10.0, -k);
+        o.h_max = 0.05;  // the environment's
+        o.stepper = kind;
+        const State s = stride(o, random, false);
+        EXPECT_LE((s - r).cwiseAbs().maxCoeff(), 0.05 * o.rtol)
+            << to_string(kind) << " random " << random << " tol " << o.rtol;
+      }
     }
   }
 }
 
 TEST(Stride, ANewTorqueEveryTickTakesOneStepATick) {
   // The environment's default 1e-8 and dt = 0.01 s, a new seeded residual in ±0.2 N·m every tick
-  // (the auto path: the full model's DOP853 at 1/40 of the tolerance proposes 0.008-0.009 s):
-  // the step to each tick end is stretched to it and accepted at the tolerance, one step a tick
-  // (two before: 229 steps and 3,014 evaluations for 123 ticks), plus the steps the stride's
-  // end and T_set add. The stride's error is in TicksUnderAResidualFollowTheTolerance.
+  // (the auto path), on the full model's default Taylor stepper and on DOP853, plus the steps the
+  // stride's end and T_set add. Taylor: one series a tick to the order the tick's 0.01 s needs
+  // (measured 124 steps, 1,593 orders and step-end evaluations for 123 ticks: 13 a tick). DOP853
+  // at 1/40 of the tolerance proposes 0.008-0.009 s: the step to each tick end is stretched to it
+  // and accepted at the tolerance, one step a tick (measured 126 steps and 1,667 evaluations; two
+  // a tick before the stretch: 229 steps and 3,014 evaluations). The stride's error is in
+  // TicksUnderAResidualFollowTheTolerance.
   const Parameters p = table_ii(1.1284205476);
   const Model model(p);
-  const SimulationOptions o = default_env_simulation_options();  // 1e-8, h_max 0.05
-  Walker w(model, o);
-  w.begin_stride(eq20_post(p, 1.5));
-  std::mt19937_64 gen(1);
-  std::uniform_real_distribution<double> noise(-0.2, 0.2);
-  int ticks = 1;
-  while (!w.advance(0.01, noise(gen))) ++ticks;
-  ASSERT_EQ(w.result().outcome, Outcome::kImpact);
-  EXPECT_EQ(ticks, static_cast<int>(std::ceil(w.result().diagnostics.period / 0.01)));
-  EXPECT_LE(w.result().diagnostics.steps, ticks + 3);
-  EXPECT_LE(w.result().diagnostics.rhs_evaluations, 14 * ticks);
+  for (const StepperKind kind : {StepperKind::kAuto, StepperKind::kDop853}) {
+    SimulationOptions o = default_env_simulation_options();  // 1e-8, h_max 0.05
+    o.stepper = kind;
+    Walker w(model, o);
+    w.begin_stride(eq20_post(p, 1.5));
+    std::mt19937_64 gen(1);
+    std::uniform_real_distribution<double> noise(-0.2, 0.2);
+    int ticks = 1;
+    while (!w.advance(0.01, noise(gen))) ++ticks;
+    ASSERT_EQ(w.result().outcome, Outcome::kImpact);
+    EXPECT_EQ(ticks, static_cast<int>(std::ceil(w.result().diagnostics.period / 0.01)));
+    EXPECT_LE(w.result().diagnostics.steps, ticks + 3) << to_string(kind);
+    EXPECT_LE(w.result().diagnostics.rhs_evaluations, (kind == StepperKind::kAuto ? 13.5 : 14) * ticks)
+        << to_string(kind);
+  }
 }
 
 TEST(Stride, TheZeroDynamicsTakeFewTaylorSteps) {

@@ -225,6 +225,28 @@ TEST(Codec, ConfigEchoRoundTrips) {
   EXPECT_EQ(again.SerializeAsString(), m.SerializeAsString());
 }
 
+TEST(Codec, EveryStepperRoundTripsAndUnsetIsAuto) {
+  // The wire's steppers, and the default: unset decodes to auto (Taylor under the baseline
+  // controller), which encodes as STEPPER_AUTO; an unknown value is refused.
+  const std::pair<v1::Stepper, StepperKind> kinds[] = {{v1::STEPPER_DOP853, StepperKind::kDop853},
+                                                      {v1::STEPPER_DOPRI5, StepperKind::kDopri5},
+                                                      {v1::STEPPER_TAYLOR, StepperKind::kTaylor},
+                                                      {v1::STEPPER_AUTO, StepperKind::kAuto}};
+  for (const auto& [wire, kind] : kinds) {
+    v1::EnvConfig m;
+    m.mutable_simulation()->set_stepper(wire);
+    const EnvConfig c = codec::decode(m, v1::ACTION_MODE_TICK);
+    EXPECT_EQ(c.sim.stepper, kind) << wire;
+    v1::EnvConfig again;
+    codec::encode(c, &again);
+    EXPECT_EQ(again.simulation().stepper(), wire);
+  }
+  EXPECT_EQ(codec::decode(v1::EnvConfig{}, v1::ACTION_MODE_TICK).sim.stepper, StepperKind::kAuto);
+  v1::EnvConfig bad;
+  bad.mutable_simulation()->set_stepper(static_cast<v1::Stepper>(9));
+  EXPECT_THROW(codec::decode(bad, v1::ACTION_MODE_TICK), StatusError);
+}
+
 TEST(Codec, OneSeedExpandsToSeedPlusIndex) {
   v1::ResetRequest m;
   m.add_seeds(std::numeric_limits<std::uint64_t>::max());

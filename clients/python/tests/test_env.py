@@ -283,16 +283,18 @@ def test_close_frees_the_session_2000_times_with_default_limits(endpoint):
 
 
 def test_the_integration_path_is_chosen_over_the_wire(endpoint):
-    """The full model (the reference, on DOPRI5) and the default zero dynamics give the same
-    strides to well within the tolerance in force, and the echo names what was asked."""
+    """The full model (the reference, on DOPRI5; and on its Taylor series) and the default zero
+    dynamics give the same strides to well within the tolerance in force, and the echo names what
+    was asked."""
     observations = []
-    for path, stepper in (("auto", "dop853"), ("full", "dopri5")):
+    for path, stepper in (("auto", "dop853"), ("full", "dopri5"), ("full", "taylor")):
         with wheelgait.WheelGaitEnv(endpoint, "stride", simulation={
                 "rtol": 1e-10, "atol": 1e-10, "path": path, "stepper": stepper}) as env:
             assert (env.config.simulation.path, env.config.simulation.stepper) == (path, stepper)
             env.reset(seed=0)
             observations.append(np.array([env.step([1.12842])[0] for _ in range(3)]))
     assert np.max(np.abs(observations[0] - observations[1])) < 1e-7
+    assert np.max(np.abs(observations[2] - observations[1])) < 1e-7
     with pytest.raises(ValueError, match="simulation.path"):
         wheelgait.WheelGaitEnv(endpoint, "stride", simulation={"path": "exact"})
 
