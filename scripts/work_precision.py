@@ -5,7 +5,7 @@ Usage: /usr/bin/python3 scripts/work_precision.py [--quick] [--bench build/bin/w
 
 Runs the already built work_precision_bench (it builds nothing: `bash scripts/build.sh` first),
 which walks the Fig. 7 gait 20 strides and the Table II gait 9 strides from Eq. (20) on every path
-(DOPRI5 and DOP853 on the full model, the Taylor stepper on the zero dynamics) and SciPy's DOP853
+(DOPRI5, DOP853 and the Taylor stepper on the full model, the Taylor stepper on the zero dynamics) and SciPy's DOP853
 (scripts/work_precision_scipy.py) at rtol = atol = 1e-4 ... 1e-12, against the full model on
 DOP853 at 1e-14. Prints the raw rows, then for each case and each target error the cost of a stride
 (CPU µs, one core) at the cheapest tolerance whose post-impact error after the last stride is at
@@ -17,7 +17,7 @@ import subprocess
 import sys
 
 TARGETS = {"fig7": [1e-5, 1e-6, 1e-7, 1e-8, 2e-9, 1e-9], "table2": [1e-3, 1e-4, 1e-5, 1e-6, 1e-7]}
-PATHS = ["dopri5", "dop853", "zero", "scipy853"]
+PATHS = ["dopri5", "dop853", "taylor", "zero", "scipy853"]
 
 
 def parse(lines):

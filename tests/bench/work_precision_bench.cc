@@ -42,7 +42,8 @@ struct PathSpec {
 
 constexpr PathSpec kPaths[] = {{"dopri5", IntegrationPath::kFull, StepperKind::kDopri5},
                                {"dop853", IntegrationPath::kFull, StepperKind::kDop853},
-                               {"zero", IntegrationPath::kZeroDynamics, StepperKind::kDop853}};
+                               {"zero", IntegrationPath::kZeroDynamics, StepperKind::kDop853},
+                               {"taylor", IntegrationPath::kFull, StepperKind::kTaylor}};
 
 SimulationOptions options(const PathSpec& path, double tol) {
   SimulationOptions o;

@@ -120,10 +120,15 @@ class TaylorStepper {
     s.order = rhs.series(t_, y_, trunc, s.c);
     evaluations_ += s.order;  // an order of the series costs about an evaluation of f
     // The series stops at the lowest order that reaches trunc.h; Jorba and Zou's step from its
-    // last terms (through rough_pow, 1e-4 relative) is then at least trunc.h but for round-off.
-    const double h_series = step_size(s, trunc.w);
-    if (!(h_series > 0)) return false;  // a non-finite series
-    double h = h_series >= 0.999 * trunc.h ? trunc.h : h_series;
+    // last terms (through rough_pow, 1e-4 relative) is then at least trunc.h but for round-off,
+    // so the step is trunc.h without it (its last two terms were finite and within the
+    // tolerance there). A series that ran to its largest order takes Jorba and Zou's step.
+    double h = trunc.h;
+    if (s.order >= trunc.max_order) {
+      const double h_series = step_size(s, trunc.w);
+      if (!(h_series > 0)) return false;  // a non-finite series
+      if (h_series < 0.999 * trunc.h) h = h_series;
+    }
     for (;;) {
       bool last = false;
       if (t_ + h >= reach) {
