@@ -310,11 +310,12 @@ double stepper_tolerance_factor(IntegrationPath path, StepperKind stepper) {
   // The full model's series is the zero dynamics' but for the output error (error_series.h):
   // 1/300 as theirs on the full path.
   if (stepper == StepperKind::kTaylor || stepper == StepperKind::kAuto)
-    return path == IntegrationPath::kAuto ? 1.0 / 10 : 1.0 / 300;
+    return path == IntegrationPath::kAuto ? 1.0 / 3 : 1.0 / 300;
   // Under kAuto the full model runs only under a residual torque, in ticks (stride.h; stride_test,
   // TicksUnderAResidualFollowTheTolerance holds it): a 20-stride amplification like
-  // Fig. 7's has no residual torque. So the Taylor stepper (above) takes 1/10 there: a stride's
-  // error in ticks of 0.01 s within 0.003x the tolerance, one order a tick fewer than at 1/300.
+  // Fig. 7's has no residual torque. So the Taylor stepper (above) takes 1/3 there: a stride's
+  // error in ticks of 0.01 s within 0.06x the tolerance, 1.5 orders a tick fewer than at 1/300
+  // (1/10: 0.0092x; 1: 0.09x).
   return path == IntegrationPath::kAuto ? 1.0 / 40 : 1.0 / 300;
 }
 

@@ -1,10 +1,10 @@
 // Tests of the full model's Taylor series in output-error coordinates (error_series.cc) on a
 // Table II stride: its first two coefficients are the rate form's f (stride.cc's ErrorRhs, re-made
 // here from ClosedLoop::rate) and f's derivative along the flow, with and without a residual
-// torque; it sums to a tight DOP853 solution over a step; on the zero dynamics (e = ė = 0, no
-// residual) it is zero_dynamics_series; it stops where TaylorTruncation says, at orders that fall
-// with the step and the tolerance; and a TaylorStepper on it, in ticks of a new residual torque,
-// follows the tolerance.
+// torque; it sums to a tight DOP853 solution over a step, and re-expands along itself (its high
+// orders); on the zero dynamics (e = ė = 0, no residual) it is zero_dynamics_series; it stops
+// where TaylorTruncation says, at orders that fall with the step and the tolerance; and a
+// TaylorStepper on it, in ticks of a new residual torque, follows the tolerance.
 #include "wheelgait/error_series.h"
 
 #include <gtest/gtest.h>

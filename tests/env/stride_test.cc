@@ -942,8 +942,8 @@ TEST(Stride, TicksUnderAResidualFollowTheTolerance) {
   // Tick mode under a residual torque, on the auto path (the environment's): one Table II stride
   // in ticks of 0.01 s, with 0.3 N·m held from 0.2 s on and with a new seeded residual in
   // ±0.2 N·m every tick. The post-impact error against the full model at 1e-14 stepped to every
-  // tick end is within 0.05x the tolerance for 1e-4 ... 1e-12, on the full model's default Taylor
-  // stepper (at 1/10 of it under kAuto, stepper_tolerance_factor; measured: at most 0.0092x) and
+  // tick end is within 0.1x the tolerance for 1e-4 ... 1e-12, on the full model's default Taylor
+  // stepper (at 1/3 of it under kAuto, stepper_tolerance_factor; measured: at most 0.059x) and
   // on DOP853 (at 1/40 of it, but for the step to the end of a tick whose torque is new,
   // accepted at the tolerance itself; measured: at most 0.0081x).
   const Parameters p = table_ii(1.1284205476);
@@ -971,7 +971,7 @@ TEST(Stride, TicksUnderAResidualFollowTheTolerance) {
         o.h_max = 0.05;  // the environment's
         o.stepper = kind;
         const State s = stride(o, random, false);
-        EXPECT_LE((s - r).cwiseAbs().maxCoeff(), 0.05 * o.rtol)
+        EXPECT_LE((s - r).cwiseAbs().maxCoeff(), 0.1 * o.rtol)
             << to_string(kind) << " random " << random << " tol " << o.rtol;
       }
     }
@@ -982,7 +982,7 @@ TEST(Stride, ANewTorqueEveryTickTakesOneStepATick) {
   // The environment's default 1e-8 and dt = 0.01 s, a new seeded residual in ±0.2 N·m every tick
   // (the auto path), on the full model's default Taylor stepper and on DOP853, plus the steps the
   // stride's end and T_set add. Taylor: one series a tick to the order the tick's 0.01 s needs
-  // (measured 124 steps, 1,593 orders and step-end evaluations for 123 ticks: 13 a tick). DOP853
+  // (measured 124 steps, 1,522 orders and step-end evaluations for 123 ticks: 12.4 a tick). DOP853
   // at 1/40 of the tolerance proposes 0.008-0.009 s: the step to each tick end is stretched to it
   // and accepted at the tolerance, one step a tick (measured 126 steps and 1,667 evaluations; two
   // a tick before the stretch: 229 steps and 3,014 evaluations). The stride's error is in
@@ -1001,7 +1001,7 @@ TEST(Stride, ANewTorqueEveryTickTakesOneStepATick) {
     ASSERT_EQ(w.result().outcome, Outcome::kImpact);
     EXPECT_EQ(ticks, static_cast<int>(std::ceil(w.result().diagnostics.period / 0.01)));
     EXPECT_LE(w.result().diagnostics.steps, ticks + 3) << to_string(kind);
-    EXPECT_LE(w.result().diagnostics.rhs_evaluations, (kind == StepperKind::kAuto ? 13.5 : 14) * ticks)
+    EXPECT_LE(w.result().diagnostics.rhs_evaluations, (kind == StepperKind::kAuto ? 13 : 14) * ticks)
         << to_string(kind);
   }
 }
