@@ -12,9 +12,13 @@ using series_detail::kInv;
 using series_detail::Lanes;
 using series_detail::kInvPair;
 
-int error_series(const Model& model, const DesiredTrajectory& trajectory, double u_residual,
-                 double t0, const Vec4& x, const TaylorTruncation<4>& truncation,
-                 double (*c)[kMaxTaylorOrder + 1]) {
+namespace {
+
+// error_series with and without a residual torque (kResidual: u_residual != 0), each compiled
+// without the other's branches.
+template <bool kResidual>
+int series(const Model& model, const DesiredTrajectory& trajectory, double u_residual, double t0,
+           const Vec4& x, const TaylorTruncation<4>& truncation, double (*c)[kMaxTaylorOrder + 1]) {
   constexpr int M = kMaxTaylorOrder + 1;
   const Model::Constants& k = model.constants();
   const Parameters& p = model.parameters();
@@ -50,7 +54,6 @@ int error_series(const Model& model, const DesiredTrajectory& trajectory, double
   dE[0] = x[3];
   const double mLrb = k.mL_r_b, two_mLrb = 2 * mLrb, mLrb2 = mLrb * mLrb;
   const double phi = p.phi, kp = p.k_p, kd = p.k_d;
-  const bool residual = u_residual != 0;
   {
     const double y0 = Y[0] + E[0];
     double sy, cy, s1, c1, s2, c2;
@@ -86,7 +89,7 @@ int error_series(const Model& model, const DesiredTrajectory& trajectory, double
     // The products' terms 0 < j < n: (cos(y)_j ÿ_{n-j}, sin(y)_j ẏ_{n-j}), (G_j X2_{n-j},
     // cos(y)_j F_{n-j}), (cos(y)_j cos(y)_{n-j}, det_j g_{n-j}).
     Lanes accag = {0, 0}, acc3 = {0, 0}, accg = {0, 0};
-    if (residual) {
+    if constexpr (kResidual) {
       for (int j = 1; j < n; ++j) {
         accag += SCY[j] * DD[n - j];
         acc3 += GC[j] * XF[n - j];
@@ -100,7 +103,7 @@ int error_series(const Model& model, const DesiredTrajectory& trajectory, double
     }
     // ë = -k_d ė - k_p e + g u_residual (Eqs. 14-15), and ÿ = ÿ_d + ë, ẏ = ẏ_d + ė.
     double ddE = -kd * dE[n] - kp * E[n];
-    if (residual) {
+    if constexpr (kResidual) {
       double g;
       if (n == 0) {
         CD[0] = Lanes{cy0, det0};
@@ -142,6 +145,16 @@ int error_series(const Model& model, const DesiredTrajectory& trajectory, double
     if (n + 1 >= p_max || (n + 1 >= p_min && norm <= 1 && last_norm <= 1)) return n + 1;
     last_norm = norm;
   }
+}
+
+}  // namespace
+
+int error_series(const Model& model, const DesiredTrajectory& trajectory, double u_residual,
+                 double t0, const Vec4& x, const TaylorTruncation<4>& truncation,
+                 double (*c)[kMaxTaylorOrder + 1]) {
+  if (u_residual != 0)
+    return series<true>(model, trajectory, u_residual, t0, x, truncation, c);
+  return series<false>(model, trajectory, u_residual, t0, x, truncation, c);
 }
 
 }  // namespace wheelgait
