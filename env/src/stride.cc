@@ -620,13 +620,37 @@ double Walker::last_step_t0() const {
   return st.dopri5.has_prev() ? st.dopri5.last_t0() : kNone;
 }
 
-void Walker::restart_trackers(double t, const ClosedLoopEval& e) {
-  if (!d_.sampled_start) return;
+Walker::Event Walker::restart_trackers(double t, const ClosedLoopEval& e) {
+  if (!d_.sampled_start) return Event{};  // the start's sample (integrate) checks the point
   // u, Fx and Fz jump with the residual: extremes are located only within smooth stretches, so
   // the trackers start again from the value just after the jump.
   d_.fz = d_.u = d_.ratio = Extremum{};
   Event unused;
   sample(t, e, &unused);
+  return point_event(t, e);
+}
+
+Walker::Event Walker::point_event(double t, const ClosedLoopEval& e) const {
+  Event event;
+  const double Fx = e.lambda[0], Fz = e.lambda[1];
+  if (options_.lift_off == LiftOffPolicy::kFail && Fz <= 0) event.offer(Event::kLiftOff, t, false);
+  if (options_.mu > 0 && options_.mu * Fz - std::abs(Fx) < 0) event.offer(Event::kSlip, t, false);
+  return event;
+}
+
+void Walker::finish_full(const Event& e) {
+  Steppers& st = d_.steppers;
+  const double u = d_.residual;
+  if (full_ == StepperKind::kTaylor) {
+    SeriesRhs rhs{{&model_, &d_.trajectory, u}};
+    finish(st.series, rhs, SeriesLift{&model_, &d_.trajectory, d_.e0}, e);
+  } else if (full_ == StepperKind::kDop853) {
+    ErrorRhs rhs{{&model_, &d_.trajectory, u}};
+    finish(st.full, rhs, ErrorLift{&model_, &d_.trajectory}, e);
+  } else {
+    FullRhs rhs{{&model_, &d_.trajectory, u}};
+    finish(st.dopri5, rhs, FullLift{}, e);
+  }
 }
 
 Walker::Vec5 Walker::state_at(double t) { return dense_state_at<Vec5>(t); }
@@ -690,7 +714,12 @@ bool Walker::advance(double duration, double u_residual, bool exact) {
     // A residual torque leaves the zero dynamics: the full model from here to the impact.
     const double t = phase_time();
     const Vec5 x = current();
-    st.drop_ahead();  // a zero-dynamics step taken past t is given up
+    if (st.ahead) {
+      // A zero-dynamics step taken past t: its part up to t is folded in, the rest given up.
+      st.drop_ahead();
+      ZeroRhs zero_rhs{&model_, &d_.trajectory};
+      if (fold_ahead(st.zero, zero_rhs, ZeroLift{&model_, &d_.trajectory, d_.e0}, t)) return true;
+    }
     ClosedLoopEval e0;
     auto start = [&](auto& stepper, auto rhs, const auto& y) {
       const long before = stepper.evaluations();
@@ -711,7 +740,11 @@ bool Walker::advance(double duration, double u_residual, bool exact) {
     }
     st.on_zero = 0;
     d_.residual = u_residual;
-    restart_trackers(t, e0);
+    const Event jump = restart_trackers(t, e0);
+    if (jump.kind != Event::kNone) {  // the torque's jump lifts the stance tip off, or slips
+      finish_full(jump);
+      return true;
+    }
     exact = true;  // a new torque: this advance ends a step at its end
     new_torque = true;
   }
@@ -743,21 +776,41 @@ bool Walker::integrate(Stepper& stepper, Rhs& rhs, const Lift& lift, double dura
     // f changed: FSAL is void, and a step taken ahead is given up at the walker's time.
     const double t = phase_time();
     const typename Stepper::Vector y = st.ahead ? stepper.dense(rhs)(t) : stepper.y();
+    if constexpr (!std::is_same_v<Rhs, ZeroRhs>) {
+      if (st.ahead) {
+        // The step taken ahead with the torque in force: its part up to t is folded in.
+        st.drop_ahead();
+        Rhs held = rhs;
+        held.u_residual = d_.residual;
+        if (fold_ahead(stepper, held, lift, t)) return true;
+      }
+    }
     st.drop_ahead();
     const long before = stepper.evaluations();
     stepper.reset(rhs, t, y, stepper.h_next());
     const ClosedLoopEval e0 = restart_eval(rhs, t, y);
     g.rhs_evaluations += stepper.evaluations() - before + restart_evaluations(rhs);
     d_.residual = u_residual;
-    restart_trackers(t, e0);
+    const Event jump = restart_trackers(t, e0);
+    if (jump.kind != Event::kNone) {  // the torque's jump lifts the stance tip off, or slips
+      finish(stepper, rhs, lift, jump);
+      return true;
+    }
     exact = true;  // a torque that changes may change again at the end of this advance
     new_torque = true;
   }
   if (!d_.sampled_start) {
+    const ClosedLoopEval e = evaluate_at(0.0, state());
     Event unused;
-    sample(0.0, evaluate_at(0.0, state()), &unused);
+    sample(0.0, e, &unused);
     record_until(0.0);
     d_.sampled_start = true;
+    // The start itself (with the first advance's torque, which may jump there from zero).
+    const Event start = point_event(0.0, e);
+    if (start.kind != Event::kNone) {
+      finish(stepper, rhs, lift, start);
+      return true;
+    }
   }
   const double t_stop = phase_time() + duration;
   if (st.ahead) {
@@ -906,6 +959,40 @@ Walker::FoldPoint Walker::fold_point(Stepper& stepper, Rhs& rhs, const Lift& lif
   const double t0 = stepper.last_t0(), t1 = stepper.t();
   if (i == parts) return {t1, lift.state(t1, stepper.y()), e1};
   return dense_point(stepper, rhs, lift, t0 + (t1 - t0) * i / parts);
+}
+
+// The part [t0, t] of the last step, taken ahead (past t) with the torque in force and quiet
+// (quiet_step), folded into the stride as fold_step folds a step: the guards and the samples, in
+// parts of at most kSampleSpacing, the last at t, on the step's dense output. For a torque that
+// changes at t inside the step (the rest is given up): without it the stride's extremes and a
+// dip of Fz between the samples in that part were lost. Returns true when the stride has ended.
+template <class Stepper, class Rhs, class Lift>
+bool Walker::fold_ahead(Stepper& stepper, Rhs& rhs, const Lift& lift, double t) {
+  const double t0 = stepper.last_t0();
+  if (!(t > t0)) return false;
+  Geometry g = geometry_at(lift.state(t0, stepper.last_y0()));
+  auto at = [&](double tq) -> State { return lift.state(tq, stepper.dense(rhs)(tq)); };
+  auto lambda_at = [&](double tq) { return evaluate_at(tq, at(tq)).lambda; };
+  const double n = std::ceil((t - t0) / kSampleSpacing - 1e-9);
+  const int parts = n > 1 ? static_cast<int>(std::min(n, 1000.0)) : 1;
+  double ta = t0;
+  for (int i = 1; i <= parts; ++i) {
+    const FoldPoint b = dense_point(stepper, rhs, lift, i == parts ? t : t0 + (t - t0) * i / parts);
+    const Geometry ga = g, gb = geometry_at(b.s);
+    g = gb;
+    bool armed = d_.armed, arm_now = false;
+    Event event = stride_detail::detect(model_, options_, ta, b.t, ga, gb, b.s, b.e, &armed,
+                                        &arm_now, at, lambda_at);
+    d_.armed = armed;
+    if (event.kind != Event::kNone || sample(b.t, b.e, &event)) {
+      finish(stepper, rhs, lift, event);
+      return true;
+    }
+    record_until(b.t);
+    if (arm_now) d_.armed = true;
+    ta = b.t;
+  }
+  return false;
 }
 
 // An advance that ends at t_stop inside a step taken ahead reports the stride walking there. A

@@ -1124,6 +1124,79 @@ TEST_P(StridePaths, HeldTorqueTickEndsFromTheDenseOutputEqualSteppingToThem) {
   }
 }
 
+TEST(Stride, ATorqueThatJumpsTheGroundReactionOutOfBoundsEndsTheStrideThere) {
+  // A residual torque that jumps at a tick end moves u, Fx and Fz with it. Where Fz jumps below
+  // zero (lift-off) or |Fx| above μ Fz (slip) and recovers within the tick, no step end and no
+  // minimum between samples shows it; the point just after the jump does (Walker::point_event).
+  // Table II stride, ticks of 0.01 s at 1e-8 (the environment's): zero torque for 0.6 s, or
+  // 0.3 N·m from 0.1 s on, then -4 N·m: Fz just after the jump is -0.8349 N (-1.0525 after the
+  // 0.3 N·m), back above zero by the tick's end (before this, the Taylor stepper's one series a
+  // tick walked on to the impact; DOP853's first short step still saw Fz < 0). With μ = 0.4 and
+  // lift-offs ignored, +3 N·m after the 0.3 N·m slips at the jump (|Fx/Fz| 0.81 > μ).
+  const Parameters p = table_ii(1.1284205476);
+  const Model model(p);
+  for (const StepperKind kind : {StepperKind::kAuto, StepperKind::kDop853}) {
+    for (const bool held : {false, true}) {
+      for (const bool slip : {false, true}) {
+        if (slip && !held) continue;
+        SimulationOptions o = default_env_simulation_options();
+        o.stepper = kind;
+        if (slip) {
+          o.mu = 0.4;
+          o.lift_off = LiftOffPolicy::kIgnore;
+        }
+        Walker w(model, o);
+        w.begin_stride(eq20_post(p, 1.5));
+        int k = 0;
+        double fz_jump = 0;
+        for (;; ++k) {
+          const double u = k < 60 ? (held && k >= 10 ? 0.3 : 0.0) : (slip ? 3.0 : -4.0);
+          if (k == 60) fz_jump = w.evaluate(u).lambda[1];
+          if (w.advance(0.01, u)) break;
+        }
+        const std::string what = std::string(to_string(kind)) + (held ? " held" : " zero") +
+                                 (slip ? " slip" : " lift-off");
+        EXPECT_EQ(k, 60) << what;
+        EXPECT_EQ(w.result().outcome, slip ? Outcome::kSlip : Outcome::kLiftOff) << what;
+        EXPECT_NEAR(w.result().diagnostics.period, 0.6, 1e-12) << what;
+        if (!slip) {
+          EXPECT_LT(fz_jump, -0.4) << what;
+          EXPECT_NEAR(w.result().diagnostics.fz_min, fz_jump, 1e-9) << what;
+        }
+      }
+    }
+  }
+}
+
+TEST(Stride, AStepTakenAheadIsFoldedInUpToATorqueChange) {
+  // A held torque's step taken ahead past a tick end where the torque then changes: its part up
+  // to that tick is folded into the stride (guards, samples, extremes) before the new torque
+  // starts there. Table II stride at 1e-8 in ticks of 0.01 s, 0.3 N·m from 0.1 s, 1 N·m from
+  // 0.6 s: the stride's Fz minimum, 1.725469 N at 0.574406 s, lies in the part of a Taylor step
+  // [0.55, 0.6x] given up at 0.6 s; it was lost there (2.007228 N at 0.591708 s reported). Now
+  // the Taylor stepper and DOP853 both give it, as at 1e-12.
+  const Parameters p = table_ii(1.1284205476);
+  const Model model(p);
+  auto stride = [&](StepperKind kind, double tol) {
+    SimulationOptions o = default_env_simulation_options();
+    o.stepper = kind;
+    o.rtol = o.atol = tol;
+    Walker w(model, o);
+    w.begin_stride(eq20_post(p, 1.5));
+    int k = 0;
+    while (!w.advance(0.01, k < 60 ? (k >= 10 ? 0.3 : 0.0) : 1.0)) ++k;
+    EXPECT_EQ(w.result().outcome, Outcome::kImpact);
+    return w.result().diagnostics;
+  };
+  const StrideDiagnostics ref = stride(StepperKind::kDop853, 1e-12);
+  EXPECT_NEAR(ref.fz_min, 1.725469, 1e-6);
+  for (const StepperKind kind : {StepperKind::kAuto, StepperKind::kDop853}) {
+    const StrideDiagnostics g = stride(kind, 1e-8);
+    EXPECT_NEAR(g.fz_min, ref.fz_min, 1e-6) << to_string(kind);
+    EXPECT_NEAR(g.t_fz_min, ref.t_fz_min, 1e-5) << to_string(kind);
+  }
+}
+
 TEST(Stride, ANewTorqueStartsFromTheTickEndOfAStepTakenAhead) {
   // Held zero torque, then a new torque at a tick end inside a step taken ahead: the stride goes
   // on from the dense output's state there, and equals the one stepped to every tick end, to

@@ -307,10 +307,16 @@ class Walker {
   State stance_at(double t);  ///< state_at without W (for the searches of guards and extremes)
   template <class Out>
   Out dense_state_at(double t);
-  double last_step_t0() const;
-  void restart_trackers(
-      double t,
-      const ClosedLoopEval& e);  ///< start of the active stepper's last step, -∞ without one before
+  double last_step_t0() const;  ///< start of the active stepper's last step, -∞ without one before
+  /// Restarts the extremum trackers at a jump of the torque (f just after it: e) and returns the
+  /// lift-off or slip that point itself shows (point_event), else an event of kind kNone.
+  Event restart_trackers(double t, const ClosedLoopEval& e);
+  /// A lift-off (Fz ≤ 0, under LiftOffPolicy::kFail) or a slip (|Fx| > μ Fz) at the point (t, e)
+  /// itself: where a torque jumps, Fz may jump below zero and recover within the step, which no
+  /// step end and no minimum between samples shows.
+  Event point_event(double t, const ClosedLoopEval& e) const;
+  /// finish() on the full model's active stepper (the stride ends at a point event).
+  void finish_full(const Event& e);
   ClosedLoopEval evaluate_at(double t, const State& s);
   ClosedLoopEval evaluate_on_dense(double t);  ///< evaluate_at(t, stance_at(t))
   Refined feed(Extremum* x, double t, double f, int which);
@@ -336,6 +342,8 @@ class Walker {
   template <class Stepper, class Rhs, class Lift>
   bool fold_step(Stepper& stepper, Rhs& rhs, const Lift& lift, Geometry* g,
                  const ClosedLoopEval& e1);
+  template <class Stepper, class Rhs, class Lift>
+  bool fold_ahead(Stepper& stepper, Rhs& rhs, const Lift& lift, double t);
   template <class Stepper, class Rhs, class Lift>
   bool ends_early(Stepper& stepper, Rhs& rhs, const Lift& lift, double t_stop, double fx1,
                   double fz1);
