@@ -314,8 +314,9 @@ double stepper_tolerance_factor(IntegrationPath path, StepperKind stepper) {
   // Under kAuto the full model runs only under a residual torque, in ticks (stride.h; stride_test,
   // TicksUnderAResidualFollowTheTolerance holds it): a 20-stride amplification like
   // Fig. 7's has no residual torque. So the Taylor stepper (above) takes 1/3 there: a stride's
-  // error in ticks of 0.01 s within 0.06x the tolerance, 1.5 orders a tick fewer than at 1/300
-  // (1/10: 0.0092x; 1: 0.09x).
+  // error in ticks of 0.01 s within 0.06x the tolerance on TicksUnderAResidualFollowTheTolerance's
+  // schedules (1/10: 0.0092x; 1: 0.09x) and 0.17x over held torques up to 5 N·m (DOP853 0.16x),
+  // 1.5 orders a tick fewer than at 1/300.
   return path == IntegrationPath::kAuto ? 1.0 / 40 : 1.0 / 300;
 }
 

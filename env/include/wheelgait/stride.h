@@ -76,8 +76,10 @@ std::string_view to_string(StepperKind stepper);
 /// the tolerance itself: it is stretched to the tick end and accepted at 40x the stepper's
 /// tolerance (Dop853::step's stretch), one step a tick of 0.01 s at 1e-8 where there were two.
 /// The full model's Taylor stepper takes 1/300 as the zero dynamics' does (the same series but
-/// for the output error), and 1/3 under `kAuto` (a stride's error in ticks within 0.06x the
-/// tolerance from 1e-4 to 1e-12). A stepper tolerance is never below 1e-14.
+/// for the output error), and 1/3 under `kAuto` (a stride's error in ticks within 0.17x the
+/// tolerance from 1e-4 to 1e-12 over held and changing torques up to 5 N·m). `stepper` is the
+/// resolved kind (resolve_stepper): kAuto gives the Taylor stepper's factor, which is the
+/// stepper it means under the baseline controller. A stepper tolerance is never below 1e-14.
 double stepper_tolerance_factor(IntegrationPath path, StepperKind stepper);
 
 /// Integration and event options.
