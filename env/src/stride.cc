@@ -788,7 +788,15 @@ bool Walker::integrate(Stepper& stepper, Rhs& rhs, const Lift& lift, double dura
     }
     st.drop_ahead();
     const long before = stepper.evaluations();
+    // current() at t, if made: the restart is at the same point y (the stepper's, or the dense
+    // output's at t, which current() read), so it stays the same numbers (re-keyed below).
+    auto& c = current_point_;
+    const bool same_point = c.valid && c.on_zero == st.on_zero && c.evals == before && c.t == t;
     stepper.reset(rhs, t, y, stepper.h_next());
+    if (same_point) {
+      c.ahead = 0;
+      c.evals = stepper.evaluations();
+    }
     const ClosedLoopEval e0 = restart_eval(rhs, t, y);
     g.rhs_evaluations += stepper.evaluations() - before + restart_evaluations(rhs);
     d_.residual = u_residual;
