@@ -7,9 +7,9 @@
 // walker's steppers only the active one is written (Walker::Steppers: a stride reads no other;
 // 992 bytes for the zero dynamics' Taylor stepper, 1,856 for the full model's, 2,104 for its
 // DOP853), with its flags, and only while a stride is under way: a finished walker's steppers are
-// never read again (begin_stride starts from fresh ones). The others are restored fresh. A stride-mode blob, taken
-// between strides, takes about 900 bytes; a tick-mode one mid-stride about 2.0 KB on the zero
-// dynamics (4,096 of either fit a 16 MiB message).
+// never read again (begin_stride starts from fresh ones). The others are restored fresh. A
+// stride-mode blob, taken between strides, takes about 900 bytes; a tick-mode one mid-stride
+// about 2.0 KB on the zero dynamics (4,096 of either fit a 16 MiB message).
 #include <algorithm>
 #include <cmath>
 #include <cstring>

@@ -9,8 +9,8 @@
 namespace wheelgait {
 
 using series_detail::kInv;
-using series_detail::Lanes;
 using series_detail::kInvPair;
+using series_detail::Lanes;
 
 namespace {
 
@@ -152,8 +152,7 @@ int series(const Model& model, const DesiredTrajectory& trajectory, double u_res
 int error_series(const Model& model, const DesiredTrajectory& trajectory, double u_residual,
                  double t0, const Vec4& x, const TaylorTruncation<4>& truncation,
                  double (*c)[kMaxTaylorOrder + 1]) {
-  if (u_residual != 0)
-    return series<true>(model, trajectory, u_residual, t0, x, truncation, c);
+  if (u_residual != 0) return series<true>(model, trajectory, u_residual, t0, x, truncation, c);
   return series<false>(model, trajectory, u_residual, t0, x, truncation, c);
 }
 

@@ -828,8 +828,7 @@ TEST(Stride, TheAutoStepperIsTaylorUnderTheBaselineControllerAndDop853Without) {
   o.stepper = StepperKind::kTaylor;
   EXPECT_THROW(Walker(Model(p), o), std::invalid_argument);
   EXPECT_EQ(resolve_stepper(StepperKind::kAuto, ControllerKind::kBaseline), StepperKind::kTaylor);
-  EXPECT_EQ(resolve_stepper(StepperKind::kDopri5, ControllerKind::kBaseline),
-            StepperKind::kDopri5);
+  EXPECT_EQ(resolve_stepper(StepperKind::kDopri5, ControllerKind::kBaseline), StepperKind::kDopri5);
 }
 
 }  // namespace
@@ -1001,7 +1000,8 @@ TEST(Stride, ANewTorqueEveryTickTakesOneStepATick) {
     ASSERT_EQ(w.result().outcome, Outcome::kImpact);
     EXPECT_EQ(ticks, static_cast<int>(std::ceil(w.result().diagnostics.period / 0.01)));
     EXPECT_LE(w.result().diagnostics.steps, ticks + 3) << to_string(kind);
-    EXPECT_LE(w.result().diagnostics.rhs_evaluations, (kind == StepperKind::kAuto ? 13 : 14) * ticks)
+    EXPECT_LE(w.result().diagnostics.rhs_evaluations,
+              (kind == StepperKind::kAuto ? 13 : 14) * ticks)
         << to_string(kind);
   }
 }

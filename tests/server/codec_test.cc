@@ -229,9 +229,9 @@ TEST(Codec, EveryStepperRoundTripsAndUnsetIsAuto) {
   // The wire's steppers, and the default: unset decodes to auto (Taylor under the baseline
   // controller), which encodes as STEPPER_AUTO; an unknown value is refused.
   const std::pair<v1::Stepper, StepperKind> kinds[] = {{v1::STEPPER_DOP853, StepperKind::kDop853},
-                                                      {v1::STEPPER_DOPRI5, StepperKind::kDopri5},
-                                                      {v1::STEPPER_TAYLOR, StepperKind::kTaylor},
-                                                      {v1::STEPPER_AUTO, StepperKind::kAuto}};
+                                                       {v1::STEPPER_DOPRI5, StepperKind::kDopri5},
+                                                       {v1::STEPPER_TAYLOR, StepperKind::kTaylor},
+                                                       {v1::STEPPER_AUTO, StepperKind::kAuto}};
   for (const auto& [wire, kind] : kinds) {
     v1::EnvConfig m;
     m.mutable_simulation()->set_stepper(wire);
