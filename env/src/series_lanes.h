@@ -27,13 +27,5 @@ struct ReciprocalPairs {
 };
 inline const ReciprocalPairs kInvPair;
 
-// The (cos, sin) of a series at order n ≥ 1 from j a_j (broadcast, j = 1..n, in ja[j]) and the
-// (cos, sin) of orders below: (c, s)' = (-s, c) a'.
-[[gnu::always_inline]] inline Lanes sin_cos_order(const Lanes* ja, const Lanes* sc, int n) {
-  Lanes acc = ja[1] * sc[n - 1];
-  for (int j = 2; j <= n; ++j) acc += ja[j] * sc[n - j];
-  return Lanes{acc[1], acc[0]} * kInvPair.v[n];
-}
-
 }  // namespace series_detail
 }  // namespace wheelgait

@@ -149,8 +149,18 @@ struct SeriesRhs : LeanRhs {
 inline ClosedLoopEval end_eval_of(SeriesRhs& rhs, double, const Vec4&) { return rhs.last_eval(); }
 inline ClosedLoopEval restart_eval(SeriesRhs& rhs, double, const Vec4&) { return rhs.last_eval(); }
 constexpr int restart_evaluations(const SeriesRhs&) { return 0; }
-// [θ1, e, θ̇1, ė] -> [θ1, θ2, θ̇1, θ̇2, W] with W by the energy balance (Walker::Vec5), and back
-// (`drop`).
+// The stance state s with W = E(s) - e0, the energy balance (Walker::Vec5): what the Taylor
+// steppers' lifts give.
+[[gnu::always_inline]] inline void with_energy(const Model& model, double e0, const State& s,
+                                               Vec5* out) {
+  Vec5& o = *out;
+  o[0] = s[0];
+  o[1] = s[1];
+  o[2] = s[2];
+  o[3] = s[3];
+  o[4] = model.stance_energy(s) - e0;
+}
+// [θ1, e, θ̇1, ė] -> [θ1, θ2, θ̇1, θ̇2, W] with W by the energy balance, and back (`drop`).
 struct SeriesLift {
   const Model* model;
   const DesiredTrajectory* trajectory;
@@ -161,13 +171,7 @@ struct SeriesLift {
     return out;
   }
   [[gnu::always_inline]] void into(double t, const Vec4& x, Vec5* out) const {
-    const State s = state(t, x);
-    Vec5& o = *out;
-    o[0] = s[0];
-    o[1] = s[1];
-    o[2] = s[2];
-    o[3] = s[3];
-    o[4] = model->stance_energy(s) - e0;
+    with_energy(*model, e0, state(t, x), out);
   }
   [[gnu::always_inline]] State state(double t, const Vec4& x) const {
     const DesiredTrajectory::Point d = (*trajectory)(t);
@@ -236,13 +240,7 @@ struct ZeroLift {
     return x;
   }
   [[gnu::always_inline]] void into(double t, const Vec2& z, Vec5* out) const {
-    const State s = state(t, z);
-    Vec5& x = *out;
-    x[0] = s[0];
-    x[1] = s[1];
-    x[2] = s[2];
-    x[3] = s[3];
-    x[4] = model->stance_energy(s) - e0;
+    with_energy(*model, e0, state(t, z), out);
   }
   [[gnu::always_inline]] State state(double t, const Vec2& z) const {
     return zero_dynamics_state((*trajectory)(t), z[0], z[1]);
@@ -639,19 +637,19 @@ Walker::Event Walker::point_event(double t, const ClosedLoopEval& e) const {
   return event;
 }
 
-void Walker::finish_full(const Event& e) {
+template <class F>
+decltype(auto) Walker::on_full_model(double u_residual, F&& f) {
   Steppers& st = d_.steppers;
-  const double u = d_.residual;
   if (full_ == StepperKind::kTaylor) {
-    SeriesRhs rhs{{&model_, &d_.trajectory, u}};
-    finish(st.series, rhs, SeriesLift{&model_, &d_.trajectory, d_.e0}, e);
-  } else if (full_ == StepperKind::kDop853) {
-    ErrorRhs rhs{{&model_, &d_.trajectory, u}};
-    finish(st.full, rhs, ErrorLift{&model_, &d_.trajectory}, e);
-  } else {
-    FullRhs rhs{{&model_, &d_.trajectory, u}};
-    finish(st.dopri5, rhs, FullLift{}, e);
+    SeriesRhs rhs{{&model_, &d_.trajectory, u_residual}};
+    return f(st.series, rhs, SeriesLift{&model_, &d_.trajectory, d_.e0});
   }
+  if (full_ == StepperKind::kDop853) {
+    ErrorRhs rhs{{&model_, &d_.trajectory, u_residual}};
+    return f(st.full, rhs, ErrorLift{&model_, &d_.trajectory});
+  }
+  FullRhs rhs{{&model_, &d_.trajectory, u_residual}};
+  return f(st.dopri5, rhs, FullLift{});
 }
 
 Walker::Vec5 Walker::state_at(double t) { return dense_state_at<Vec5>(t); }
@@ -743,7 +741,9 @@ bool Walker::advance(double duration, double u_residual, bool exact) {
     d_.residual = u_residual;
     const Event jump = restart_trackers(t, e0);
     if (jump.kind != Event::kNone) {  // the torque's jump lifts the stance tip off, or slips
-      finish_full(jump);
+      on_full_model(u_residual, [&](auto& stepper, auto& rhs, const auto& lift) {
+        finish(stepper, rhs, lift, jump);
+      });
       return true;
     }
     exact = true;  // a new torque: this advance ends a step at its end
@@ -754,18 +754,10 @@ bool Walker::advance(double duration, double u_residual, bool exact) {
     return integrate(st.zero, rhs, ZeroLift{&model_, &d_.trajectory, d_.e0}, duration, 0.0, exact,
                      false);
   }
-  if (full_ == StepperKind::kTaylor) {
-    SeriesRhs rhs{{&model_, &d_.trajectory, u_residual}};
-    return integrate(st.series, rhs, SeriesLift{&model_, &d_.trajectory, d_.e0}, duration,
-                     u_residual, exact, new_torque);
-  }
-  if (full_ == StepperKind::kDop853) {
-    ErrorRhs rhs{{&model_, &d_.trajectory, u_residual}};
-    return integrate(st.full, rhs, ErrorLift{&model_, &d_.trajectory}, duration, u_residual, exact,
-                     new_torque);
-  }
-  FullRhs rhs{{&model_, &d_.trajectory, u_residual}};
-  return integrate(st.dopri5, rhs, FullLift{}, duration, u_residual, true, new_torque);
+  // (DOPRI5's steps always end at the advance's end: integrate sets `exact` for it.)
+  return on_full_model(u_residual, [&](auto& stepper, auto& rhs, const auto& lift) {
+    return integrate(stepper, rhs, lift, duration, u_residual, exact, new_torque);
+  });
 }
 
 template <class Stepper, class Rhs, class Lift>
@@ -934,13 +926,16 @@ bool Walker::integrate(Stepper& stepper, Rhs& rhs, const Lift& lift, double dura
 // at the parts' ends (within 0.2% of the located ones), and a guard that changes sign twice
 // within a part goes unseen. One evaluation a cut.
 constexpr double kSampleSpacing = 0.05;
+// The parts of at most kSampleSpacing a stretch of h seconds is cut into (at most 1,000).
+int sample_parts(double h) {
+  const double parts = std::ceil(h / kSampleSpacing - 1e-9);
+  return parts > 1 ? static_cast<int>(std::min(parts, 1000.0)) : 1;
+}
 template <class Stepper>
 int fold_parts(const Stepper& stepper) {
   if constexpr (std::is_same_v<Stepper, TaylorStepper<2>> ||
                 std::is_same_v<Stepper, TaylorStepper<4>>) {
-    const double h = stepper.t() - stepper.last_t0();
-    const double parts = std::ceil(h / kSampleSpacing - 1e-9);
-    return parts > 1 ? static_cast<int>(std::min(parts, 1000.0)) : 1;
+    return sample_parts(stepper.t() - stepper.last_t0());
   } else {
     return 1;
   }
@@ -980,28 +975,10 @@ bool Walker::fold_ahead(Stepper& stepper, Rhs& rhs, const Lift& lift, double t) 
   const double t0 = stepper.last_t0();
   if (!(t > t0)) return false;
   Geometry g = geometry_at(lift.state(t0, stepper.last_y0()));
-  auto at = [&](double tq) -> State { return lift.state(tq, stepper.dense(rhs)(tq)); };
-  auto lambda_at = [&](double tq) { return evaluate_at(tq, at(tq)).lambda; };
-  const double n = std::ceil((t - t0) / kSampleSpacing - 1e-9);
-  const int parts = n > 1 ? static_cast<int>(std::min(n, 1000.0)) : 1;
-  double ta = t0;
-  for (int i = 1; i <= parts; ++i) {
-    const FoldPoint b = dense_point(stepper, rhs, lift, i == parts ? t : t0 + (t - t0) * i / parts);
-    const Geometry ga = g, gb = geometry_at(b.s);
-    g = gb;
-    bool armed = d_.armed, arm_now = false;
-    Event event = stride_detail::detect(model_, options_, ta, b.t, ga, gb, b.s, b.e, &armed,
-                                        &arm_now, at, lambda_at);
-    d_.armed = armed;
-    if (event.kind != Event::kNone || sample(b.t, b.e, &event)) {
-      finish(stepper, rhs, lift, event);
-      return true;
-    }
-    record_until(b.t);
-    if (arm_now) d_.armed = true;
-    ta = b.t;
-  }
-  return false;
+  const int parts = sample_parts(t - t0);
+  return fold_points(stepper, rhs, lift, &g, parts, [&](int i) {
+    return dense_point(stepper, rhs, lift, i == parts ? t : t0 + (t - t0) * i / parts);
+  });
 }
 
 // An advance that ends at t_stop inside a step taken ahead reports the stride walking there. A
@@ -1088,13 +1065,25 @@ bool Walker::fold_step(Stepper& stepper, Rhs& rhs, const Lift& lift, Geometry* g
     if (stepper.last_t1() == t1)
       end_eval_ = {true, t1, d_.residual, lift.state(t1, stepper.y()), e1};
   }
+  const int parts = fold_parts(stepper);
+  return fold_points(stepper, rhs, lift, g, parts,
+                     [&](int i) { return fold_point(stepper, rhs, lift, i, parts, e1); });
+}
+
+// Folds the points point(1), ..., point(parts) of the last step, from its start on, into the
+// stride: the guards over each part (an event ends the stride there), then the diagnostics
+// sample at its end (a dip of Fz below zero between the samples ends it too). `*g` is the
+// geometry at the step's start on entry, at the last point on return. Returns true when the
+// stride has ended.
+template <class Stepper, class Rhs, class Lift, class Point>
+inline bool Walker::fold_points(Stepper& stepper, Rhs& rhs, const Lift& lift, Geometry* g,
+                                int parts, const Point& point) {
   // The step's dense output, formed only if a guard needs it.
   auto at = [&](double t) -> State { return lift.state(t, stepper.dense(rhs)(t)); };
   auto lambda_at = [&](double t) { return evaluate_at(t, at(t)).lambda; };
-  const int parts = fold_parts(stepper);
   double ta = stepper.last_t0();
   for (int i = 1; i <= parts; ++i) {
-    const FoldPoint b = fold_point(stepper, rhs, lift, i, parts, e1);
+    const FoldPoint b = point(i);
     const Geometry ga = *g, gb = geometry_at(b.s);
     *g = gb;
     bool armed = d_.armed, arm_now = false;

@@ -317,8 +317,10 @@ class Walker {
   /// itself: where a torque jumps, Fz may jump below zero and recover within the step, which no
   /// step end and no minimum between samples shows.
   Event point_event(double t, const ClosedLoopEval& e) const;
-  /// finish() on the full model's active stepper (the stride ends at a point event).
-  void finish_full(const Event& e);
+  /// f(stepper, rhs, lift) on the full model's active stepper, its right-hand side with
+  /// `u_residual` and its lift (stride.cc).
+  template <class F>
+  decltype(auto) on_full_model(double u_residual, F&& f);
   ClosedLoopEval evaluate_at(double t, const State& s);
   ClosedLoopEval evaluate_on_dense(double t);  ///< evaluate_at(t, stance_at(t))
   Refined feed(Extremum* x, double t, double f, int which);
@@ -344,6 +346,9 @@ class Walker {
   template <class Stepper, class Rhs, class Lift>
   bool fold_step(Stepper& stepper, Rhs& rhs, const Lift& lift, Geometry* g,
                  const ClosedLoopEval& e1);
+  template <class Stepper, class Rhs, class Lift, class Point>
+  bool fold_points(Stepper& stepper, Rhs& rhs, const Lift& lift, Geometry* g, int parts,
+                   const Point& point);
   template <class Stepper, class Rhs, class Lift>
   bool fold_ahead(Stepper& stepper, Rhs& rhs, const Lift& lift, double t);
   template <class Stepper, class Rhs, class Lift>
